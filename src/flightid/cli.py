@@ -13,7 +13,7 @@ import sys
 
 # Modules that each add one subcommand, in the order ``flightid --help`` lists them.
 COMMAND_MODULES = [
-    "flightid.aircraft.commands",
+    "flightid.testbed.commands.linearize",
 ]
 
 

@@ -1,0 +1,1 @@
+"""Subcommands of the ``flightid`` command line, one module each."""
