@@ -1,0 +1,196 @@
+"""Flying the nonlinear JSBSim aircraft from trim: surface commands in, lateral state out.
+
+The paper's experiment is lateral only and assumes the longitudinal motion stays at trim. On
+the nonlinear aircraft it does not by itself (SPEC section 10): in bank the lift's vertical part
+drops and the bare F-16 loses about 1200 m in a minute of the pilot's square wave. A simple
+altitude hold on the elevator and a Mach hold on the throttle, run at JSBSim's own rate, keep
+the trim the lateral model was linearised about.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from flightid.aircraft.condition import FC2, FlightCondition
+from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+from flightid.aircraft.trim import JSBSIM_DT_S, TrimPoint, trim
+
+FEET = 0.3048
+KNOTS = 0.514444
+
+
+@dataclass(frozen=True)
+class LongitudinalHold:
+    """Gains of the altitude hold (elevator) and Mach hold (throttle).
+
+    Elevator command (normalised, JSBSim's is positive nose-down) about its trim value::
+
+        de = -(k_altitude e_h + k_integral int e_h - k_climb hdot + k_bank (1/cos(phi) - 1) - k_pitch_rate q)
+
+    with ``e_h = h_ref - h`` in metres; throttle about trim::
+
+        dt = k_mach e_M + k_mach_integral int e_M
+
+    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave.
+    """
+
+    k_altitude: float = 0.0015
+    k_integral: float = 0.0003
+    k_climb: float = 0.006
+    k_bank: float = 0.12
+    k_pitch_rate: float = 0.0
+    k_mach: float = 8.0
+    k_mach_integral: float = 1.5
+
+
+@dataclass(frozen=True)
+class AircraftState:
+    """The full state of the nonlinear aircraft at one instant, for records and telemetry."""
+
+    time_s: float
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    roll_rate_rad_s: float
+    pitch_rate_rad_s: float
+    yaw_rate_rad_s: float
+    sideslip_rad: float
+    alpha_rad: float
+    mach: float
+    airspeed_m_s: float
+    groundspeed_m_s: float
+    climb_rate_m_s: float
+    throttle: float
+    velocity_north_m_s: float
+    velocity_east_m_s: float
+    velocity_down_m_s: float
+    aileron_rad: float
+    rudder_rad: float
+    elevator_rad: float
+
+
+class JSBSimFlight:
+    """The JSBSim aircraft trimmed at ``condition``, flown with held surface deflections.
+
+    Parameters
+    ----------
+    condition : FlightCondition
+        Trim point and start position.
+    aircraft : str
+        JSBSim model name ("f16").
+    airframe : {"bare", "augmented"}
+    hold : LongitudinalHold or None
+        Altitude and Mach hold gains; ``None`` leaves elevator and throttle at trim.
+    """
+
+    def __init__(
+        self,
+        *,
+        condition: FlightCondition = FC2,
+        aircraft: str = "f16",
+        airframe: str = "bare",
+        hold: LongitudinalHold | None = LongitudinalHold(),
+    ) -> None:
+        self.condition = condition
+        self.spec = aircraft_spec(aircraft)
+        self.fdm = load_aircraft(aircraft, airframe)
+        self.trim: TrimPoint = trim(self.fdm, condition)
+        self.hold = hold
+        self.dt = JSBSIM_DT_S
+        self.steps = 0
+        self._altitude_integral = 0.0
+        self._mach_integral = 0.0
+        self._elevator_trim = self.fdm["fcs/elevator-cmd-norm"]
+        self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
+        self.surface_limits_rad = np.array([self.spec.aileron_limit_rad, self.spec.rudder_limit_rad])
+
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.dt
+
+    def lateral_state(self) -> np.ndarray:
+        """(p, r, beta, phi) in rad/s and rad, as perturbations from trim (body axes)."""
+        fdm = self.fdm
+        return np.array(
+            [fdm["velocities/p-rad_sec"], fdm["velocities/r-rad_sec"], fdm["aero/beta-rad"], fdm["attitude/phi-rad"]]
+        ) - self._trim_lateral
+
+    def step(
+        self,
+        *,
+        surfaces_rad: np.ndarray,
+        duration_s: float,
+        on_substep: Callable[["JSBSimFlight"], None] | None = None,
+    ) -> bool:
+        """Hold aileron and rudder at ``surfaces_rad`` for ``duration_s`` of JSBSim steps.
+
+        ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
+        Returns False when the state stopped being finite (the run should end).
+        """
+        fdm = self.fdm
+        command = np.clip(np.asarray(surfaces_rad, dtype=float) / self.surface_limits_rad, -1.0, 1.0)
+        fdm["fcs/aileron-cmd-norm"] = float(command[0])
+        fdm["fcs/rudder-cmd-norm"] = float(command[1])
+        for _ in range(int(round(duration_s / self.dt))):
+            if self.hold is not None:
+                self._apply_hold()
+            fdm.run()
+            self.steps += 1
+            if on_substep is not None:
+                on_substep(self)
+        return math.isfinite(fdm["attitude/phi-rad"]) and math.isfinite(fdm["position/h-sl-meters"])
+
+    def _apply_hold(self) -> None:
+        fdm, hold, dt = self.fdm, self.hold, self.dt
+        altitude_error = self.condition.altitude_m - fdm["position/h-sl-meters"]
+        climb_rate = fdm["velocities/h-dot-fps"] * FEET
+        cos_bank = max(math.cos(fdm["attitude/phi-rad"]), 0.3)
+        self._altitude_integral += altitude_error * dt
+        nose_up = (
+            hold.k_altitude * altitude_error
+            + hold.k_integral * self._altitude_integral
+            - hold.k_climb * climb_rate
+            + hold.k_bank * (1.0 / cos_bank - 1.0)
+            - hold.k_pitch_rate * fdm["velocities/q-rad_sec"]
+        )
+        fdm["fcs/elevator-cmd-norm"] = min(max(self._elevator_trim - nose_up, -1.0), 1.0)
+        mach_error = self.condition.mach - fdm["velocities/mach"]
+        self._mach_integral += mach_error * dt
+        throttle = self.trim.throttle + hold.k_mach * mach_error + hold.k_mach_integral * self._mach_integral
+        fdm["fcs/throttle-cmd-norm"] = min(max(throttle, 0.0), 1.0)
+
+    def state(self) -> AircraftState:
+        """The full aircraft state now."""
+        fdm = self.fdm
+        return AircraftState(
+            time_s=self.time_s,
+            latitude_deg=fdm["position/lat-geod-deg"],
+            longitude_deg=fdm["position/long-gc-deg"],
+            altitude_m=fdm["position/h-sl-meters"],
+            roll_rad=fdm["attitude/phi-rad"],
+            pitch_rad=fdm["attitude/theta-rad"],
+            yaw_rad=fdm["attitude/psi-rad"],
+            roll_rate_rad_s=fdm["velocities/p-rad_sec"],
+            pitch_rate_rad_s=fdm["velocities/q-rad_sec"],
+            yaw_rate_rad_s=fdm["velocities/r-rad_sec"],
+            sideslip_rad=fdm["aero/beta-rad"],
+            alpha_rad=fdm["aero/alpha-rad"],
+            mach=fdm["velocities/mach"],
+            airspeed_m_s=fdm["velocities/vt-fps"] * FEET,
+            groundspeed_m_s=fdm["velocities/vg-fps"] * FEET,
+            climb_rate_m_s=fdm["velocities/h-dot-fps"] * FEET,
+            throttle=fdm["fcs/throttle-cmd-norm"],
+            velocity_north_m_s=fdm["velocities/v-north-fps"] * FEET,
+            velocity_east_m_s=fdm["velocities/v-east-fps"] * FEET,
+            velocity_down_m_s=fdm["velocities/v-down-fps"] * FEET,
+            aileron_rad=fdm["fcs/aileron-pos-rad"],
+            rudder_rad=fdm["fcs/rudder-pos-rad"],
+            elevator_rad=fdm["fcs/elevator-pos-rad"],
+        )

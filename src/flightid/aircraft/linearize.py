@@ -1,0 +1,66 @@
+"""Linearising the trimmed JSBSim aircraft and discretising the lateral model."""
+
+from __future__ import annotations
+
+import jsbsim
+import numpy as np
+import scipy.linalg
+
+from flightid.aircraft.jsbsim_model import AircraftSpec, quiet_stdout
+from flightid.errors import InputError
+
+#: The lateral-directional states, in the paper's order, and their JSBSim linearisation names.
+LATERAL_STATES = ("p", "r", "beta", "phi")
+LATERAL_STATE_UNITS = ("rad/s", "rad/s", "rad", "rad")
+LATERAL_INPUTS = ("aileron", "rudder")
+LATERAL_INPUT_UNITS = ("rad", "rad")
+_JSBSIM_STATE_NAMES = {"p": "P", "r": "R", "beta": "Beta", "phi": "Phi"}
+_JSBSIM_INPUT_NAMES = {"aileron": "DaCmd", "rudder": "DrCmd"}
+
+
+def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous lateral-directional model of the trimmed ``fdm``: ``dx/dt = Ac x + Bc u``.
+
+    ``jsbsim.FGLinearization`` differentiates the full nonlinear model about the current
+    state (body axes). The block for (p, r, beta, phi) and (aileron, rudder) is kept.
+    JSBSim's inputs are normalised commands; dividing their columns by the surface travel
+    turns them into surface deflections in radians (exact for the bare airframe, where the
+    surface follows the command; for the augmented airframe the column is the command scaled
+    to the travel, stability loops included).
+
+    Returns
+    -------
+    A_continuous : (4, 4) ndarray
+    B_continuous : (4, 2) ndarray
+    """
+    dt = fdm["simulation/dt"]
+    with quiet_stdout():
+        linearization = jsbsim.FGLinearization(fdm)
+    # FGLinearization leaves the time step at 0 (a frozen simulation): put it back.
+    fdm["simulation/dt"] = dt
+    x_names, u_names = list(linearization.x_names), list(linearization.u_names)
+    try:
+        states = [x_names.index(_JSBSIM_STATE_NAMES[s]) for s in LATERAL_STATES]
+        inputs = [u_names.index(_JSBSIM_INPUT_NAMES[i]) for i in LATERAL_INPUTS]
+    except ValueError as error:
+        raise InputError(f"JSBSim linearisation lacks a lateral state or input ({error}); got {x_names}, {u_names}")
+    travel = np.array([spec.aileron_limit_rad, spec.rudder_limit_rad])
+    A_continuous = np.array(linearization.system_matrix)[np.ix_(states, states)]
+    B_continuous = np.array(linearization.input_matrix)[np.ix_(states, inputs)] / travel
+    return A_continuous, B_continuous
+
+
+def discretize(A_continuous: np.ndarray, B_continuous: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation: ``A = exp(Ac dt)``, ``B = int_0^dt exp(Ac s) ds Bc``.
+
+    Both come from one matrix exponential of the block matrix ``[[Ac, Bc], [0, 0]] dt``, which
+    needs no inverse of ``Ac`` (singular here: the bank angle is a pure integral of the rates).
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise InputError(f"sample time dt = {dt} s; expected a number > 0")
+    n, m = np.shape(B_continuous)
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = A_continuous
+    block[:n, n:] = B_continuous
+    transition = scipy.linalg.expm(block * dt)
+    return transition[:n, :n], transition[:n, n:]

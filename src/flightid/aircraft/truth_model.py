@@ -1,0 +1,231 @@
+"""The FC2 truth model: the discrete lateral A, B that everything is measured against.
+
+File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 1``). Top-level keys:
+
+=================  ==========================================================================
+``A``, ``B``       discrete state and input matrices (lists of rows), zero-order hold at ``dt``
+``A_continuous``   continuous matrices ``dx/dt = Ac x + Bc u`` from JSBSim's linearisation
+``B_continuous``
+``dt``             sample time, s
+``states``         state names, in order: ``["p", "r", "beta", "phi"]``
+``inputs``         input names: ``["aileron", "rudder"]``
+``units``          ``{"states": [...], "inputs": [...]}``: rad/s, rad; surface deflection in rad
+``condition``      the flight condition (mach, altitude_m, heading_deg, latitude_deg, ...)
+``trim``           the trim point (mach, altitude_m, alpha_rad, throttle, ...)
+``aircraft``       JSBSim model name, ``airframe`` its variant (bare / augmented)
+``jsbsim_version`` the JSBSim that produced it
+=================  ==========================================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from flightid.aircraft.condition import FC2, FlightCondition
+from flightid.aircraft.linearize import (
+    LATERAL_INPUT_UNITS,
+    LATERAL_INPUTS,
+    LATERAL_STATE_UNITS,
+    LATERAL_STATES,
+    discretize,
+    linearize_lateral,
+)
+from flightid.aircraft.modes import Mode, lateral_modes
+from flightid.aircraft.trim import TrimPoint
+from flightid.errors import InputError
+
+FORMAT_NAME = "flightid-truth-model"
+FORMAT_VERSION = 1
+DEFAULT_DT_S = 0.2
+
+
+@dataclass(frozen=True)
+class TruthModel:
+    """A linear lateral model with everything needed to interpret it.
+
+    Attributes
+    ----------
+    A, B : ndarray
+        Discrete ``x(k+1) = A x(k) + B u(k)`` (paper eq. 1) at sample time ``dt``.
+    A_continuous, B_continuous : ndarray
+        The continuous model they were discretised from.
+    dt : float
+        Sample time, s.
+    state_names, input_names, state_units, input_units : tuple of str
+    condition : FlightCondition
+    trim : TrimPoint
+    aircraft, airframe, jsbsim_version : str
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    A_continuous: np.ndarray
+    B_continuous: np.ndarray
+    dt: float
+    condition: FlightCondition
+    trim: TrimPoint
+    aircraft: str = "f16"
+    airframe: str = "bare"
+    jsbsim_version: str = ""
+    state_names: tuple[str, ...] = LATERAL_STATES
+    input_names: tuple[str, ...] = LATERAL_INPUTS
+    state_units: tuple[str, ...] = LATERAL_STATE_UNITS
+    input_units: tuple[str, ...] = LATERAL_INPUT_UNITS
+
+    @property
+    def theta(self) -> np.ndarray:
+        """``[A B]``, the paper's parameter matrix (n x (n+m))."""
+        return np.hstack([self.A, self.B])
+
+    def modes(self) -> tuple[Mode, Mode, Mode]:
+        """Roll subsidence, spiral and Dutch roll of the continuous model."""
+        return lateral_modes(self.A_continuous)
+
+    def to_statespace(self, continuous: bool = False):
+        """The model as a ``control.StateSpace`` (discrete with ``dt`` unless ``continuous``)."""
+        import control
+
+        if continuous:
+            return control.ss(self.A_continuous, self.B_continuous, np.eye(4), np.zeros((4, 2)),
+                              states=list(self.state_names), inputs=list(self.input_names))
+        return control.ss(self.A, self.B, np.eye(4), np.zeros((4, 2)), self.dt,
+                          states=list(self.state_names), inputs=list(self.input_names))
+
+    def with_dt(self, dt: float) -> "TruthModel":
+        """The same continuous model discretised at another sample time."""
+        A, B = discretize(self.A_continuous, self.B_continuous, dt)
+        return replace(self, A=A, B=B, dt=float(dt))
+
+    # --- file format -------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "A_continuous": self.A_continuous.tolist(),
+            "B_continuous": self.B_continuous.tolist(),
+            "dt": self.dt,
+            "states": list(self.state_names),
+            "inputs": list(self.input_names),
+            "units": {"states": list(self.state_units), "inputs": list(self.input_units)},
+            "condition": self.condition.to_dict(),
+            "trim": self.trim.to_dict(),
+            "aircraft": self.aircraft,
+            "airframe": self.airframe,
+            "jsbsim_version": self.jsbsim_version,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model as JSON (atomically: a temporary file renamed into place)."""
+        path = Path(path)
+        temporary = path.with_name(path.name + ".tmp")
+        temporary.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        temporary.replace(path)
+        return path
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "truth model") -> "TruthModel":
+        def need(key):
+            if key not in data:
+                raise InputError(f"{source}: missing key {key!r}")
+            return data[key]
+
+        if data.get("format") != FORMAT_NAME:
+            raise InputError(f"{source}: key 'format' is {data.get('format')!r}; expected {FORMAT_NAME!r}")
+        if data.get("version") != FORMAT_VERSION:
+            raise InputError(f"{source}: key 'version' is {data.get('version')!r}; this flightid reads version {FORMAT_VERSION}")
+        states, inputs = list(need("states")), list(need("inputs"))
+        n, m = len(states), len(inputs)
+
+        def matrix(key, shape):
+            raw = need(key)
+            try:
+                value = np.array(raw, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{source}: key {key!r} is not a matrix of numbers") from None
+            if value.shape != shape:
+                raise InputError(f"{source}: key {key!r} has shape {value.shape}; expected {shape}")
+            if not np.all(np.isfinite(value)):
+                raise InputError(f"{source}: key {key!r} has non-finite entries")
+            return value
+
+        dt = need("dt")
+        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+            raise InputError(f"{source}: key 'dt' is {dt!r}; expected a number > 0 (seconds)")
+        units = need("units")
+        try:
+            condition = FlightCondition.from_dict(need("condition"))
+            trim = TrimPoint.from_dict(need("trim"))
+        except TypeError as error:
+            raise InputError(f"{source}: key 'condition' or 'trim' has unexpected fields ({error})") from None
+        return cls(
+            A=matrix("A", (n, n)),
+            B=matrix("B", (n, m)),
+            A_continuous=matrix("A_continuous", (n, n)),
+            B_continuous=matrix("B_continuous", (n, m)),
+            dt=float(dt),
+            condition=condition,
+            trim=trim,
+            aircraft=str(need("aircraft")),
+            airframe=str(need("airframe")),
+            jsbsim_version=str(data.get("jsbsim_version", "")),
+            state_names=tuple(states),
+            input_names=tuple(inputs),
+            state_units=tuple(units.get("states", ())),
+            input_units=tuple(units.get("inputs", ())),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> "TruthModel":
+        """Read a model written by :meth:`save` (or ``flightid linearize --json``)."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as error:
+            raise InputError(f"{path}: cannot read truth model ({error.strerror})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise InputError(f"{path}: line {error.lineno}, column {error.colno}: not valid JSON ({error.msg})") from None
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: expected a JSON object at the top level")
+        return cls.from_dict(data, source=str(path))
+
+
+def build_truth_model(
+    condition: FlightCondition = FC2,
+    aircraft: str = "f16",
+    airframe: str = "bare",
+    dt: float = DEFAULT_DT_S,
+) -> TruthModel:
+    """Trim the JSBSim aircraft at ``condition``, linearise, keep the lateral block, discretise.
+
+    Examples
+    --------
+    >>> from flightid.aircraft import build_truth_model
+    >>> truth = build_truth_model()           # FC2: Mach 0.9 at 3000 m, bare F-16, T = 0.2 s
+    >>> truth.A.shape, truth.B.shape
+    ((4, 4), (4, 2))
+    """
+    import jsbsim
+
+    from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+    from flightid.aircraft.trim import trim as trim_aircraft
+
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise InputError(f"sample time dt = {dt!r} s; expected a number > 0")
+    fdm = load_aircraft(aircraft, airframe)
+    point = trim_aircraft(fdm, condition)
+    A_continuous, B_continuous = linearize_lateral(fdm, aircraft_spec(aircraft))
+    A, B = discretize(A_continuous, B_continuous, dt)
+    return TruthModel(
+        A=A, B=B, A_continuous=A_continuous, B_continuous=B_continuous, dt=float(dt),
+        condition=condition, trim=point, aircraft=aircraft, airframe=airframe,
+        jsbsim_version=jsbsim.__version__,
+    )

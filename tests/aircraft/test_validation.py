@@ -1,0 +1,41 @@
+"""The linear truth model agrees with nonlinear JSBSim for small inputs and drifts for large."""
+
+import numpy as np
+import pytest
+
+from flightid.aircraft import build_truth_model
+from flightid.aircraft.flight import JSBSimFlight
+from flightid.aircraft.validation import doublet, validate_truth_model
+
+pytestmark = pytest.mark.jsbsim
+
+
+def test_doublet_shape():
+    u = doublet(amplitude_rad=1.0, dt=0.2, duration_s=4.0, start_s=1.0, half_width_s=1.0)
+    np.testing.assert_array_equal(u, [0] * 5 + [1] * 5 + [-1] * 5 + [0] * 5)
+
+
+def test_small_doublets_agree_and_large_ones_drift():
+    cases = validate_truth_model(build_truth_model(), amplitudes_deg=(1.0, 15.0), duration_s=8.0)
+    by_key = {(c.surface, c.amplitude_deg): c for c in cases}
+    for surface in ("aileron", "rudder"):
+        small, large = by_key[(surface, 1.0)], by_key[(surface, 15.0)]
+        assert np.all(small.nrmse < 0.1), (surface, small.nrmse)
+        assert np.max(large.nrmse) > 2 * np.max(small.nrmse)
+
+
+def test_held_rudder_stays_deflected_on_the_bare_airframe():
+    # The shipped yaw loop washes a held rudder out; the bare airframe must not.
+    flight = JSBSimFlight(hold=None)
+    flight.step(surfaces_rad=np.array([0.0, np.radians(2.0)]), duration_s=1.0)
+    assert flight.state().rudder_rad == pytest.approx(np.radians(2.0), rel=1e-9)
+
+
+def test_longitudinal_hold_keeps_altitude_and_mach_in_bank():
+    flight = JSBSimFlight()
+    for k in range(300):  # 60 s of a 5 deg aileron square wave with a weak bank feedback
+        square = np.radians(5.0) * np.sign(np.cos(2 * np.pi * 0.4 * k * 0.2))
+        flight.step(surfaces_rad=np.array([square - 0.12 * flight.lateral_state()[3], 0.0]), duration_s=0.2)
+        state = flight.state()
+        assert abs(state.altitude_m - 3000.0) < 15.0
+        assert abs(state.mach - 0.9) < 0.02
