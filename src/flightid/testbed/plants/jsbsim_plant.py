@@ -1,0 +1,48 @@
+"""The nonlinear JSBSim aircraft as a plant."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from flightid.aircraft.flight import AircraftState, JSBSimFlight
+from flightid.aircraft.truth_model import TruthModel
+from flightid.testbed.plants.base import Plant
+
+#: Leaving these bounds ends the run (the lateral model means nothing there any more).
+MAX_BANK_RAD = math.radians(80.0)
+MAX_ALTITUDE_ERROR_M = 500.0
+
+
+class JSBSimPlant(Plant):
+    """The F-16 at its own 120 Hz inside each sample, surfaces held, longitudinal trim held.
+
+    Lateral states are returned as perturbations from trim; the full state is kept for records
+    and telemetry. Fuel is frozen at trim so the trim point holds for the run.
+    """
+
+    def __init__(self, *, truth: TruthModel) -> None:
+        self.truth = truth
+        self.dt = truth.dt
+        self.flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe)
+
+    def lateral_state(self) -> np.ndarray:
+        return self.flight.lateral_state()
+
+    def step(self, *, surfaces_rad, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
+        callback = None if on_substep is None else (lambda flight: on_substep(flight.state()))
+        finite = self.flight.step(surfaces_rad=surfaces_rad, duration_s=self.dt, on_substep=callback)
+        x = self.flight.lateral_state()
+        fdm = self.flight.fdm
+        if not finite or not np.all(np.isfinite(x)):
+            self.end_reason = f"non-finite JSBSim state at t = {self.flight.time_s:.1f} s"
+        elif abs(fdm["attitude/phi-rad"]) > MAX_BANK_RAD:
+            self.end_reason = f"left the envelope: bank {math.degrees(fdm['attitude/phi-rad']):.0f} deg at t = {self.flight.time_s:.1f} s"
+        elif abs(fdm["position/h-sl-meters"] - self.truth.condition.altitude_m) > MAX_ALTITUDE_ERROR_M:
+            self.end_reason = f"left the envelope: altitude {fdm['position/h-sl-meters']:.0f} m at t = {self.flight.time_s:.1f} s"
+        return x
+
+    def state(self) -> AircraftState:
+        return self.flight.state()
