@@ -1,0 +1,120 @@
+"""Discrete linear-quadratic regulator gain (the feedback u2 of SPEC section 8)."""
+
+import control
+import numpy as np
+
+from flightid.control._arrays import as_array
+from flightid.control.errors import ControlError
+from flightid.errors import InputError
+
+# Relative tolerance of the PBH rank test.
+STABILISABILITY_TOLERANCE = 1e-9
+# Relative tolerance of the symmetry and definiteness checks on the weights.
+WEIGHT_TOLERANCE = 1e-9
+
+
+def spectral_radius(matrix):
+    """Largest eigenvalue modulus of a square matrix."""
+    return float(np.max(np.abs(np.linalg.eigvals(matrix))))
+
+
+def unstabilisable_modes(A, B, *, tolerance=STABILISABILITY_TOLERANCE):
+    """Eigenvalues of ``A`` on or outside the unit circle that ``B`` cannot move.
+
+    PBH test: an eigenvalue ``z`` with ``|z| >= 1`` is uncontrollable when ``[A - z I, B]`` loses
+    rank, judged by its smallest singular value against ``tolerance * max(1, ||[A B]||)``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    tolerance : float
+        Relative rank tolerance.
+
+    Returns
+    -------
+    list of complex
+        Empty when (A, B) is stabilisable.
+    """
+    n = A.shape[0]
+    scale = max(1.0, float(np.linalg.norm(np.hstack([A, B]), 2)))
+    found = []
+    for z in np.linalg.eigvals(A):
+        if abs(z) < 1.0 - tolerance:
+            continue
+        pencil = np.hstack([A - z * np.eye(n), B])
+        if np.linalg.svd(pencil, compute_uv=False)[-1] <= tolerance * scale:
+            found.append(complex(z))
+    return found
+
+
+def lqr_gain(A, B, *, Q, R):
+    """Discrete LQR gain ``K`` minimising ``sum x^T Q x + u^T R u`` with ``u = -K x``.
+
+    This is the feedback gain of the Alag–Kaufman law (paper section 8.1, SPEC section 8):
+    ``u2 = K (x_m - x_p)`` makes the following error obey ``e(k+1) = (A - B K) e(k)``. The
+    Riccati equation is solved by :func:`control.dlqr`.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Discrete state matrix.
+    B : array_like, shape (n, m)
+        Discrete input matrix.
+    Q : array_like, shape (n, n)
+        State weight, symmetric positive semi-definite.
+    R : array_like, shape (m, m)
+        Input weight, symmetric positive definite.
+
+    Returns
+    -------
+    K : ndarray, shape (m, n)
+        Gain with ``A - B K`` stable (spectral radius below one).
+
+    Raises
+    ------
+    InputError
+        Shapes inconsistent, non-finite entries, or weights not symmetric / definite.
+    ControlError
+        (A, B) is not stabilisable, the Riccati equation has no stabilising solution, or the
+        result does not stabilise ``A - B K``.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0] if A.ndim == 2 else "n"
+    A = as_array(A, name="A", shape=(n, n))
+    B = as_array(B, name="B", shape=(n, "m"))
+    m = B.shape[1]
+    Q = as_array(Q, name="Q", shape=(n, n))
+    R = as_array(R, name="R", shape=(m, m))
+    check_weight(Q, name="Q", definite=False)
+    check_weight(R, name="R", definite=True)
+
+    stuck = unstabilisable_modes(A, B)
+    if stuck:
+        modes = ", ".join(f"{z:.4g}" for z in stuck)
+        raise ControlError(f"(A, B) is not stabilisable: B cannot move the eigenvalue(s) {modes}.")
+    try:
+        K, _, _ = control.dlqr(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ControlError(f"discrete Riccati equation failed: {exc}") from None
+    K = np.asarray(K, dtype=float)
+    if not np.all(np.isfinite(K)):
+        raise ControlError("discrete Riccati equation gave a non-finite gain.")
+    radius = spectral_radius(A - B @ K)
+    if radius >= 1.0:
+        raise ControlError(f"LQR gain does not stabilise: spectral radius of A - B K is {radius:.6g}.")
+    return K
+
+
+def check_weight(W, *, name, definite):
+    """Raise :class:`InputError` unless ``W`` is symmetric and positive (semi-)definite."""
+    scale = max(1.0, float(np.max(np.abs(W))))
+    if np.max(np.abs(W - W.T)) > WEIGHT_TOLERANCE * scale:
+        raise InputError(f"`{name}` is not symmetric.")
+    smallest = float(np.min(np.linalg.eigvalsh((W + W.T) / 2)))
+    if definite and smallest <= 0.0:
+        raise InputError(f"`{name}` is not positive definite (smallest eigenvalue {smallest:.3g}).")
+    if not definite and smallest < -WEIGHT_TOLERANCE * scale:
+        raise InputError(
+            f"`{name}` is not positive semi-definite (smallest eigenvalue {smallest:.3g})."
+        )

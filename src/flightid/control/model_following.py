@@ -1,0 +1,272 @@
+"""The Alag–Kaufman adaptive model-following law (paper section 8.1, SPEC section 8).
+
+Plant ``x_p(k+1) = A_p x_p + B_p u_p``, reference ``x_m(k+1) = A_m x_m + B_m u_m``:
+
+    u_p = u_1 + u_2
+    u_1 = (B_p^T B_p)^-1 B_p^T (A_m - A_p) x_m + (B_p^T B_p)^-1 B_p^T B_m u_m
+    u_2 = K (x_m - x_p),   A_p - B_p K stable (discrete LQR)
+
+With ``e = x_m - x_p`` and the model in the range of ``B_p`` the error obeys
+``e(k+1) = (A_p - B_p K) e(k)``. The paper prints ``u_2 = -K (x_m - x_p)``; that sign is an OCR
+slip (SPEC section 8): only ``+K`` gives these error dynamics.
+
+``A_p``, ``B_p`` are the identifier's latest ``Ah``, ``Bh``; :meth:`ModelFollowingController.adapt`
+recomputes the gains from them and keeps the last good gains when it cannot trust new ones.
+"""
+
+import dataclasses
+
+import numpy as np
+import scipy.linalg
+
+from flightid.control._arrays import as_array, frozen
+from flightid.control.errors import ControlError
+from flightid.control.lqr import check_weight, lqr_gain, spectral_radius
+from flightid.control.reference import ReferenceModel
+from flightid.errors import InputError
+
+# F-16 surface limits: aileron +-21.5 deg, rudder +-30 deg.
+F16_INPUT_LIMITS_RAD = (float(np.deg2rad(21.5)), float(np.deg2rad(30.0)))
+
+# Bryson's rule, Q = diag(1 / e_max^2), for the lateral state (p, r, beta, phi): the largest
+# following errors taken as acceptable are 10 deg/s, 5 deg/s, 2 deg, 10 deg.
+DEFAULT_ERROR_SCALE_RAD = tuple(float(v) for v in np.deg2rad([10.0, 5.0, 2.0, 10.0]))
+DEFAULT_STATE_WEIGHT = np.diag(1.0 / np.square(DEFAULT_ERROR_SCALE_RAD))
+# Bryson's rule, R = diag(1 / u_max^2), u_max the F-16 surface limits.
+DEFAULT_INPUT_WEIGHT = np.diag(1.0 / np.square(F16_INPUT_LIMITS_RAD))
+DEFAULT_STATE_WEIGHT.setflags(write=False)
+DEFAULT_INPUT_WEIGHT.setflags(write=False)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ControllerGains:
+    """Gains of the model-following law designed from one estimate (a value).
+
+    Attributes
+    ----------
+    feedforward_state : ndarray, shape (m, n)
+        ``F_x = (B_p^T B_p)^-1 B_p^T (A_m - A_p)``.
+    feedforward_input : ndarray, shape (m, m)
+        ``F_u = (B_p^T B_p)^-1 B_p^T B_m``.
+    feedback : ndarray, shape (m, n)
+        LQR gain ``K`` with ``A_p - B_p K`` stable.
+    A_p : ndarray, shape (n, n)
+        The plant estimate the gains were designed from.
+    B_p : ndarray, shape (n, m)
+        The plant estimate the gains were designed from.
+    closed_loop_spectral_radius : float
+        Spectral radius of ``A_p - B_p K`` (below one).
+    kept_previous : bool
+        True when the latest estimate was refused and these are the earlier gains.
+    reason : str or None
+        Why the latest estimate was refused (None when it was used).
+    """
+
+    feedforward_state: np.ndarray
+    feedforward_input: np.ndarray
+    feedback: np.ndarray
+    A_p: np.ndarray
+    B_p: np.ndarray
+    closed_loop_spectral_radius: float
+    kept_previous: bool = False
+    reason: str | None = None
+
+    def __post_init__(self):
+        for field in ("feedforward_state", "feedforward_input", "feedback", "A_p", "B_p"):
+            object.__setattr__(self, field, frozen(getattr(self, field)))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ControlCommand:
+    """One control command ``u_p = u_1 + u_2``, clipped to the surface limits.
+
+    Attributes
+    ----------
+    u : ndarray, shape (m,)
+        The command sent to the surfaces [rad], clipped.
+    u_unsaturated : ndarray, shape (m,)
+        ``u_1 + u_2`` before clipping.
+    saturated : ndarray of bool, shape (m,)
+        Which inputs were clipped.
+    u_feedforward : ndarray, shape (m,)
+        ``u_1 = F_x x_m + F_u u_m``.
+    u_feedback : ndarray, shape (m,)
+        ``u_2 = K (x_m - x_p)``.
+    """
+
+    u: np.ndarray
+    u_unsaturated: np.ndarray
+    saturated: np.ndarray
+    u_feedforward: np.ndarray
+    u_feedback: np.ndarray
+
+    def __post_init__(self):
+        for field in ("u", "u_unsaturated", "u_feedforward", "u_feedback"):
+            object.__setattr__(self, field, frozen(getattr(self, field)))
+        object.__setattr__(self, "saturated", frozen(self.saturated, dtype=bool))
+
+
+class ModelFollowingController:
+    """Alag–Kaufman adaptive model-following controller (paper section 8.1, SPEC section 8).
+
+    Parameters
+    ----------
+    reference : ReferenceModel
+        The model to follow.
+    state_weight : array_like, shape (n, n), optional
+        LQR weight Q on the following error ``e = x_m - x_p``. Default (4-state lateral model
+        only): Bryson's rule ``diag(1/e_max^2)`` with ``e_max`` = 10 deg/s, 5 deg/s, 2 deg, 10 deg
+        on (p, r, beta, phi), i.e. about diag(32.8, 131, 821, 32.8).
+    input_weight : array_like, shape (m, m), optional
+        LQR weight R on ``u_2``. Default (2 inputs only): Bryson's rule ``diag(1/u_max^2)``
+        with the F-16 surface limits, about diag(7.10, 3.65).
+    input_limits_rad : sequence of float, shape (m,), or None
+        Symmetric surface limits [rad]; the command is clipped to ``+-limit``. Default the F-16's
+        aileron 21.5 deg and rudder 30 deg. None: no limits.
+    condition_limit : float
+        Largest 2-norm condition number of ``B_hat^T B_hat`` accepted (default 1e8).
+    """
+
+    def __init__(
+        self,
+        *,
+        reference,
+        state_weight=None,
+        input_weight=None,
+        input_limits_rad=F16_INPUT_LIMITS_RAD,
+        condition_limit=1e8,
+    ):
+        if not isinstance(reference, ReferenceModel):
+            raise InputError(f"`reference` is a {type(reference).__name__}. Expected a ReferenceModel.")
+        n, m = reference.n_states, reference.n_inputs
+        if state_weight is None:
+            if n != DEFAULT_STATE_WEIGHT.shape[0]:
+                raise InputError(f"no default `state_weight` for {n} states: give one, shape ({n}, {n}).")
+            state_weight = DEFAULT_STATE_WEIGHT
+        if input_weight is None:
+            if m != DEFAULT_INPUT_WEIGHT.shape[0]:
+                raise InputError(f"no default `input_weight` for {m} inputs: give one, shape ({m}, {m}).")
+            input_weight = DEFAULT_INPUT_WEIGHT
+        self.reference = reference
+        self.state_weight = frozen(as_array(state_weight, name="state_weight", shape=(n, n)))
+        self.input_weight = frozen(as_array(input_weight, name="input_weight", shape=(m, m)))
+        check_weight(self.state_weight, name="state_weight", definite=False)
+        check_weight(self.input_weight, name="input_weight", definite=True)
+        if input_limits_rad is None:
+            self.input_limits_rad = None
+        else:
+            limits = as_array(input_limits_rad, name="input_limits_rad", shape=(m,))
+            if np.any(limits <= 0):
+                raise InputError(f"`input_limits_rad` {limits.tolist()} has entries <= 0. Expected > 0.")
+            self.input_limits_rad = frozen(limits)
+        if not (np.isfinite(condition_limit) and condition_limit >= 1.0):
+            raise InputError(f"`condition_limit` is {condition_limit!r}. Expected a finite number >= 1.")
+        self.condition_limit = float(condition_limit)
+
+    def adapt(self, *, A_hat, B_hat, previous=None):
+        """Gains of the law for the latest plant estimate, or the last good ones.
+
+        ``F_x``, ``F_u`` solve ``B_p [F_x F_u] = [A_m - A_p, B_m]`` in the least-squares sense
+        (:func:`scipy.linalg.lstsq` on ``B_p``, the same solution as the normal equations of
+        SPEC section 8 without squaring the conditioning); ``K`` is :func:`lqr_gain`.
+
+        The estimate is refused when it has non-finite entries, when
+        ``cond(B_hat^T B_hat) > condition_limit``, or when the LQR design fails ((A_hat, B_hat)
+        not stabilisable, the Riccati equation unsolved, ``A_hat - B_hat K`` not stable). Then
+        ``previous`` is returned with ``kept_previous=True`` and ``reason`` set.
+
+        Parameters
+        ----------
+        A_hat : array_like, shape (n, n)
+            Identified discrete state matrix.
+        B_hat : array_like, shape (n, m)
+            Identified discrete input matrix.
+        previous : ControllerGains or None
+            The gains in use, kept if the new estimate is refused.
+
+        Returns
+        -------
+        ControllerGains
+
+        Raises
+        ------
+        InputError
+            Shapes inconsistent with the reference model, or ``previous`` not ControllerGains.
+        ControlError
+            The estimate is refused and there is no ``previous``.
+        """
+        n, m = self.reference.n_states, self.reference.n_inputs
+        A_p = as_array(A_hat, name="A_hat", shape=(n, n), finite=False)
+        B_p = as_array(B_hat, name="B_hat", shape=(n, m), finite=False)
+        if previous is not None and not isinstance(previous, ControllerGains):
+            raise InputError(f"`previous` is a {type(previous).__name__}. Expected ControllerGains or None.")
+        try:
+            gains = self._design(A_p, B_p)
+        except ControlError as exc:
+            if previous is None:
+                raise
+            return dataclasses.replace(previous, kept_previous=True, reason=str(exc))
+        return gains
+
+    def _design(self, A_p, B_p):
+        if not (np.all(np.isfinite(A_p)) and np.all(np.isfinite(B_p))):
+            raise ControlError("plant estimate has non-finite entries.")
+        condition = float(np.linalg.cond(B_p.T @ B_p))
+        if not condition <= self.condition_limit:
+            raise ControlError(
+                f"B_hat^T B_hat is ill-conditioned: condition number {condition:.3g} > "
+                f"limit {self.condition_limit:.3g}."
+            )
+        A_m, B_m = self.reference.A, self.reference.B
+        m = B_p.shape[1]
+        solution, _, rank, _ = scipy.linalg.lstsq(B_p, np.hstack([A_m - A_p, B_m]))
+        if rank < m:
+            raise ControlError(f"B_hat has rank {rank} < {m}: the feedforward is not unique.")
+        K = lqr_gain(A_p, B_p, Q=self.state_weight, R=self.input_weight)
+        return ControllerGains(
+            feedforward_state=solution[:, : A_p.shape[0]],
+            feedforward_input=solution[:, A_p.shape[0] :],
+            feedback=K,
+            A_p=A_p,
+            B_p=B_p,
+            closed_loop_spectral_radius=spectral_radius(A_p - B_p @ K),
+        )
+
+    def command(self, gains, *, x_plant, x_model, u_model):
+        """Control ``u_p = F_x x_m + F_u u_m + K (x_m - x_p)``, clipped to the limits.
+
+        Parameters
+        ----------
+        gains : ControllerGains
+            From :meth:`adapt`.
+        x_plant : array_like, shape (n,)
+            Plant state estimate (the filter of SPEC eq. (24)).
+        x_model : array_like, shape (n,)
+            Reference-model state.
+        u_model : array_like, shape (m,)
+            Pilot (reference-model) input.
+
+        Returns
+        -------
+        ControlCommand
+        """
+        if not isinstance(gains, ControllerGains):
+            raise InputError(f"`gains` is a {type(gains).__name__}. Expected ControllerGains.")
+        n, m = self.reference.n_states, self.reference.n_inputs
+        x_p = as_array(x_plant, name="x_plant", shape=(n,))
+        x_m = as_array(x_model, name="x_model", shape=(n,))
+        u_m = as_array(u_model, name="u_model", shape=(m,))
+        u_1 = gains.feedforward_state @ x_m + gains.feedforward_input @ u_m
+        u_2 = gains.feedback @ (x_m - x_p)
+        u = u_1 + u_2
+        if self.input_limits_rad is None:
+            clipped = u
+        else:
+            clipped = np.clip(u, -self.input_limits_rad, self.input_limits_rad)
+        return ControlCommand(
+            u=clipped,
+            u_unsaturated=u,
+            saturated=clipped != u,
+            u_feedforward=u_1,
+            u_feedback=u_2,
+        )

@@ -1,0 +1,419 @@
+"""The reference model the aircraft is made to follow (SPEC section 8, paper section 8.1).
+
+The paper does not give its reference model. Here it is the nominal plant with its three
+lateral-directional modes moved, by state feedback through the plant's own surfaces, to
+handling-qualities targets (MIL-F-8785C level 1, category A, class IV). Building it from the
+plant's inputs makes it reachable: ``A_m - A_d`` lies in the range of ``B_d`` and ``B_m = B_d``,
+so the feedforward ``u1`` of the Alag–Kaufman law follows it exactly on the nominal plant and
+the feedback ``u2`` only has to correct estimation error and disturbances.
+
+State order x = (p, r, beta, phi) [rad/s, rad/s, rad, rad]; inputs are surface deflections [rad].
+"""
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from flightid.control._arrays import as_array, frozen
+from flightid.control.errors import ControlError
+from flightid.errors import InputError
+
+STATE_NAMES = ("p", "r", "beta", "phi")
+BANK = 3  # index of phi in the state
+
+# MIL-F-8785C level-1 limits for category A flight phases, class IV (fighter), as SPEC section 8
+# restates them.
+LEVEL1_ROLL_TIME_CONSTANT_MAX_S = 1.0  # MIL-F-8785C 3.3.1.2, roll mode
+LEVEL1_DUTCH_ROLL_DAMPING_MIN = 0.4  # MIL-F-8785C 3.3.1.1, Dutch roll
+LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S = 1.0  # MIL-F-8785C 3.3.1.1, Dutch roll
+LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S = 12.0  # MIL-F-8785C 3.3.1.3: stable, or doubles in >= 12 s
+
+FEEDBACK_KINDS = ("sampled", "continuous")
+
+# A row of B_continuous counts as zero below this fraction of max |B_continuous|.
+KINEMATIC_ROW_TOLERANCE = 1e-6
+# An eigenvalue counts as real when |Im| is below this fraction of max(1, |lambda|).
+REAL_EIGENVALUE_TOLERANCE = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class HandlingQualities:
+    """Targets for the reference model's lateral-directional modes.
+
+    The defaults sit inside MIL-F-8785C level 1 for category A flight phases of a class IV
+    aircraft (SPEC section 8):
+
+    - ``roll_time_constant_s`` = 0.4 s: roll-mode time constant, level 1 needs <= 1.0 s
+      (MIL-F-8785C 3.3.1.2). 0.4 s is a crisp fighter roll response.
+    - ``dutch_roll_damping`` = 0.6: level 1 needs >= 0.4 (3.3.1.1).
+    - ``dutch_roll_frequency_rad_s`` = None keeps the plant's own Dutch-roll natural frequency
+      (an F-16 near Mach 0.9 has about 4-5 rad/s); level 1 needs >= 1.0 rad/s (3.3.1.1). Keeping
+      it asks the rudder only for damping, not for stiffness.
+    - ``spiral_time_constant_s`` = 5.0 s: a stable spiral; level 1 allows a stable spiral or a
+      divergence doubling in no less than 12 s (3.3.1.3). A stable spiral of a few seconds keeps
+      the model's bank from drifting under the pilot's square wave (SPEC section 10).
+
+    Parameters
+    ----------
+    roll_time_constant_s : float
+        Target roll-subsidence time constant, > 0 and below ``spiral_time_constant_s``.
+    dutch_roll_damping : float
+        Target Dutch-roll damping ratio, in (0, 1) so the mode stays an oscillation.
+    dutch_roll_frequency_rad_s : float or None
+        Target Dutch-roll natural frequency, > 0; None keeps the plant's.
+    spiral_time_constant_s : float
+        Target spiral time constant (stable), > 0.
+    """
+
+    roll_time_constant_s: float = 0.4
+    dutch_roll_damping: float = 0.6
+    dutch_roll_frequency_rad_s: float | None = None
+    spiral_time_constant_s: float = 5.0
+
+    def __post_init__(self):
+        for name in ("roll_time_constant_s", "spiral_time_constant_s"):
+            _require_positive(getattr(self, name), name=name)
+        if self.dutch_roll_frequency_rad_s is not None:
+            _require_positive(self.dutch_roll_frequency_rad_s, name="dutch_roll_frequency_rad_s")
+        zeta = self.dutch_roll_damping
+        if not (isinstance(zeta, numbers.Real) and 0.0 < zeta < 1.0):
+            raise InputError(f"`dutch_roll_damping` is {zeta!r}. Expected a number in (0, 1).")
+        if self.roll_time_constant_s >= self.spiral_time_constant_s:
+            raise InputError(
+                f"`roll_time_constant_s` {self.roll_time_constant_s} is not below "
+                f"`spiral_time_constant_s` {self.spiral_time_constant_s}: the roll mode is the fast one."
+            )
+
+    def poles(self, *, dutch_roll_frequency_rad_s):
+        """Continuous target poles (roll, spiral, Dutch roll +, Dutch roll -) [1/s]."""
+        w = dutch_roll_frequency_rad_s
+        zeta = self.dutch_roll_damping
+        dutch_roll = complex(-zeta * w, w * math.sqrt(1.0 - zeta**2))
+        return np.array(
+            [
+                -1.0 / self.roll_time_constant_s,
+                -1.0 / self.spiral_time_constant_s,
+                dutch_roll,
+                dutch_roll.conjugate(),
+            ]
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Mode:
+    """One lateral-directional mode of a discrete model, in continuous-time terms.
+
+    Attributes
+    ----------
+    name : str
+        ``"roll"`` (roll subsidence), ``"spiral"`` or ``"dutch_roll"``.
+    eigenvalue : complex
+        Continuous-equivalent eigenvalue ``log(z) / dt`` [1/s] (upper one of the Dutch-roll pair).
+    eigenvalue_discrete : complex
+        The eigenvalue ``z`` of the discrete state matrix.
+    time_constant_s : float or None
+        ``-1 / Re(eigenvalue)`` for the real modes (negative: divergent); None for Dutch roll.
+    frequency_rad_s : float or None
+        Dutch-roll natural frequency ``|eigenvalue|``; None for the real modes.
+    damping : float or None
+        Dutch-roll damping ratio ``-Re / |eigenvalue|``; None for the real modes.
+    level1_target : str
+        The MIL-F-8785C level-1 category-A requirement checked.
+    meets_level1 : bool
+        Whether the mode meets it.
+    """
+
+    name: str
+    eigenvalue: complex
+    eigenvalue_discrete: complex
+    time_constant_s: float | None
+    frequency_rad_s: float | None
+    damping: float | None
+    level1_target: str
+    meets_level1: bool
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ReferenceModel:
+    """Discrete reference model ``x_m(k+1) = A x_m(k) + B u_m(k)`` (SPEC section 8).
+
+    Build it with :meth:`from_plant`; direct construction takes any ``A``, ``B``, ``dt``.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        Sampling period [s].
+    handling_qualities : HandlingQualities or None
+        The targets the model was designed to (None when built directly).
+    state_feedback : ndarray, shape (m, n), or None
+        The design gain F moving the nominal plant's modes (``u = -F x``).
+    feedback : str or None
+        ``"sampled"`` or ``"continuous"``: how F was designed (see :meth:`from_plant`).
+    nominal_A, nominal_B : ndarray or None
+        The ZOH-discretised nominal plant the model was built from.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    dt: float
+    handling_qualities: HandlingQualities | None = None
+    state_feedback: np.ndarray | None = None
+    feedback: str | None = None
+    nominal_A: np.ndarray | None = None
+    nominal_B: np.ndarray | None = None
+
+    def __post_init__(self):
+        A = np.asarray(self.A, dtype=float)
+        n = A.shape[0] if A.ndim == 2 else "n"
+        A = as_array(A, name="A", shape=(n, n))
+        B = as_array(self.B, name="B", shape=(n, "m"))
+        _require_positive(self.dt, name="dt")
+        object.__setattr__(self, "A", frozen(A))
+        object.__setattr__(self, "B", frozen(B))
+        object.__setattr__(self, "dt", float(self.dt))
+        for name in ("state_feedback", "nominal_A", "nominal_B"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, frozen(value))
+
+    @property
+    def n_states(self):
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self):
+        return self.B.shape[1]
+
+    @classmethod
+    def from_plant(
+        cls, *, A_continuous, B_continuous, dt, handling_qualities=None, feedback="sampled"
+    ):
+        """Reference model: the nominal plant with its lateral modes moved to targets.
+
+        The continuous target poles are the real roll pole ``-1/tau_R``, the real spiral pole
+        ``-1/tau_S`` and the Dutch-roll pair ``-zeta w +- j w sqrt(1 - zeta^2)`` (``w`` the
+        plant's Dutch-roll frequency unless given). The gain F is found by pole placement
+        (:func:`scipy.signal.place_poles`) through the plant's inputs, and the plant is
+        discretised with a zero-order hold, ``(A_d, B_d)``. The model input matrix is always
+        ``B_m = B_d``. Two designs of F:
+
+        - ``feedback="sampled"`` (default): place the poles ``exp(lambda dt)`` on the discrete
+          pair, ``A_m = A_d - B_d F``. This is the nominal aircraft flown by a digital
+          state feedback held over each period, so ``A_m - A_d`` is exactly in the range of
+          ``B_d`` (perfect following by ``u1`` on the nominal plant) and the modes sit exactly on
+          the targets.
+        - ``feedback="continuous"``: place ``lambda`` on the continuous pair,
+          ``A_m = expm((A_c - B_c F) dt)``. The continuous model's bank row is the plant's, but
+          ``A_m - A_d`` is only close to the range of ``B_d`` (see :meth:`unreachable_residual`,
+          about 0.7 % on an F-16-like model at 0.2 s): the rest cannot be followed.
+
+        Either way the bank angle stays kinematic: no surface drives ``phi`` directly (the
+        ``phi`` row of ``B_continuous`` must be zero), so between samples ``phi`` is the
+        integral of the plant's own ``p`` (and ``r tan(theta)``); the spiral is stabilised
+        through the ailerons acting on ``p``, not by altering the kinematics.
+
+        Parameters
+        ----------
+        A_continuous : array_like, shape (4, 4)
+            Nominal continuous lateral state matrix, state (p, r, beta, phi).
+        B_continuous : array_like, shape (4, m)
+            Nominal continuous input matrix, inputs surface deflections [rad].
+        dt : float
+            Sampling period [s] (the paper: 0.2 s).
+        handling_qualities : HandlingQualities, optional
+            Mode targets; default ``HandlingQualities()``.
+        feedback : {"sampled", "continuous"}
+            How the mode-moving feedback is designed (above).
+
+        Returns
+        -------
+        ReferenceModel
+
+        Raises
+        ------
+        InputError
+            Bad shapes, a non-zero ``phi`` row of ``B_continuous``, a plant without a Dutch-roll
+            pair when its frequency is to be kept, or an unknown ``feedback``.
+        ControlError
+            The poles cannot be placed (the plant's inputs do not reach its modes).
+        """
+        Ac = as_array(A_continuous, name="A_continuous", shape=(4, 4))
+        Bc = as_array(B_continuous, name="B_continuous", shape=(4, "m"))
+        _require_positive(dt, name="dt")
+        if handling_qualities is None:
+            handling_qualities = HandlingQualities()
+        if feedback not in FEEDBACK_KINDS:
+            raise InputError(f"`feedback` is {feedback!r}. Expected one of {FEEDBACK_KINDS}.")
+        bank_row = np.max(np.abs(Bc[BANK]))
+        if bank_row > KINEMATIC_ROW_TOLERANCE * np.max(np.abs(Bc)):
+            raise InputError(
+                f"`B_continuous` row {BANK} (phi) is {Bc[BANK].tolist()}. Expected zeros: the bank "
+                "angle is kinematic, no surface drives it directly."
+            )
+
+        frequency = handling_qualities.dutch_roll_frequency_rad_s
+        if frequency is None:
+            try:
+                plant_dutch_roll = _classify(np.linalg.eigvals(Ac))["dutch_roll"]
+            except InputError as exc:
+                raise InputError(
+                    f"cannot keep the plant's Dutch-roll frequency: {exc} Give "
+                    "`dutch_roll_frequency_rad_s` explicitly."
+                ) from None
+            frequency = abs(plant_dutch_roll)
+        poles = handling_qualities.poles(dutch_roll_frequency_rad_s=frequency)
+
+        Ad, Bd, *_ = scipy.signal.cont2discrete(
+            (Ac, Bc, np.eye(4), np.zeros((4, Bc.shape[1]))), dt, method="zoh"
+        )
+        try:
+            if feedback == "sampled":
+                F = scipy.signal.place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
+                Am = Ad - Bd @ F
+            else:
+                F = scipy.signal.place_poles(Ac, Bc, poles).gain_matrix
+                Am = scipy.linalg.expm((Ac - Bc @ F) * dt)
+        except ValueError as exc:
+            raise ControlError(f"cannot place the reference-model poles: {exc}") from None
+        return cls(
+            A=np.real(Am),
+            B=Bd,
+            dt=dt,
+            handling_qualities=handling_qualities,
+            state_feedback=F,
+            feedback=feedback,
+            nominal_A=Ad,
+            nominal_B=Bd,
+        )
+
+    def step(self, x_model, u_model):
+        """Next model state ``x_m(k+1) = A x_m(k) + B u_m(k)``.
+
+        Parameters
+        ----------
+        x_model : array_like, shape (n,)
+        u_model : array_like, shape (m,)
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        x = as_array(x_model, name="x_model", shape=(self.n_states,))
+        u = as_array(u_model, name="u_model", shape=(self.n_inputs,))
+        return self.A @ x + self.B @ u
+
+    def modes(self):
+        """The model's roll, spiral and Dutch-roll modes against their level-1 targets.
+
+        Returns
+        -------
+        dict of str to Mode
+            Keys ``"roll"``, ``"spiral"``, ``"dutch_roll"``.
+
+        Raises
+        ------
+        InputError
+            The model is not 4-state with two real modes and one oscillatory pair.
+        """
+        if self.n_states != 4:
+            raise InputError(f"modes() needs the 4-state lateral model; this one has {self.n_states}.")
+        z = np.linalg.eigvals(self.A)
+        lam = np.log(z.astype(complex)) / self.dt
+        by_name = _classify(lam)
+        discrete = {name: z[int(np.argmin(np.abs(lam - value)))] for name, value in by_name.items()}
+
+        roll = by_name["roll"].real
+        spiral = by_name["spiral"].real
+        dutch_roll = by_name["dutch_roll"]
+        w = abs(dutch_roll)
+        zeta = -dutch_roll.real / w
+        roll_tau = -1.0 / roll
+        spiral_ok = spiral < 0.0 or math.log(2.0) / spiral >= LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S
+        return {
+            "roll": Mode(
+                name="roll",
+                eigenvalue=complex(roll),
+                eigenvalue_discrete=complex(discrete["roll"]),
+                time_constant_s=roll_tau,
+                frequency_rad_s=None,
+                damping=None,
+                level1_target=f"stable, time constant <= {LEVEL1_ROLL_TIME_CONSTANT_MAX_S} s",
+                meets_level1=bool(0.0 < roll_tau <= LEVEL1_ROLL_TIME_CONSTANT_MAX_S),
+            ),
+            "spiral": Mode(
+                name="spiral",
+                eigenvalue=complex(spiral),
+                eigenvalue_discrete=complex(discrete["spiral"]),
+                time_constant_s=-1.0 / spiral,
+                frequency_rad_s=None,
+                damping=None,
+                level1_target=(
+                    f"stable, or time to double >= {LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S} s"
+                ),
+                meets_level1=bool(spiral_ok),
+            ),
+            "dutch_roll": Mode(
+                name="dutch_roll",
+                eigenvalue=complex(dutch_roll),
+                eigenvalue_discrete=complex(discrete["dutch_roll"]),
+                time_constant_s=None,
+                frequency_rad_s=w,
+                damping=zeta,
+                level1_target=(
+                    f"damping >= {LEVEL1_DUTCH_ROLL_DAMPING_MIN}, "
+                    f"frequency >= {LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S} rad/s"
+                ),
+                meets_level1=bool(
+                    zeta >= LEVEL1_DUTCH_ROLL_DAMPING_MIN
+                    and w >= LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S
+                ),
+            ),
+        }
+
+    def unreachable_residual(self):
+        """Fraction of ``A - nominal_A`` outside the range of ``nominal_B``.
+
+        ``||(I - B_d B_d^+)(A_m - A_d)||_F / ||A_m - A_d||_F``: zero (to rounding) for the
+        ``"sampled"`` design, whose model the nominal plant follows exactly; the part it
+        measures cannot be followed by any input.
+
+        Raises
+        ------
+        InputError
+            The model was not built by :meth:`from_plant`.
+        """
+        if self.nominal_A is None:
+            raise InputError("unreachable_residual() needs a model built by from_plant().")
+        difference = self.A - self.nominal_A
+        coefficients, *_ = scipy.linalg.lstsq(self.nominal_B, difference)
+        outside = difference - self.nominal_B @ coefficients
+        return float(np.linalg.norm(outside) / np.linalg.norm(difference))
+
+
+def _classify(eigenvalues):
+    """Split four continuous eigenvalues into roll (fast real), spiral (slow real), Dutch roll."""
+    eigenvalues = np.asarray(eigenvalues, dtype=complex)
+    is_real = np.abs(eigenvalues.imag) <= REAL_EIGENVALUE_TOLERANCE * np.maximum(
+        1.0, np.abs(eigenvalues)
+    )
+    real = np.sort(eigenvalues[is_real].real)
+    oscillatory = eigenvalues[~is_real]
+    if real.size != 2 or oscillatory.size != 2:
+        raise InputError(
+            f"eigenvalues {np.round(eigenvalues, 6).tolist()} are not two real modes and one "
+            "oscillatory pair (roll, spiral, Dutch roll)."
+        )
+    dutch_roll = oscillatory[np.argmax(oscillatory.imag)]
+    return {"roll": complex(real[0]), "spiral": complex(real[1]), "dutch_roll": complex(dutch_roll)}
+
+
+def _require_positive(value, *, name):
+    valid = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not (valid and math.isfinite(value) and value > 0):
+        raise InputError(f"`{name}` is {value!r}. Expected a finite number > 0.")
