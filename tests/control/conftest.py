@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-DT = 0.2
-TAN_THETA = 0.03  # trim pitch attitude in the bank kinematics phi' = p + tan(theta) r
-G_OVER_V = 9.81 / 300.0
+from control_constants import DT, G_OVER_V, TAN_THETA
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import scipy.linalg
 from flightid.control import HandlingQualities, ReferenceModel
 from flightid.errors import InputError
 
-from conftest import DT, TAN_THETA
+from control_constants import DT, TAN_THETA
 
 
 def _plant_dutch_roll_frequency(A):

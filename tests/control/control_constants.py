@@ -1,0 +1,5 @@
+"""Constants of the F-16-like lateral fixture (a uniquely named module: tests import it by name)."""
+
+DT = 0.2
+TAN_THETA = 0.03  # trim pitch attitude in the bank kinematics phi' = p + tan(theta) r
+G_OVER_V = 9.81 / 300.0

@@ -1,0 +1,59 @@
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flightid.control import ControlError, lqr_gain
+from flightid.errors import FlightIdError, InputError
+
+Q = np.diag([1.0, 2.0, 10.0, 1.0])
+R = np.diag([3.0, 1.0])
+
+
+def test_matches_python_control_and_riccati(lateral_discrete):
+    A, B = lateral_discrete
+    K = lqr_gain(A, B, Q=Q, R=R)
+    K_ref, _, _ = control.dlqr(A, B, Q, R)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-10, atol=1e-12)
+    # independent: K = (R + B^T P B)^-1 B^T P A with P from scipy's DARE
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    np.testing.assert_allclose(K, np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A), rtol=1e-8, atol=1e-10)
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ K))) < 1.0
+
+
+def test_stabilises_an_unstable_pair():
+    A = np.array([[1.1, 0.2], [0.0, 0.95]])
+    B = np.array([[1.0], [0.5]])
+    K = lqr_gain(A, B, Q=np.eye(2), R=np.eye(1))
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ K))) < 1.0
+
+
+def test_uncontrollable_but_stable_mode_is_accepted():
+    A = np.diag([1.2, 0.5])
+    B = np.array([[1.0], [0.0]])
+    K = lqr_gain(A, B, Q=np.eye(2), R=np.eye(1))
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ K))) < 1.0
+
+
+@pytest.mark.parametrize("unstable", [1.2, 1.0])
+def test_unstabilisable_pair_raises_control_error(unstable):
+    A = np.diag([unstable, 0.5])
+    B = np.array([[0.0], [1.0]])
+    with pytest.raises(ControlError, match="not stabilisable") as info:
+        lqr_gain(A, B, Q=np.eye(2), R=np.eye(1))
+    assert isinstance(info.value, ArithmeticError)
+    assert isinstance(info.value, FlightIdError)
+
+
+def test_bad_weights_and_shapes(lateral_discrete):
+    A, B = lateral_discrete
+    with pytest.raises(InputError, match=r"`Q` \(3, 3\) are inconsistent. Expected \(4, 4\)"):
+        lqr_gain(A, B, Q=np.eye(3), R=R)
+    with pytest.raises(InputError, match=r"`B` \(3, 2\) are inconsistent. Expected \(4, m\)"):
+        lqr_gain(A, B[:3], Q=Q, R=R)
+    with pytest.raises(InputError, match="positive definite"):
+        lqr_gain(A, B, Q=Q, R=np.diag([1.0, 0.0]))
+    with pytest.raises(InputError, match="symmetric"):
+        lqr_gain(A, B, Q=Q + np.triu(np.ones((4, 4)), 1), R=R)
+    with pytest.raises(InputError, match="semi-definite"):
+        lqr_gain(A, B, Q=-Q, R=R)
