@@ -1,0 +1,284 @@
+"""The closed loop: identify on-line, adapt the model-following controller, fly.
+
+One step every T (paper section 8.2, DESIGN "data flow")::
+
+    y(k) = x(k) + eta(k)                         measurement (eq. 2)
+    xh(k) = state filter on (Ah, Bh)             eq. 24
+    every ell samples: identifier.update         eqs. 9, 14, 15 (21, 25-28)
+    every adaptation period: controller.adapt    Alag-Kaufman gains from (Ah, Bh)
+    u(k) = u1 + u2 = F_x x_m + F_u u_m + K (x_m - xh)
+    x(k+1) = plant.step(u(k)),  x_m(k+1) = A_m x_m + B_m u_m
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from flightid.aircraft.truth_model import TruthModel, build_truth_model
+from flightid.control import HandlingQualities, ModelFollowingController, ReferenceModel
+from flightid.errors import FlightIdError
+from flightid.identification import ParameterStructure, StateFilter, make_estimator
+from flightid.testbed.pilot import pilot_inputs
+from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
+from flightid.testbed.scenario import Scenario
+
+#: Roll-rate tracking is scored after this time (the paper: "reasonable after 15 s").
+TRACKING_START_S = 15.0
+
+
+class Observer(Protocol):
+    """What the loop tells a recorder or a telemetry link (every method optional in practice)."""
+
+    def on_sample(self, loop: "ClosedLoop", k: int) -> None: ...
+    def on_identification(self, loop: "ClosedLoop", k: int) -> None: ...
+    def on_event(self, loop: "ClosedLoop", k: int, text: str) -> None: ...
+
+
+@dataclass
+class RunResult:
+    """What one run produced: histories (time, signal) with their column names, and counts.
+
+    ``history`` has one row per sample, columns named in ``columns``.
+    """
+
+    scenario: Scenario
+    truth: TruthModel
+    parameter_names: tuple[str, ...]
+    true_parameters: np.ndarray
+    columns: list[str]
+    history: np.ndarray
+    counts: dict
+    estimator_options: dict
+    completed: bool
+    end_reason: str
+    events: list[tuple[float, str]] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    def column(self, name: str) -> np.ndarray:
+        return self.history[:, self.columns.index(name)]
+
+    @property
+    def final_parameters(self) -> np.ndarray:
+        return self.history[-1, [self.columns.index(n) for n in self.parameter_names]]
+
+    def summary(self) -> dict:
+        """The run's figures: the keys of ``summary.json``."""
+        final, true = self.final_parameters, self.true_parameters
+        time_s = self.column("time_s")
+        after = time_s >= TRACKING_START_S
+        error = self.column("true_p") - self.column("model_p")
+        model = self.column("model_p")
+        saturated = self.history[:, [self.columns.index("saturated_aileron"), self.columns.index("saturated_rudder")]]
+        return {
+            "completed": self.completed,
+            "end_reason": self.end_reason,
+            "estimator": self.scenario.estimator.method,
+            "estimator_options": self.estimator_options,
+            "plant": self.scenario.flight.plant,
+            "duration_s": float(time_s[-1]) if len(time_s) else 0.0,
+            "requested_duration_s": self.scenario.flight.duration_s,
+            "seed": self.scenario.flight.seed,
+            "noise_std_deg": [s * self.scenario.noise.scale for s in self.scenario.noise.std],
+            "condition": self.truth.condition.to_dict(),
+            "parameters": {
+                "names": list(self.parameter_names),
+                "true": true.tolist(),
+                "final": final.tolist(),
+                "relative_error": (np.abs(final - true) / np.abs(true)).tolist(),
+            },
+            "tracking": {
+                "roll_rate_rms_error_after_15s": _rms(error[after]),
+                "roll_rate_model_rms": _rms(model[after]),
+                "roll_rate_relative_rms_error_after_15s": _rms(error[after]) / _rms(model[after])
+                if after.any() and _rms(model[after]) > 0 else None,
+            },
+            "saturation_fraction": float(np.mean(saturated.any(axis=1))) if len(saturated) else 0.0,
+            "counts": self.counts,
+            "events": [{"time_s": t, "text": text} for t, text in self.events],
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def _rms(values: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(values**2))) if len(values) else None
+
+
+def make_plant(scenario: Scenario, truth: TruthModel) -> Plant:
+    return JSBSimPlant(truth=truth) if scenario.flight.plant == "jsbsim" else LinearPlant(truth=truth)
+
+
+def truth_for(scenario: Scenario) -> TruthModel:
+    flight = scenario.flight
+    return build_truth_model(condition=flight.condition, aircraft=flight.aircraft, airframe=flight.airframe,
+                             dt=scenario.timing.dt_s)
+
+
+class ClosedLoop:
+    """One run of a scenario, stepped sample by sample; observers see every sample.
+
+    The current values (``x``, ``y``, ``estimate``, ``state_estimate``, ``gains``, ``command``,
+    ``x_model``, ``u_model``) are public so recorders and telemetry can read them.
+    """
+
+    def __init__(self, scenario: Scenario, *, truth: TruthModel | None = None, plant: Plant | None = None,
+                 noise: np.ndarray | None = None) -> None:
+        self.scenario = scenario
+        self.truth = truth if truth is not None else truth_for(scenario)
+        self.plant = plant if plant is not None else make_plant(scenario, self.truth)
+        timing = scenario.timing
+        self.dt = timing.dt_s
+        self.n_samples = int(round(scenario.flight.duration_s / self.dt))
+        n, m = self.truth.B.shape
+        noise_std = np.asarray(scenario.noise.std_si)
+        self.noise_std = noise_std
+        if noise is None:
+            rng = np.random.default_rng(scenario.flight.seed)
+            noise = rng.standard_normal((self.n_samples + 1, n)) * noise_std
+        self.noise = noise
+
+        self.structure = ParameterStructure.fc2(self.truth.theta, state_names=self.truth.state_names,
+                                                input_names=self.truth.input_names)
+        self.true_parameters = self.structure.unknowns(self.truth.theta)
+        options = dict(scenario.estimator.options)
+        # The estimator's own default ell applies unless the scenario's differs from the paper's 2
+        # (the EKF processes every sample).
+        self.identifier = make_estimator(scenario.estimator.method, structure=self.structure,
+                                         noise_std=np.maximum(noise_std, 1e-9), **_with_ell(scenario, options))
+        theta0 = self.structure.theta_from(self.true_parameters * scenario.estimator.initial_fraction)
+        self.estimate = self.identifier.initial(theta0=theta0)
+        # The state filter's process noise: the model error of 50 % wrong parameters is large
+        # early on; a modest process noise keeps the filter following the measurements.
+        self.state_filter = StateFilter(noise_std=np.maximum(noise_std, 1e-9), process_noise_std=0.5 * np.maximum(noise_std, 1e-6))
+
+        targets = scenario.reference_model
+        self.reference = ReferenceModel.from_plant(
+            A_continuous=self.truth.A_continuous, B_continuous=self.truth.B_continuous, dt=self.dt,
+            handling_qualities=HandlingQualities(roll_time_constant_s=targets.roll_time_constant_s,
+                                                 dutch_roll_damping=targets.dutch_roll_damping,
+                                                 spiral_time_constant_s=targets.spiral_time_constant_s))
+        self.controller = ModelFollowingController(reference=self.reference)
+        pilot = scenario.pilot
+        self.pilot = pilot_inputs(times_s=np.arange(self.n_samples + 1) * self.dt,
+                                  aileron_amplitude_rad=np.radians(pilot.aileron_amplitude_deg),
+                                  rudder_amplitude_rad=np.radians(pilot.rudder_amplitude_deg),
+                                  frequency_hz=pilot.frequency_hz)
+        self.columns = (
+            ["time_s"]
+            + [f"true_{s}" for s in self.truth.state_names]
+            + [f"measured_{s}" for s in self.truth.state_names]
+            + [f"estimated_{s}" for s in self.truth.state_names]
+            + [f"model_{s}" for s in self.truth.state_names]
+            + [f"pilot_{i}" for i in self.truth.input_names]
+            + [f"control_{i}" for i in self.truth.input_names]
+            + [f"saturated_{i}" for i in self.truth.input_names]
+            + list(self.structure.names)
+        )
+        self.counts = {"samples": 0, "identifications": 0, "adaptations": 0, "kept_previous_gains": 0,
+                       "saturated_samples": 0, "skipped_samples": 0}
+        self.events: list[tuple[float, str]] = []
+
+    def run(self, *, observers: tuple = (), progress: Callable[[int, int], None] | None = None) -> RunResult:
+        started = time.perf_counter()
+        scenario, dt, n = self.scenario, self.dt, self.n_samples
+        ell = self.identifier.ell
+        adapt_every = scenario.timing.adaptation_every
+        history = np.full((n + 1, len(self.columns)), np.nan)
+        on_substep = _substep_dispatch(observers, self)
+        n_states = self.truth.A.shape[0]
+        self.x = self.plant.lateral_state()
+        self.x_model = np.zeros(n_states)
+        self.y = self.x + self.noise[0]
+        self.state_estimate = self.state_filter.initial(x0=self.y)
+        self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=None)
+        self.counts["adaptations"] += 1
+        y_previous = u_previous = None
+        end_reason, completed, k = "completed", True, 0
+        try:
+            for k in range(n + 1):
+                self.time_s = k * dt
+                if k > 0:
+                    self.y = self.x + self.noise[k]
+                    self.state_estimate = self.state_filter.update(
+                        self.state_estimate, A=self.estimate.A, B=self.estimate.B, u_previous=u_previous, y=self.y)
+                    if k % ell == 0:
+                        skipped = self.estimate.skipped
+                        self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous, y_next=self.y)
+                        self.counts["identifications"] += 1
+                        self.counts["skipped_samples"] += self.estimate.skipped - skipped
+                        for observer in observers:
+                            observer.on_identification(self, k)
+                    if k % adapt_every == 0:
+                        self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=self.gains)
+                        self.counts["adaptations"] += 1
+                        if self.gains.kept_previous:
+                            self.counts["kept_previous_gains"] += 1
+                            self._event(observers, k, f"adaptation kept the previous gains: {self.gains.reason}")
+                self.u_model = self.pilot[k]
+                self.command = self.controller.command(self.gains, x_plant=self.state_estimate.x,
+                                                       x_model=self.x_model, u_model=self.u_model)
+                if self.command.saturated.any():
+                    self.counts["saturated_samples"] += 1
+                self.row = np.concatenate([
+                    [self.time_s], self.x, self.y, self.state_estimate.x, self.x_model, self.u_model,
+                    self.command.u, self.command.saturated, self.estimate.q])
+                history[k] = self.row
+                self.counts["samples"] += 1
+                for observer in observers:
+                    observer.on_sample(self, k)
+                if progress is not None:
+                    progress(k, n)
+                if k == n:
+                    break
+                y_previous, u_previous = self.y, self.command.u
+                self.x = self.plant.step(surfaces_rad=self.command.u, on_substep=on_substep)
+                self.x_model = self.reference.step(self.x_model, self.u_model)
+                if self.plant.end_reason:
+                    end_reason, completed = self.plant.end_reason, False
+                    self._event(observers, k, f"run ended: {end_reason}")
+                    break
+        except KeyboardInterrupt:
+            end_reason, completed = f"interrupted by the user at t = {k * dt:.1f} s", False
+        except FlightIdError as error:
+            end_reason, completed = f"{type(error).__name__} at t = {k * dt:.1f} s: {error}", False
+            self._event(observers, k, end_reason)
+        rows = history[: self.counts["samples"]]
+        return RunResult(
+            scenario=scenario, truth=self.truth, parameter_names=self.structure.names,
+            true_parameters=self.true_parameters, columns=self.columns, history=rows, counts=dict(self.counts),
+            estimator_options={"method": scenario.estimator.method, **self.identifier.options},
+            completed=completed, end_reason=end_reason, events=list(self.events),
+            wall_time_s=time.perf_counter() - started,
+        )
+
+    def _event(self, observers, k: int, text: str) -> None:
+        self.events.append((k * self.dt, text))
+        for observer in observers:
+            observer.on_event(self, k, text)
+
+
+def _with_ell(scenario: Scenario, options: dict) -> dict:
+    if "ell" not in options and scenario.estimator.method != "ekf":
+        options["ell"] = scenario.timing.identification_every
+    return options
+
+
+def _substep_dispatch(observers, loop):
+    listeners = [o.on_substep for o in observers if hasattr(o, "on_substep")]
+    if not listeners:
+        return None
+
+    def dispatch(state):
+        for listener in listeners:
+            listener(loop, state)
+
+    return dispatch
+
+
+def run_scenario(scenario: Scenario, *, truth: TruthModel | None = None, observers: tuple = (),
+                 progress: Callable[[int, int], None] | None = None, noise: np.ndarray | None = None) -> RunResult:
+    """Fly ``scenario`` once and return its :class:`RunResult` (the library entry point of ``flightid fly``)."""
+    return ClosedLoop(scenario, truth=truth, noise=noise).run(observers=observers, progress=progress)

@@ -1,0 +1,69 @@
+"""Run folders: what a run leaves on disk, readable even after an interruption.
+
+``config.toml`` (the exact scenario, re-runnable with ``--config``) is written before the run;
+``history.csv`` is streamed and flushed as samples are produced; ``summary.json`` is written
+atomically at start (``"completed": false``) and again at the end, so a killed run leaves a
+readable folder whose summary says it did not complete.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from flightid.testbed.scenario import Scenario
+
+
+def write_json_atomic(path: Path, data: dict) -> Path:
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    temporary.replace(path)
+    return path
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+class RunRecorder:
+    """An observer of the closed loop that streams ``history.csv`` into ``folder``."""
+
+    #: Rows between flushes: one simulated second at T = 0.2 s.
+    FLUSH_EVERY = 5
+
+    def __init__(self, folder: Path, scenario: Scenario) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        scenario.save(self.folder / "config.toml")
+        write_json_atomic(self.folder / "summary.json", {"completed": False, "end_reason": "running"})
+        self._file = None
+        self._writer = None
+
+    def on_sample(self, loop, k: int) -> None:
+        if self._writer is None:
+            self._file = open(self.folder / "history.csv", "w", newline="")
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(loop.columns)
+        self._writer.writerow([f"{v:.9g}" for v in loop.row])
+        if k % self.FLUSH_EVERY == 0:
+            self._file.flush()
+
+    def on_identification(self, loop, k: int) -> None:
+        pass
+
+    def on_event(self, loop, k: int, text: str) -> None:
+        pass
+
+    def finish(self, result) -> dict:
+        if self._file is not None:
+            self._file.close()
+        summary = result.summary()
+        write_json_atomic(self.folder / "summary.json", summary)
+        return summary
