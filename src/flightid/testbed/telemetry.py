@@ -272,9 +272,10 @@ class MavlinkTelemetry:
     Parameters
     ----------
     url : str
-        ``udpout:HOST:PORT`` (default :data:`DEFAULT_URL`) sends to a ground station
-        listening on HOST:PORT. ``udpin:HOST:PORT`` listens there and streams to every
-        ground station (at most 8) that has sent it a message.
+        ``udpout:HOST:PORT`` (default :data:`DEFAULT_URL`) sends to the ground station
+        listening on HOST:PORT and hears only that station. ``udpin:HOST:PORT`` listens
+        there (port 0: any free port, see :attr:`local_address`) and streams to every
+        ground station, at most 8, that has sent it a message.
     system_id, component_id : int
         MAVLink source ids, 1..255.
     tlog_path : Path or None
@@ -343,11 +344,22 @@ class MavlinkTelemetry:
             )
         except (OSError, ValueError) as error:
             raise InputError(f"cannot open MAVLink link {url!r}: {error}; expected {URL_FORMS}") from None
+        self._errors = 0
+        self._first_error: str | None = None
         # mavudp.write swallows every socket error, so the link does its own I/O on the
         # non-blocking socket in order to count them.
         self._socket: socket.socket = self._connection.port
         self._socket.setblocking(False)
         self._peers: list[tuple[str, int]] = []
+        self._connected = False
+        if self._destination is not None:
+            # A connected UDP socket hears only its ground station, and is the only kind
+            # to which Linux reports an ICMP port unreachable (as ConnectionRefusedError).
+            try:
+                self._socket.connect(self._destination)
+                self._connected = True
+            except OSError as error:
+                self._record_error(error, f"connecting to {host}:{port}")
 
         self._encoder = common.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._decoder = common.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
@@ -371,8 +383,6 @@ class MavlinkTelemetry:
         self._pace_anchor: tuple[float, float] | None = None
         self._sent: dict[str, int] = {}
         self._received: dict[str, int] = {}
-        self._errors = 0
-        self._first_error: str | None = None
         self._closed = False
 
     @staticmethod
@@ -658,7 +668,10 @@ class MavlinkTelemetry:
             targets = self._peers
         for target in targets:
             try:
-                self._socket.sendto(buffer, target)
+                if self._connected:
+                    self._socket.send(buffer)
+                else:
+                    self._socket.sendto(buffer, target)
             except OSError as error:
                 self._record_error(error, f"sending to {target[0]}:{target[1]}")
 
