@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import socket
 import sys
@@ -81,6 +82,11 @@ def drain(connection, into: list, *, max_messages: int = 10_000) -> None:
             return
         if message.get_type() != "BAD_DATA":
             into.append(message)
+
+
+def at_least(count: int, kind: str):
+    """A `wait_for` predicate: `count` messages of type `kind` have arrived."""
+    return lambda got: sum(m.get_type() == kind for m in got) >= count
 
 
 def wait_for(connection, into: list, predicate, *, timeout_s: float = WAIT_S, pump=None) -> bool:
@@ -220,7 +226,14 @@ def test_rates_per_simulated_second(flight):
     """Per whole simulated second: tlog stamps time every message, time_boot_ms the timed ones."""
     stamped = read_tlog(flight["tlog_path"])
     start = stamped[0]._timestamp
-    rates = {"HEARTBEAT": 1, "SYS_STATUS": 1, "ATTITUDE": 25, "GLOBAL_POSITION_INT": 10, "VFR_HUD": 10, "GPS_RAW_INT": 10}
+    rates = {
+        "HEARTBEAT": 1,
+        "SYS_STATUS": 1,
+        "ATTITUDE": 25,
+        "GLOBAL_POSITION_INT": 10,
+        "VFR_HUD": 10,
+        "GPS_RAW_INT": 10,
+    }
     for kind, rate in rates.items():
         per_second = Counter(int(m._timestamp - start + 1e-3) for m in stamped if m.get_type() == kind)
         for second in range(int(FLIGHT_S)):
@@ -288,7 +301,10 @@ def test_long_statustext_goes_out_in_chunks_that_reassemble(flight):
 def test_tlog_reads_back_the_same_messages_in_order(flight):
     logged = read_tlog(flight["tlog_path"])
     received = flight["received"]
-    assert [(m.get_type(), m.get_seq()) for m in logged] == [(m.get_type(), m.get_seq()) for m in received]
+    def identity(m):
+        return m.get_type(), m.get_seq()
+
+    assert [identity(m) for m in logged] == [identity(m) for m in received]
     assert [m.get_msgbuf() for m in logged] == [m.get_msgbuf() for m in received]
     stamps = [m._timestamp for m in logged]
     assert stamps == sorted(stamps)
@@ -316,18 +332,20 @@ def test_an_interrupted_run_leaves_a_readable_tlog(receiver, tmp_path):
 
 @pytest.mark.network
 def test_a_ground_station_calling_a_listening_link_gets_the_stream_and_parameters(mavlink20):
-    link = MavlinkTelemetry("udpin:127.0.0.1:0", parameters={"FID_DT": 0.2, "FID_SIGMA": 1.5, "SYSID_THISMAV": 1})
+    link = MavlinkTelemetry(
+        "udpin:127.0.0.1:0", parameters={"FID_DT": 0.2, "FID_SIGMA": 1.5, "SYSID_THISMAV": 1}
+    )
     samples = iter(circle(20.0))
     gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{link.local_address[1]}", source_system=255)
     pump = lambda: link.send_state(next(samples))  # noqa: E731
     try:
         gcs.mav.param_request_list_send(1, 1)
         values: list = []
-        assert wait_for(
-            gcs, values, lambda got: len([m for m in got if m.get_type() == "PARAM_VALUE"]) >= 3, pump=pump
-        )
+        assert wait_for(gcs, values, at_least(3, "PARAM_VALUE"), pump=pump)
         params = {
-            m.param_id: (m.param_value, m.param_index, m.param_count) for m in values if m.get_type() == "PARAM_VALUE"
+            m.param_id: (m.param_value, m.param_index, m.param_count)
+            for m in values
+            if m.get_type() == "PARAM_VALUE"
         }
         assert params["FID_DT"] == (pytest.approx(0.2), 0, 3)
         assert params["FID_SIGMA"] == (1.5, 1, 3)
@@ -337,12 +355,10 @@ def test_a_ground_station_calling_a_listening_link_gets_the_stream_and_parameter
         gcs.mav.param_request_read_send(1, 1, b"FID_SIGMA", -1)
         gcs.mav.param_request_read_send(1, 1, b"", 2)
         gcs.mav.param_set_send(1, 1, b"FID_DT", 9.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-        assert wait_for(
-            gcs, values, lambda got: len([m for m in got if m.get_type() == "PARAM_VALUE"]) >= 3, pump=pump
-        )
+        assert wait_for(gcs, values, at_least(3, "PARAM_VALUE"), pump=pump)
         replies = [(m.param_id, m.param_value) for m in values if m.get_type() == "PARAM_VALUE"]
         assert replies == [("FID_SIGMA", 1.5), ("SYSID_THISMAV", 1.0), ("FID_DT", pytest.approx(0.2))]
-        assert wait_for(gcs, values, lambda got: any(m.get_type() == "ATTITUDE" for m in got), pump=pump)
+        assert wait_for(gcs, values, at_least(1, "ATTITUDE"), pump=pump)
     finally:
         gcs.close()
     stats = link.close()
@@ -356,12 +372,15 @@ def test_a_sending_link_hears_only_its_own_ground_station(receiver):
     rx, port = receiver
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}")
     samples = iter(circle(20.0))
-    link.send_state(next(samples))
-    stranger = mavutil.mavlink_connection(f"udpout:127.0.0.1:{link.local_address[1]}", source_system=200)
+    pump = lambda: link.send_state(next(samples))  # noqa: E731
+    pump()
+    stranger = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{link.local_address[1]}", source_system=200
+    )
     try:
         stranger.mav.param_request_list_send(1, 1)
         heard: list = []
-        wait_for(stranger, heard, lambda got: bool(got), timeout_s=0.3, pump=lambda: link.send_state(next(samples)))
+        wait_for(stranger, heard, lambda got: bool(got), timeout_s=0.3, pump=pump)
         assert heard == []
     finally:
         stranger.close()
@@ -374,13 +393,14 @@ def test_the_listening_ground_station_can_ask_for_parameters_and_nothing_else_is
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}")
     samples = iter(circle(20.0))
     got: list = []
-    assert wait_for(rx, got, lambda g: any(m.get_type() == "HEARTBEAT" for m in g), pump=lambda: link.send_state(next(samples)))
+    pump = lambda: link.send_state(next(samples))  # noqa: E731
+    assert wait_for(rx, got, at_least(1, "HEARTBEAT"), pump=pump)
     rx.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     rx.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
     rx.mav.param_request_list_send(1, 1)
     rx.mav.param_request_list_send(7, 1)  # another vehicle's request
     got.clear()
-    assert wait_for(rx, got, lambda g: any(m.get_type() == "PARAM_VALUE" for m in g), pump=lambda: link.send_state(next(samples)))
+    assert wait_for(rx, got, at_least(1, "PARAM_VALUE"), pump=pump)
     for _ in range(10):
         link.send_state(next(samples))
     drain(rx, got)
@@ -421,9 +441,52 @@ def test_realtime_pacing_holds_simulated_time_to_the_wall_clock(receiver):
     assert elapsed >= 0.095
 
 
+@pytest.mark.network
+def test_a_5_hz_plant_is_decimated_by_simulated_time(receiver, tmp_path):
+    rx, port = receiver
+    tlog_path = tmp_path / "slow.tlog"
+    with MavlinkTelemetry(f"udpout:127.0.0.1:{port}", tlog_path=tlog_path) as link:
+        for sample in circle(10.0, rate_hz=5):
+            link.send_state(sample)
+    kinds = Counter(m.get_type() for m in read_tlog(tlog_path))
+    assert kinds["HEARTBEAT"] == 11 and kinds["SYS_STATUS"] == 11
+    assert kinds["ATTITUDE"] == kinds["GLOBAL_POSITION_INT"] == kinds["VFR_HUD"] == 51
+
+
+@pytest.mark.network
+def test_a_diverged_state_is_sent_without_raising(receiver):
+    rx, port = receiver
+    good = circle(0.1)[-1]
+    bad = dataclasses.replace(
+        good,
+        time_s=1.0,
+        latitude_deg=math.nan,
+        altitude_m=math.inf,
+        roll_rad=math.nan,
+        heading_deg=math.nan,
+        velocity_north_m_s=1e9,
+    )
+    got: list = []
+    with MavlinkTelemetry(f"udpout:127.0.0.1:{port}") as link:
+        link.send_state(bad)
+        with pytest.raises(InputError, match="finite"):
+            link.send_state(dataclasses.replace(good, time_s=math.nan))
+    assert wait_for(rx, got, at_least(1, "GLOBAL_POSITION_INT"))
+    position = next(m for m in got if m.get_type() == "GLOBAL_POSITION_INT")
+    assert (position.lat, position.alt, position.vx, position.hdg) == (0, 0, 32767, 65535)
+
+
 @pytest.mark.parametrize(
     "url",
-    ["tcp:127.0.0.1:5760", "udpout:127.0.0.1", "udpout:127.0.0.1:99999", "udpout:127.0.0.1:0", "/dev/ttyUSB0", "14550", ""],
+    [
+        "tcp:127.0.0.1:5760",
+        "udpout:127.0.0.1",
+        "udpout:127.0.0.1:99999",
+        "udpout:127.0.0.1:0",
+        "/dev/ttyUSB0",
+        "14550",
+        "",
+    ],
 )
 def test_a_bad_url_names_itself_and_the_expected_forms(url):
     with pytest.raises(InputError, match="udpout:HOST:PORT") as raised:

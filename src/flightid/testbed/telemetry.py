@@ -1,4 +1,4 @@
-"""MAVLink 2 telemetry to ground tools (QGroundControl, MAVProxy, Mission Planner) and .tlog recording.
+"""MAVLink 2 telemetry to ground tools (QGroundControl, MAVProxy) and .tlog recording.
 
 The simulation calls :meth:`MavlinkTelemetry.send_state` at every plant sub-step; the link
 decimates by *simulated* time to the usual autopilot stream rates, answers a ground station's
@@ -21,7 +21,7 @@ import re
 import socket
 import struct
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -214,6 +214,18 @@ def _finite_int(value: float, *, scale: float, low: int, high: int, missing: int
     return min(high, max(low, int(round(scaled))))
 
 
+def _e7(degrees: float, *, limit: float) -> int:
+    return _finite_int(degrees, scale=1e7, low=-int(limit * 1e7), high=int(limit * 1e7), missing=0)
+
+
+def _millimetres(metres: float) -> int:
+    return _finite_int(metres, scale=1000.0, low=-(2**31), high=2**31 - 1, missing=0)
+
+
+def _cm_int16(metres_per_second: float) -> int:
+    return _finite_int(metres_per_second, scale=100.0, low=-32768, high=32767, missing=0)
+
+
 def _finite_float(value: float) -> float:
     return value if math.isfinite(value) else 0.0
 
@@ -337,13 +349,17 @@ class MavlinkTelemetry:
             try:
                 self._destination = (socket.gethostbyname(host), port)
             except OSError as error:
-                raise InputError(f"MAVLink URL {url!r}: cannot resolve host {host!r} ({error})") from None
+                raise InputError(
+                    f"MAVLink URL {url!r}: cannot resolve host {host!r} ({error})"
+                ) from None
         try:
             self._connection = mavutil.mavlink_connection(
                 url, source_system=system_id, source_component=component_id
             )
         except (OSError, ValueError) as error:
-            raise InputError(f"cannot open MAVLink link {url!r}: {error}; expected {URL_FORMS}") from None
+            raise InputError(
+                f"cannot open MAVLink link {url!r}: {error}; expected {URL_FORMS}"
+            ) from None
         self._errors = 0
         self._first_error: str | None = None
         # mavudp.write swallows every socket error, so the link does its own I/O on the
@@ -389,9 +405,11 @@ class MavlinkTelemetry:
     def _check_parameters(parameters: Mapping[str, float]) -> dict[str, float]:
         checked = {}
         for name, value in parameters.items():
-            if not (isinstance(name, str) and 0 < len(name) <= PARAM_ID_MAX_CHARS and name.isascii()):
+            valid = isinstance(name, str) and name.isascii() and 0 < len(name) <= PARAM_ID_MAX_CHARS
+            if not valid:
                 raise InputError(
-                    f"MAVLink parameter name {name!r} must be 1..{PARAM_ID_MAX_CHARS} ASCII characters"
+                    f"MAVLink parameter name {name!r} must be 1..{PARAM_ID_MAX_CHARS}"
+                    " ASCII characters"
                 )
             checked[name] = float(value)
         if len(checked) > MAX_PARAMETERS:
@@ -400,7 +418,7 @@ class MavlinkTelemetry:
 
     @property
     def local_address(self) -> tuple[str, int] | None:
-        """The (host, port) the link receives on; None before a udpout link first sends."""
+        """The (host, port) the link's socket is bound to, or None if it has no port yet."""
         try:
             host, port = self._socket.getsockname()[:2]
         except OSError:
@@ -427,9 +445,17 @@ class MavlinkTelemetry:
         ----------
         sample : FlightSample
             The state at the current plant sub-step (any rate; streams are decimated by
-            simulated time, so a 5 Hz plant sends ATTITUDE at 5 Hz).
+            simulated time, so a 5 Hz plant sends ATTITUDE at 5 Hz). Non-finite state
+            values are sent as zero or "unknown"; they never raise.
+
+        Raises
+        ------
+        InputError
+            The sample time is not finite.
         """
         self._check_open()
+        if not math.isfinite(sample.time_s):
+            raise InputError(f"flight sample time must be finite, got {sample.time_s!r}")
         self._pace(sample.time_s)
         self._service_inbound()
         self._time_s = sample.time_s
@@ -479,7 +505,6 @@ class MavlinkTelemetry:
                 self._encoder.named_value_float_encode(
                     time_boot_ms=boot_ms, name=name.encode("ascii"), value=value
                 ),
-                time_s=time_s,
             )
         self._flush_tlog()
 
@@ -518,7 +543,6 @@ class MavlinkTelemetry:
                 self._encoder.statustext_encode(
                     severity=level, text=piece.encode("ascii"), id=chunk_id, chunk_seq=index
                 ),
-                time_s=time_s,
             )
         self._flush_tlog()
 
@@ -564,7 +588,7 @@ class MavlinkTelemetry:
                 time_boot_ms=self._boot_ms(s.time_s),
                 roll=_finite_float(s.roll_rad),
                 pitch=_finite_float(s.pitch_rad),
-                yaw=_finite_float(math.remainder(s.yaw_rad, 2.0 * math.pi)) if math.isfinite(s.yaw_rad) else 0.0,
+                yaw=math.remainder(s.yaw_rad, 2.0 * math.pi) if math.isfinite(s.yaw_rad) else 0.0,
                 rollspeed=_finite_float(s.roll_rate_rad_s),
                 pitchspeed=_finite_float(s.pitch_rate_rad_s),
                 yawspeed=_finite_float(s.yaw_rate_rad_s),
@@ -572,22 +596,20 @@ class MavlinkTelemetry:
         if name == "GLOBAL_POSITION_INT":
             return mav.global_position_int_encode(
                 time_boot_ms=self._boot_ms(s.time_s),
-                lat=_finite_int(s.latitude_deg, scale=1e7, low=-900_000_000, high=900_000_000, missing=0),
-                lon=_finite_int(s.longitude_deg, scale=1e7, low=-1_800_000_000, high=1_800_000_000, missing=0),
-                alt=_finite_int(s.altitude_m, scale=1000.0, low=-(2**31), high=2**31 - 1, missing=0),
-                relative_alt=_finite_int(
-                    s.altitude_m - self._field_elevation_m, scale=1000.0, low=-(2**31), high=2**31 - 1, missing=0
-                ),
-                vx=_finite_int(s.velocity_north_m_s, scale=100.0, low=-32768, high=32767, missing=0),
-                vy=_finite_int(s.velocity_east_m_s, scale=100.0, low=-32768, high=32767, missing=0),
-                vz=_finite_int(s.velocity_down_m_s, scale=100.0, low=-32768, high=32767, missing=0),
+                lat=_e7(s.latitude_deg, limit=90.0),
+                lon=_e7(s.longitude_deg, limit=180.0),
+                alt=_millimetres(s.altitude_m),
+                relative_alt=_millimetres(s.altitude_m - self._field_elevation_m),
+                vx=_cm_int16(s.velocity_north_m_s),
+                vy=_cm_int16(s.velocity_east_m_s),
+                vz=_cm_int16(s.velocity_down_m_s),
                 hdg=self._centidegrees(s.heading_deg),
             )
         if name == "VFR_HUD":
             return mav.vfr_hud_encode(
                 airspeed=_finite_float(s.airspeed_m_s),
                 groundspeed=_finite_float(s.groundspeed_m_s),
-                heading=self._centidegrees(s.heading_deg) // 100 if math.isfinite(s.heading_deg) else 0,
+                heading=int(s.heading_deg % 360.0) if math.isfinite(s.heading_deg) else 0,
                 throttle=_finite_int(s.throttle, scale=100.0, low=0, high=100, missing=0),
                 alt=_finite_float(s.altitude_m),
                 climb=_finite_float(s.climb_rate_m_s),
@@ -597,9 +619,9 @@ class MavlinkTelemetry:
             return mav.gps_raw_int_encode(
                 time_usec=_finite_int(s.time_s, scale=1e6, low=0, high=2**64 - 1, missing=0),
                 fix_type=d.GPS_FIX_TYPE_3D_FIX,
-                lat=_finite_int(s.latitude_deg, scale=1e7, low=-900_000_000, high=900_000_000, missing=0),
-                lon=_finite_int(s.longitude_deg, scale=1e7, low=-1_800_000_000, high=1_800_000_000, missing=0),
-                alt=_finite_int(s.altitude_m, scale=1000.0, low=-(2**31), high=2**31 - 1, missing=0),
+                lat=_e7(s.latitude_deg, limit=90.0),
+                lon=_e7(s.longitude_deg, limit=180.0),
+                alt=_millimetres(s.altitude_m),
                 eph=100,
                 epv=150,
                 vel=_finite_int(s.groundspeed_m_s, scale=100.0, low=0, high=65534, missing=65535),
@@ -647,15 +669,15 @@ class MavlinkTelemetry:
 
     # -- transport -----------------------------------------------------------------------
 
-    def _emit(self, message: Any, *, time_s: float | None = None, to: tuple[str, int] | None = None) -> None:
+    def _emit(self, message: Any, *, to: tuple[str, int] | None = None) -> None:
         buffer = message.pack(self._encoder)
         self._encoder.seq = (self._encoder.seq + 1) % 256
         kind = message.get_type()
         self._sent[kind] = self._sent.get(kind, 0) + 1
         if self._tlog is not None:
-            stamp_s = self._time_s if time_s is None else time_s
             # mavutil's tlog reader takes the low two bits of the timestamp as a link id.
-            stamp_us = (self._epoch_us + _finite_int(stamp_s, scale=1e6, low=0, high=2**62, missing=0)) & ~3
+            offset_us = _finite_int(self._time_s, scale=1e6, low=0, high=2**62, missing=0)
+            stamp_us = (self._epoch_us + offset_us) & ~3
             self._tlog_buffer += struct.pack(">Q", stamp_us)
             self._tlog_buffer += buffer
         if kind == "HEARTBEAT":
@@ -743,7 +765,9 @@ class MavlinkTelemetry:
             return
         if self._listening and sender not in self._peers and len(self._peers) < MAX_PEERS:
             self._peers.append(sender)
-        if kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET") and not self._addressed_to_us(message):
+        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            return
+        if not self._addressed_to_us(message):
             return
         names = list(self._parameters)
         if kind == "PARAM_REQUEST_LIST":
