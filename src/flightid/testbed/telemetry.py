@@ -261,25 +261,31 @@ def _severity(severity: int | str) -> int:
 
 
 class _Schedule:
-    """Due times on a grid of simulated time, one per stream."""
+    """Which streams are due: one per slot of a grid of simulated time, per stream."""
 
     def __init__(self, rates_hz: Mapping[str, float]) -> None:
-        self._periods = {name: 1.0 / rate for name, rate in rates_hz.items()}
-        self._next_due: dict[str, float] = {}
+        self._rates_hz = dict(rates_hz)
+        self._last_slot: dict[str, int] = {}
 
     def due(self, time_s: float) -> list[str]:
         names = []
-        for name, period in self._periods.items():
-            next_due = self._next_due.get(name)
-            if next_due is None or time_s >= next_due or time_s < next_due - 2.0 * period:
+        for name, rate_hz in self._rates_hz.items():
+            # The tolerance keeps t = 24 * (1 / 120) s from falling short of the 0.2 s slot.
+            slot = math.floor(time_s * rate_hz + 1e-6)
+            if self._last_slot.get(name) != slot:
+                self._last_slot[name] = slot
                 names.append(name)
-                # The tolerance keeps t = k / 120 s from missing slot k / 25 s by rounding.
-                self._next_due[name] = (math.floor(time_s / period + 1e-6) + 1) * period
         return names
 
 
 class MavlinkTelemetry:
     """A MAVLink 2 telemetry link for one simulated flight, with an optional .tlog.
+
+    Use it as a context manager or call :meth:`close`, which returns the
+    :class:`TelemetryStats` to report. Of what arrives, only parameter requests are acted
+    on (PARAM_REQUEST_LIST, PARAM_REQUEST_READ; PARAM_SET is answered with the unchanged
+    value); a ``udpin`` link also streams to whoever sent it anything valid, such as a
+    ground station's HEARTBEAT. Each call reads at most 16 datagrams, without blocking.
 
     Parameters
     ----------
@@ -411,7 +417,10 @@ class MavlinkTelemetry:
                     f"MAVLink parameter name {name!r} must be 1..{PARAM_ID_MAX_CHARS}"
                     " ASCII characters"
                 )
-            checked[name] = float(value)
+            try:
+                checked[name] = float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"MAVLink parameter {name} = {value!r} is not a number") from None
         if len(checked) > MAX_PARAMETERS:
             raise InputError(f"at most {MAX_PARAMETERS} MAVLink parameters, got {len(checked)}")
         return checked
