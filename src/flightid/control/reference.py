@@ -32,7 +32,13 @@ LEVEL1_DUTCH_ROLL_DAMPING_MIN = 0.4  # MIL-F-8785C 3.3.1.1, Dutch roll
 LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S = 1.0  # MIL-F-8785C 3.3.1.1, Dutch roll
 LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S = 12.0  # MIL-F-8785C 3.3.1.3: stable, or doubles in >= 12 s
 
-FEEDBACK_KINDS = ("sampled", "continuous")
+FEEDBACK_KINDS = ("sampled", "coordinated", "continuous")
+
+# Weights of the "coordinated" reference-model design, states (p, r, beta, phi): sideslip and
+# yaw rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable
+# spiral). Inputs: Bryson's rule on the F-16 surface travel (aileron 21.5 deg, rudder 30 deg).
+COORDINATED_STATE_WEIGHT = np.diag([1.0, 10.0, 100.0, 1.0])
+COORDINATED_INPUT_WEIGHT = np.diag([1.0 / np.radians(21.5) ** 2, 1.0 / np.radians(30.0) ** 2])
 
 # A row of B_continuous counts as zero below this fraction of max |B_continuous|.
 KINEMATIC_ROW_TOLERANCE = 1e-6
@@ -208,6 +214,16 @@ class ReferenceModel:
           state feedback held over each period, so ``A_m - A_d`` is exactly in the range of
           ``B_d`` (perfect following by ``u1`` on the nominal plant) and the modes sit exactly on
           the targets.
+        - ``feedback="coordinated"``: no pole placement; F is the discrete LQR gain on
+          ``(A_d, B_d)`` with weights that penalise sideslip and yaw rate
+          (:data:`COORDINATED_STATE_WEIGHT`, surface travel in :data:`COORDINATED_INPUT_WEIGHT`),
+          ``A_m = A_d - B_d F``. Placement leaves the eigenvectors to scipy's robustness
+          criterion; on the FC2 F-16 that model answered the pilot's 5 deg aileron wave with
+          10 deg of sideslip and 17 deg/s of yaw rate and needed more surface than the aircraft
+          has (a quarter of the samples saturated). The coordinated model rolls with about
+          0.5 deg of sideslip, never saturates there, and its modes are checked (not placed)
+          against the handling-qualities targets by :meth:`modes`. Exactly reachable, like
+          ``"sampled"``.
         - ``feedback="continuous"``: place ``lambda`` on the continuous pair,
           ``A_m = expm((A_c - B_c F) dt)``. The continuous model's bank row is the plant's, but
           ``A_m - A_d`` is only close to the range of ``B_d`` (see :meth:`unreachable_residual`,
@@ -228,7 +244,7 @@ class ReferenceModel:
             Sampling period [s] (the paper: 0.2 s).
         handling_qualities : HandlingQualities, optional
             Mode targets; default ``HandlingQualities()``.
-        feedback : {"sampled", "continuous"}
+        feedback : {"sampled", "coordinated", "continuous"}
             How the mode-moving feedback is designed (above).
 
         Returns
@@ -275,6 +291,11 @@ class ReferenceModel:
         try:
             if feedback == "sampled":
                 F = scipy.signal.place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
+                Am = Ad - Bd @ F
+            elif feedback == "coordinated":
+                from flightid.control.lqr import lqr_gain
+
+                F = lqr_gain(Ad, Bd, Q=COORDINATED_STATE_WEIGHT, R=COORDINATED_INPUT_WEIGHT[: Bd.shape[1], : Bd.shape[1]])
                 Am = Ad - Bd @ F
             else:
                 F = scipy.signal.place_poles(Ac, Bc, poles).gain_matrix

@@ -157,6 +157,7 @@ class ClosedLoop:
         targets = scenario.reference_model
         self.reference = ReferenceModel.from_plant(
             A_continuous=self.truth.A_continuous, B_continuous=self.truth.B_continuous, dt=self.dt,
+            feedback=targets.design,
             handling_qualities=HandlingQualities(roll_time_constant_s=targets.roll_time_constant_s,
                                                  dutch_roll_damping=targets.dutch_roll_damping,
                                                  spiral_time_constant_s=targets.spiral_time_constant_s))

@@ -32,10 +32,11 @@ experiment (section 8.2)::
     [pilot]
     aileron_amplitude_deg = 5.0
     frequency_hz = 0.4
-    rudder_amplitude_deg = 0.0
+    rudder_amplitude_deg = 2.0  # not in the paper: without it 6 of 10 seeds lost tracking (README)
 
     [reference_model]
-    roll_time_constant_s = 0.4
+    design = "coordinated"    # LQR with sideslip penalised; "sampled": poles placed on the targets
+    roll_time_constant_s = 0.4  # targets of the placed designs (the coordinated one is checked against them)
     dutch_roll_damping = 0.6
     spiral_time_constant_s = 5.0
 
@@ -145,19 +146,25 @@ class Noise:
 class Pilot:
     aileron_amplitude_deg: float = 5.0
     frequency_hz: float = 0.4
-    rudder_amplitude_deg: float = 0.0
+    rudder_amplitude_deg: float = 2.0
 
     def check(self, where: str) -> None:
         _positive(self.frequency_hz, f"{where}: pilot.frequency_hz")
 
 
+REFERENCE_DESIGNS = ("coordinated", "sampled", "continuous")
+
+
 @dataclass(frozen=True)
 class ReferenceModelTargets:
+    design: str = "coordinated"
     roll_time_constant_s: float = 0.4
     dutch_roll_damping: float = 0.6
     spiral_time_constant_s: float = 5.0
 
     def check(self, where: str) -> None:
+        if self.design not in REFERENCE_DESIGNS:
+            raise InputError(f"{where}: reference_model.design = {self.design!r}; expected one of: {', '.join(REFERENCE_DESIGNS)}")
         _positive(self.roll_time_constant_s, f"{where}: reference_model.roll_time_constant_s")
         _positive(self.dutch_roll_damping, f"{where}: reference_model.dutch_roll_damping")
         _positive(self.spiral_time_constant_s, f"{where}: reference_model.spiral_time_constant_s")
