@@ -1,0 +1,148 @@
+"""Scenario files, loop timing, run folders and the fly command's bad-input handling."""
+
+import json
+
+import numpy as np
+import pytest
+
+from flightid.cli import main
+from flightid.errors import InputError
+from flightid.testbed.loop import ClosedLoop, run_scenario
+from flightid.testbed.scenario import Scenario
+
+
+@pytest.fixture(scope="module")
+def truth():
+    from flightid.aircraft import build_truth_model
+
+    return build_truth_model()
+
+
+def test_scenario_toml_round_trip(tmp_path):
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 12.5, "seed": 7},
+                                  estimator={"method": "wls", "options": {"forgetting": 0.999}},
+                                  noise={"scale": 0.5})
+    loaded = Scenario.load(scenario.save(tmp_path / "config.toml"))
+    assert loaded == scenario
+    assert Scenario.load(Scenario().save(tmp_path / "default.toml")) == Scenario()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[flight\nplant = 1", "not valid TOML"),
+        ("[flight]\nplant = 'glider'", "flight.plant = 'glider'"),
+        ("[flight]\nduration_s = -5.0", "flight.duration_s = -5.0; expected a number > 0"),
+        ("[flight]\nspeed = 3", "flight.speed: unknown key"),
+        ("[estimator]\nmethod = 'magic'", "estimator.method = 'magic'"),
+        ("[noise]\nstd = [1, 2]", "noise.std"),
+        ("[wings]\nx = 1", "unknown table [wings]"),
+        ("[timing]\ndt_s = 'fast'", "timing.dt_s = 'fast'; expected a number"),
+    ],
+)
+def test_malformed_scenario_names_file_and_key(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as error:
+        Scenario.load(path)
+    assert message in str(error.value) and str(path) in str(error.value)
+
+
+def test_loop_timing_counts(truth):
+    # 10 s at T = 0.2 s: 51 samples, an identification every 2 samples (25), gains at start
+    # and every 5 samples (1 + 10).
+    result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 10.0}), truth=truth)
+    assert result.completed
+    assert result.counts["samples"] == 51
+    assert result.counts["identifications"] == 25
+    assert result.counts["adaptations"] == 11
+    np.testing.assert_allclose(np.diff(result.column("time_s")), 0.2, atol=1e-12)
+    # Parameters change only at identification samples (every other one).
+    a11 = result.column("a11")
+    changed = np.flatnonzero(np.diff(a11) != 0) + 1
+    assert set(changed % 2) <= {0}
+
+
+def test_ekf_identifies_every_sample(truth):
+    result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 4.0},
+                                             estimator={"method": "ekf"}), truth=truth)
+    assert result.counts["identifications"] == 20
+
+
+def test_mv_on_linear_plant_tracks_the_reference_model(truth):
+    # Issue 4: below 20 % of the model's roll-rate RMS after 15 s at the default noise.
+    result = run_scenario(Scenario().replace(flight={"plant": "linear"}), truth=truth)
+    tracking = result.summary()["tracking"]
+    assert tracking["roll_rate_relative_rms_error_after_15s"] < 0.2
+
+
+def test_same_seed_same_noise_and_result(truth):
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 6.0, "seed": 3})
+    first, second = run_scenario(scenario, truth=truth), run_scenario(scenario, truth=truth)
+    np.testing.assert_array_equal(first.history, second.history)
+    other = run_scenario(scenario.replace(flight={"seed": 4}), truth=truth)
+    assert not np.array_equal(first.column("measured_p"), other.column("measured_p"))
+
+
+def test_fly_writes_a_rerunnable_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["fly", "--plant", "linear", "--duration", "8", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "roll-rate tracking after 15 s" in printed and "a11" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("estimator", "plant", "duration_s", "seed", "parameters", "tracking", "saturation_fraction"):
+        assert key in summary
+    assert summary["completed"] is True and summary["plant"] == "linear"
+    assert set(summary["parameters"]) >= {"names", "true", "final", "relative_error"}
+    assert set(summary["tracking"]) >= {"roll_rate_rms_error_after_15s", "roll_rate_model_rms"}
+    history = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
+    assert len(history) == 41 and "a11" in history.dtype.names and "model_p" in history.dtype.names
+    for figure in ("parameters.png", "roll_rate.png"):
+        assert (out / figure).stat().st_size > 10_000
+    # config.toml re-runs the same flight.
+    again = tmp_path / "again"
+    assert main(["fly", "--config", str(out / "config.toml"), "--out", str(again)]) == 0
+    rerun = np.genfromtxt(again / "history.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(rerun["a11"], history["a11"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["fly", "--estimator", "magic"], "invalid choice: 'magic'"),
+        (["fly", "--duration", "-5"], "--duration -5.0"),
+    ],
+)
+def test_fly_bad_options_exit_2(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        code = main(argv)
+        raise SystemExit(code)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_fly_malformed_config_is_one_line_exit_2(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("[flight]\nduration_s = 'long'\n")
+    assert main(["fly", "--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err and "duration_s" in err
+
+
+def test_compare_runs_every_estimator_on_one_noise_draw(tmp_path, capsys):
+    out = tmp_path / "compare"
+    assert main(["compare", "--plant", "linear", "--duration", "6", "--estimators", "mv,wls", "--out", str(out)]) == 0
+    table = (out / "comparison.md").read_text()
+    assert "most accurate on" in table and "| a11 |" in table
+    mv = np.genfromtxt(out / "mv" / "history.csv", delimiter=",", names=True)
+    wls = np.genfromtxt(out / "wls" / "history.csv", delimiter=",", names=True)
+    # The same noise draw: the first measurement (before any control difference) is identical.
+    assert mv["measured_p"][0] == wls["measured_p"][0]
+
+
+@pytest.mark.jsbsim
+def test_jsbsim_loop_stays_bounded_and_tracks(truth):
+    result = run_scenario(Scenario().replace(flight={"duration_s": 40.0}), truth=truth)
+    assert result.completed, result.end_reason
+    assert result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.2
+    assert np.max(np.abs(result.column("true_phi"))) < np.radians(60)
