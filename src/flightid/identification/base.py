@@ -1,0 +1,338 @@
+"""The shared interface of every recursive identifier, its estimate value and shared kernels.
+
+An estimator is a configured strategy (Stone Soup style): it holds the structure, the noise model
+and the options, never the running estimate. The running estimate is a frozen
+:class:`ParameterEstimate` value; :meth:`RecursiveEstimator.update` returns a *new* one.
+
+Every estimator identifies on sample pairs ``(y(k), u(k), y(k+1))``; the caller schedules the
+pairs (every ``ell``-th sample, SPEC section 3). The template :meth:`RecursiveEstimator.update`
+checks shapes, skips and counts a non-finite sample (the estimate is returned unchanged apart from
+``skipped``), then calls the subclass's ``_step``.
+
+Numerical choices shared by all estimators:
+
+- The innovation covariance S is inverted through its Cholesky factor (``spd_inverse``); a
+  failure raises :class:`InnovationCovarianceError` (lost excitation or bad input), never a silent
+  ``pinv``.
+- The covariance update uses the Joseph form P = (I - K C) M (I - K C)^T + K R K^T, which is
+  symmetric positive (semi)definite for *any* gain K, unlike P = M - K C M which loses symmetry
+  and definiteness through round-off over long runs (filterpy's reasoning).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping
+
+import functools
+import math
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtri as _dtrtri
+
+from flightid.errors import EstimatorError, InputError
+from flightid.identification.structure import ParameterStructure, as_array, check_shape, theta_from
+
+__all__ = [
+    "ParameterEstimate",
+    "RecursiveEstimator",
+    "InnovationCovarianceError",
+    "spd_inverse",
+    "kalman_gain",
+    "joseph_update",
+    "regression_step",
+    "default_P0",
+]
+
+_EMPTY: Mapping[str, Any] = MappingProxyType({})
+
+
+class InnovationCovarianceError(EstimatorError):
+    """The innovation covariance (or R_omega) is not symmetric positive definite: its Cholesky
+    factorisation failed. This means lost excitation, a zero noise model on a row without
+    unknowns, or bad input; it is reported rather than hidden by a pseudo-inverse."""
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterEstimate:
+    """The value of a recursive identifier after some updates.
+
+    Attributes
+    ----------
+    q : ndarray (p,)
+        Estimate of the unknown parameters, row-major order of the structure's mask.
+    P : ndarray (p, p)
+        Its covariance (for MV the conditional covariance of eq. 11; see each method for what its
+        P means).
+    structure : ParameterStructure
+        The structure q belongs to (gives ``theta``, ``A``, ``B``, ``names``).
+    updates : int
+        Number of identifications performed (pairs absorbed).
+    skipped : int
+        Number of pairs skipped because a value was NaN or infinite.
+    diagnostics : Mapping
+        Of the last update: ``innovation`` (n,) z - C q before the update, ``nis`` the normalised
+        innovation squared nu^T S^-1 nu (chi-square with n degrees of freedom when the model is
+        right), plus method-specific entries.
+    state : Mapping
+        Method-specific values carried from update to update (the EKF's state estimate, the
+        prior-form second moment T, the on-line noise estimate, ...).
+    """
+
+    q: np.ndarray
+    P: np.ndarray
+    structure: ParameterStructure
+    updates: int = 0
+    skipped: int = 0
+    diagnostics: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
+    state: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Full [A B] (n, n+m): the known entries with q in the unknown ones."""
+        return theta_from(self.structure, self.q)
+
+    @property
+    def A(self) -> np.ndarray:
+        return self.theta[:, : self.structure.n_states]
+
+    @property
+    def B(self) -> np.ndarray:
+        return self.theta[:, self.structure.n_states:]
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard errors sqrt(diag P) of q."""
+        return np.sqrt(np.diag(self.P))
+
+    def as_dict(self) -> dict[str, float]:
+        """``{name: value}`` of the unknowns."""
+        return dict(zip(self.structure.names, self.q.tolist()))
+
+
+# ---------------------------------------------------------------------- shared kernels
+# Small pure functions. They accept stacked leading axes (a batch of runs) where noted.
+
+def spd_inverse(S: np.ndarray, what: str = "innovation covariance") -> np.ndarray:
+    """Inverse of a symmetric positive definite matrix through its Cholesky factor.
+
+    S = L L^T, S^-1 = L^-T L^-1 (symmetric by construction). Batches over leading axes (one
+    2-D matrix goes straight to LAPACK ``dpotrf``/``dtrtri``, which is several times faster
+    than the numpy wrappers for 4 x 4). Raises :class:`InnovationCovarianceError` when the
+    factorisation fails.
+    """
+    if S.ndim == 2:
+        L, info = _dpotrf(S, lower=1)          # S = L L^T
+        if info == 0:
+            Linv, info = _dtrtri(L, lower=1)   # L^-1
+        failed = info != 0
+    else:
+        try:
+            Linv = np.linalg.inv(np.linalg.cholesky(S))
+            failed = False
+        except np.linalg.LinAlgError:
+            failed = True
+    if failed:
+        raise InnovationCovarianceError(
+            f"The {what} is not positive definite (Cholesky failed): lost excitation, a zero "
+            f"noise level on a row without unknowns, or bad input. Its diagonal is "
+            f"{np.diagonal(S, axis1=-2, axis2=-1).tolist()}."
+        )
+    S_inv = Linv.mT @ Linv                     # S^-1 = L^-T L^-1
+    if not math.isfinite(S_inv.sum()):
+        raise InnovationCovarianceError(f"The {what} has a non-finite inverse (diagonal "
+                                        f"{np.diagonal(S, axis1=-2, axis2=-1).tolist()}).")
+    return S_inv
+
+
+def kalman_gain(M: np.ndarray, C: np.ndarray, R_w: np.ndarray):
+    """Gain of eq. (14)/(27): K = M C^T [C M C^T + R_w]^-1, with R_w = omega + R_eq.
+
+    Returns ``(K, S, S_inv)`` with S the innovation covariance. Batches over leading axes.
+    """
+    MCt = M @ C.mT          # M C^T            (p, n)
+    S = C @ MCt + R_w                          # C M C^T + R_w    (n, n)
+    # (No explicit symmetrisation: Cholesky reads one triangle only.)
+    S_inv = spd_inverse(S)
+    return MCt @ S_inv, S, S_inv               # K = M C^T S^-1   (p, n)
+
+
+@functools.lru_cache(maxsize=32)
+def _eye(p: int) -> np.ndarray:
+    eye = np.eye(p)
+    eye.flags.writeable = False
+    return eye
+
+
+def joseph_update(M: np.ndarray, K: np.ndarray, C: np.ndarray, R_w: np.ndarray) -> np.ndarray:
+    """Covariance update (15)/(28) in Joseph form: P = (I - K C) M (I - K C)^T + K R_w K^T.
+
+    Algebraically equal to P = M - K C M for the optimal K of eq. (14), but symmetric positive
+    semidefinite for any K and far less sensitive to round-off. Batches over leading axes.
+    """
+    IKC = _eye(M.shape[-1]) - K @ C                   # I - K C
+    P = IKC @ M @ IKC.mT + K @ R_w @ K.mT
+    return 0.5 * (P + P.mT)  # remove round-off asymmetry
+
+
+def regression_step(q: np.ndarray, M: np.ndarray, C: np.ndarray, z: np.ndarray, R_w: np.ndarray):
+    """One Kalman-type measurement update of the regression z = C q + e, Cov(e) = R_w.
+
+    K = M C^T [C M C^T + R_w]^-1 (14), q+ = q + K (z - C q) (9), P+ in Joseph form (15).
+    Returns ``(q_plus, P_plus, nu, S_inv)``. Batches over leading axes.
+    """
+    K, S, S_inv = kalman_gain(M, C, R_w)
+    nu = z - np.matvec(C, q)                   # innovation z - C q(k-1)
+    q_plus = q + np.matvec(K, nu)              # q(k) = q(k-1) + K nu        (9)
+    P_plus = joseph_update(M, K, C, R_w)       # P(k) = (I-KC) M (I-KC)^T + K R_w K^T   (15)
+    return q_plus, P_plus, nu, S_inv
+
+
+def default_P0(q0: np.ndarray) -> np.ndarray:
+    """Default initial covariance: diag((|q0| + 1)^2).
+
+    Each initial value may be wrong by 100 % of itself plus one unit (the paper starts every
+    estimate at 50 % of truth, i.e. wrong by |q0|); weakly informative for small entries.
+    """
+    return np.diag((np.abs(q0) + 1.0) ** 2)
+
+
+# ---------------------------------------------------------------------- the template
+class RecursiveEstimator:
+    """Template of every recursive identifier on sample pairs (Stone Soup style strategy).
+
+    Subclasses set ``method`` and ``default_ell`` and implement ``_step(estimate, phi, y_next)``
+    which performs one identification on a finite pair; they may override ``_initial_state``.
+
+    Parameters
+    ----------
+    structure : ParameterStructure
+        Which entries of [A B] are unknown.
+    noise_std : array_like (n,) or float
+        Standard deviations sigma_i of the measurement noise eta (eq. 2), R = diag(sigma^2).
+    ell : int, optional
+        Identification period in samples (the caller identifies on pairs k = 0, ell, 2 ell, ...);
+        default ``default_ell`` of the method.
+    """
+
+    method: ClassVar[str] = ""
+    default_ell: ClassVar[int] = 1
+
+    def __init__(self, *, structure: ParameterStructure, noise_std, ell: int | None = None):
+        if not isinstance(structure, ParameterStructure):
+            raise InputError(f"`structure` must be a ParameterStructure, got {type(structure).__name__}.")
+        self.structure = structure
+        n = structure.n_states
+        sigma = np.asarray(noise_std, dtype=float)
+        if sigma.ndim == 0:
+            sigma = np.full(n, float(sigma))
+        check_shape(sigma, "noise_std", (n,))
+        if not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
+            raise InputError(f"`noise_std` must be finite and >= 0, got {sigma.tolist()}.")
+        self.noise_std = _frozen(sigma)
+        self.noise_var = _frozen(sigma**2)
+        self.R = _frozen(np.diag(self.noise_var))
+        ell = self.default_ell if ell is None else ell
+        if int(ell) != ell or ell < 1:
+            raise InputError(f"`ell` must be an integer >= 1, got {ell!r}.")
+        self.ell = int(ell)
+        self._nm = structure.mask.shape[1]
+
+    # ------------------------------------------------------------------ public interface
+    @property
+    def options(self) -> dict[str, Any]:
+        """Every choice this estimator runs with (recorded in results, SPEC section 3)."""
+        return {"method": self.method, "ell": self.ell, "noise_std": self.noise_std.tolist()}
+
+    def initial(self, theta0=None, P0=None, *, q0=None) -> ParameterEstimate:
+        """The starting estimate.
+
+        Parameters
+        ----------
+        theta0 : array_like (n, n+m), optional
+            Full [A B] whose unknown entries are the initial values (known entries ignored).
+        P0 : array_like (p, p) or float, optional
+            Initial covariance; a float means ``P0 * I``; default :func:`default_P0`.
+        q0 : array_like (p,), optional
+            The initial unknowns directly (instead of ``theta0``). Default: zeros.
+        """
+        s = self.structure
+        p = s.n_unknowns
+        if theta0 is not None and q0 is not None:
+            raise InputError("Give `theta0` or `q0`, not both.")
+        if theta0 is not None:
+            q = as_array(theta0, "theta0", s.mask.shape, finite=False)[s.mask].copy()
+        elif q0 is not None:
+            q = as_array(q0, "q0", (p,)).copy()
+        else:
+            q = np.zeros(p)
+        if not np.all(np.isfinite(q)):
+            raise InputError("The initial unknowns (`theta0`/`q0`) must be finite.")
+        if P0 is None:
+            P = default_P0(q)
+        elif np.ndim(P0) == 0:
+            P = float(P0) * np.eye(p)
+        else:
+            P = as_array(P0, "P0", (p, p), finite=True).copy()
+        P = 0.5 * (P + P.T)
+        try:
+            np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            raise InputError("`P0` must be symmetric positive definite.") from None
+        return ParameterEstimate(q=_frozen(q), P=_frozen(P), structure=s,
+                                 state=MappingProxyType(self._initial_state(q, P)))
+
+    def update(self, estimate: ParameterEstimate, *, y, u, y_next) -> ParameterEstimate:
+        """One identification on the pair (y(k), u(k)) -> y(k+1); returns a new estimate.
+
+        A pair with any NaN or infinite value is skipped: the returned estimate equals the input
+        one except ``skipped`` + 1 (nothing is absorbed).
+        """
+        phi, y_next = self._check_pair(y, u, y_next)
+        if not (math.isfinite(phi.sum()) and math.isfinite(y_next.sum())):  # NaN/Inf anywhere
+            return replace(estimate, skipped=estimate.skipped + 1)
+        return self._step(estimate, phi, y_next)
+
+    # ------------------------------------------------------------------ helpers for subclasses
+    def _initial_state(self, q: np.ndarray, P: np.ndarray) -> dict[str, Any]:
+        return {}
+
+    def _check_pair(self, y, u, y_next):
+        n = self.structure.n_states
+        y = np.asarray(y, dtype=float)
+        u = np.asarray(u, dtype=float)
+        y_next = np.asarray(y_next, dtype=float)
+        if y.shape != (n,):
+            check_shape(y, "y", (n,))
+        if u.shape != (self._nm - n,):
+            check_shape(u, "u", (self._nm - n,))
+        if y_next.shape != (n,):
+            check_shape(y_next, "y_next", (n,))
+        return np.concatenate((y, u)), y_next
+
+    def _new(self, estimate: ParameterEstimate, q, P, diagnostics, state=None) -> ParameterEstimate:
+        """The next estimate value (one more update)."""
+        return ParameterEstimate(
+            q=_frozen(q), P=_frozen(P), structure=estimate.structure,
+            updates=estimate.updates + 1, skipped=estimate.skipped,
+            diagnostics=MappingProxyType(diagnostics),
+            state=estimate.state if state is None else MappingProxyType(state),
+        )
+
+    def _step(self, estimate: ParameterEstimate, phi: np.ndarray, y_next: np.ndarray) -> ParameterEstimate:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        opts = ", ".join(f"{k}={v!r}" for k, v in self.options.items() if k != "method")
+        return f"{type(self).__name__}({opts})"
+
+
+def innovation_diagnostics(nu: np.ndarray, S_inv: np.ndarray) -> dict[str, Any]:
+    """``innovation`` nu and ``nis`` = nu^T S^-1 nu of one update."""
+    return {"innovation": _frozen(nu), "nis": float(nu @ S_inv @ nu)}

@@ -1,0 +1,213 @@
+"""The on-line minimum-variance (MV) identifier of Kotob & Kaufman (SPEC sections 3-5).
+
+Per identification on the pair (y(k), u(k)) -> y(k+1) (every ``ell``-th sample):
+
+    M(k)    = P(k-1) + Q                                       (26)   (Q = 0: constant form)
+    R_omega = omega(k-1) + R_eq                                (16)
+    K(k)    = M C^T [C M C^T + R_omega]^-1                     (14), (27)
+    P(k)    = (I - K C) M (I - K C)^T + K R_omega K^T          (15), (28) in Joseph form
+    qh(k)   = qh(k-1) + K (z - C qh(k-1)) + P(k) g             (9), (21)
+
+Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
+
+``noise_model="exact"`` (default)
+    R_omega = E{e e^T} = R + E{A R A^T}, cross terms between known and unknown entries included:
+    R_omega = R + Ah R Ah^T + E{C_eta (E{q q^T} - qh qh^T) C_eta^T}. The matching bias correction
+    is g_k = sigma_{c_k}^2 (R_omega^-1 Ah)_{r_k c_k} with Ah the full current A.
+``noise_model="literal"``
+    The paper's split: omega = E{C_eta E{q q^T} C_eta^T} from the unknowns only (13b),
+    R_eq = R + A_s R A_s^T from the known entries A_s only, no cross terms; the correction is
+    g = H qh(k-1), H = E{C_eta^T R_omega^-1 C_eta} (21).
+``second_moment="conditional"`` (default)
+    E{q q^T} = qh qh^T + M (conditional on the data).
+``second_moment="prior"``
+    The paper's T(k) = T(k-1) + Q, T(0) = q0 q0^T + P0 (29), (30).
+``estimate_noise=True``
+    R is estimated on-line (beyond the paper): the equation error of row i has variance
+    sigma_i^2 + sum_j a_ij^2 sigma_j^2, linear in sigma^2. The running mean of
+    nu_i^2 - (C M C^T)_ii (innovation squared less its parameter-error part) and of the design
+    I + Ah o Ah are solved for sigma^2 after every update (clipped at ``noise_floor``); the given
+    ``noise_std`` is the initial guess, weighted as ``noise_prior_weight`` pseudo-updates. The
+    next update uses the new R.
+
+All rows of z are kept, also rows without unknowns (SPEC section 2): with the exact R_omega they
+are correlated with the identified rows and carry information.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from flightid.errors import InputError
+from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step, spd_inverse
+from flightid.identification.noise import (
+    bias_vector,
+    column_noise_weights,
+    estimate_noise_variances,
+    unknown_noise_variances,
+    weighted_noise_covariance,
+)
+from flightid.identification.structure import check_shape, pseudo_measurement, regressor, state_matrix, theta_from
+
+__all__ = ["MinimumVariance", "equation_error_covariance"]
+
+SECOND_MOMENTS = ("conditional", "prior")
+NOISE_MODELS = ("exact", "literal")
+
+
+def equation_error_covariance(structure, R, noise_var, weights, A_part, X):
+    """R_omega = R + A_part R A_part^T + E{C_eta X C_eta^T} (16).
+
+    exact:   A_part = Ah (full current A),   X = Cov(q)          (M, or T - qh qh^T)
+    literal: A_part = A_s (known entries),   X = E{q q^T}        (qh qh^T + M, or T)
+    """
+    ARA = (A_part * noise_var) @ A_part.T      # A R A^T with R diagonal
+    return R + ARA + weighted_noise_covariance(structure, X, weights)
+
+
+class MinimumVariance(RecursiveEstimator):
+    """The paper's minimum-variance identifier, eqs. (9), (14)-(16), (21), (25)-(30).
+
+    Parameters
+    ----------
+    structure : ParameterStructure
+    noise_std : array_like (n,) or float
+        sigma of the measurement noise (the initial guess when ``estimate_noise``).
+    bias_reduction : bool, default True
+        Apply the correction of eq. (21) (matched to ``noise_model``, SPEC section 4).
+    ell : int, default 2
+        Identification period; the caller identifies on disjoint pairs (y(0), y(1)),
+        (y(ell), y(ell+1)), ... With ell = 1 the cross terms of section 4.2 are ignored.
+    process_noise : array_like (p, p) or (p,), optional
+        Q of the random walk q(k) = q(k-1) + v (26)-(30); None or zeros: constant parameters.
+    second_moment : {"conditional", "prior"}
+    noise_model : {"exact", "literal"}
+    estimate_noise : bool, default False
+    noise_prior_weight : float, default 1.0
+    noise_floor : float, default 1e-12
+        Lower bound of each estimated noise variance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flightid.identification import ParameterStructure, MinimumVariance
+    >>> s = ParameterStructure(mask=np.array([[True, True]]), theta=np.zeros((1, 2)))
+    >>> mv = MinimumVariance(structure=s, noise_std=[0.01])
+    >>> est = mv.initial(q0=[0.5, 0.5])
+    >>> est = mv.update(est, y=[1.0], u=[1.0], y_next=[1.8])
+    >>> est.updates, est.q.shape
+    (1, (2,))
+    """
+
+    method = "mv"
+    default_ell = 2
+
+    def __init__(self, *, structure, noise_std, bias_reduction: bool = True, ell: int | None = None,
+                 process_noise=None, second_moment: str = "conditional", noise_model: str = "exact",
+                 estimate_noise: bool = False, noise_prior_weight: float = 1.0, noise_floor: float = 1e-12):
+        super().__init__(structure=structure, noise_std=noise_std, ell=ell)
+        if second_moment not in SECOND_MOMENTS:
+            raise InputError(f"`second_moment` is {second_moment!r}. Expected one of {SECOND_MOMENTS}.")
+        if noise_model not in NOISE_MODELS:
+            raise InputError(f"`noise_model` is {noise_model!r}. Expected one of {NOISE_MODELS}.")
+        p = structure.n_unknowns
+        self.Q = None
+        if process_noise is not None:
+            Q = np.asarray(process_noise, dtype=float)
+            if Q.ndim == 1:
+                check_shape(Q, "process_noise", (p,))
+                Q = np.diag(Q)
+            check_shape(Q, "process_noise", (p, p))
+            if not np.all(np.isfinite(Q)) or np.any(np.linalg.eigvalsh(0.5 * (Q + Q.T)) < -1e-12):
+                raise InputError("`process_noise` must be a finite symmetric positive semidefinite matrix.")
+            self.Q = 0.5 * (Q + Q.T)                   # kept even if zero: the random-walk path
+            self.Q.flags.writeable = False
+        if not noise_prior_weight > 0:
+            raise InputError(f"`noise_prior_weight` must be > 0, got {noise_prior_weight!r}.")
+        self.bias_reduction = bool(bias_reduction)
+        self.second_moment = second_moment
+        self.noise_model = noise_model
+        self.estimate_noise = bool(estimate_noise)
+        self.noise_prior_weight = float(noise_prior_weight)
+        self.noise_floor = float(noise_floor)
+        self._weights = column_noise_weights(structure, self.noise_var)
+        self._unknown_var = unknown_noise_variances(structure, self.noise_var)
+        n = structure.n_states
+        self._A_known = structure.theta_known[:, :n]
+
+    @property
+    def options(self) -> dict[str, Any]:
+        return {
+            **super().options,
+            "bias_reduction": self.bias_reduction,
+            "second_moment": self.second_moment,
+            "noise_model": self.noise_model,
+            "random_walk": self.Q is not None,
+            "estimate_noise": self.estimate_noise,
+        }
+
+    def _initial_state(self, q, P):
+        state = {}
+        if self.second_moment == "prior":
+            state["T"] = np.outer(q, q) + P                       # T(0) = E{q(0) q(0)^T}
+        if self.estimate_noise:
+            n = self.structure.n_states
+            A = theta_from(self.structure, q)[:, :n]
+            design = np.eye(n) + A * A                            # I + A o A
+            state.update(noise_var=self.noise_var.copy(), noise_design=design,
+                         noise_moment=design @ self.noise_var, noise_weight=self.noise_prior_weight)
+        return state
+
+    def _step(self, estimate, phi, y_next):
+        s = self.structure
+        n = s.n_states
+        st = estimate.state
+        if self.estimate_noise:
+            var = st["noise_var"]
+            R, weights, unknown_var = np.diag(var), column_noise_weights(s, var), unknown_noise_variances(s, var)
+        else:
+            var, R, weights, unknown_var = self.noise_var, self.R, self._weights, self._unknown_var
+        q, P = estimate.q, estimate.P
+        C = regressor(s, phi)                                     # C(y(k), u(k))
+        z = pseudo_measurement(s, phi, y_next)                    # z = y(k+1) - D s   (7)
+        M = P if self.Q is None else P + self.Q                   # M(k) = P(k-1) + Q  (26)
+        A_hat = state_matrix(s, q)                                # current full A (known + qh)
+        # Second moment of q in omega (13b): conditional qh qh^T + M, or the prior T (29, 30).
+        if self.noise_model == "exact":
+            X = M if self.second_moment == "conditional" else st["T"] - np.outer(q, q)
+            R_omega = equation_error_covariance(s, R, var, weights, A_hat, X)
+        else:
+            X = np.outer(q, q) + M if self.second_moment == "conditional" else st["T"]
+            R_omega = equation_error_covariance(s, R, var, weights, self._A_known, X)
+        q_new, P_new, nu, S_inv = regression_step(q, M, C, z, R_omega)   # (9), (14), (15)
+        diagnostics = innovation_diagnostics(nu, S_inv)
+        # g = 0 when no regressor is noisy (sigma = 0 on every state column holding an unknown).
+        if self.bias_reduction and unknown_var.any():
+            W = spd_inverse(R_omega, "equation-error covariance R_omega")
+            # (21): qh(k) += P(k) g; literal g = H qh(k-1) (unknown part of A), exact g uses all of Ah.
+            A_bias = A_hat if self.noise_model == "exact" else A_hat - self._A_known
+            correction = P_new @ bias_vector(s, W, A_bias, unknown_var)
+            q_new = q_new + correction
+            diagnostics["bias_correction"] = correction
+        state = None
+        if self.second_moment == "prior" or self.estimate_noise:
+            state = dict(st)
+            if self.second_moment == "prior" and self.Q is not None:
+                state["T"] = st["T"] + self.Q                     # T(k) = T(k-1) + Q   (29)
+            if self.estimate_noise:
+                state.update(self._noise_step(st, nu, C, M, A_hat))
+                diagnostics["noise_std"] = np.sqrt(state["noise_var"])
+        return self._new(estimate, q_new, P_new, diagnostics, state)
+
+    def _noise_step(self, st, nu, C, M, A_hat):
+        """Running means of the residual moment and design; solve for sigma^2 (module docstring)."""
+        n = self.structure.n_states
+        w = st["noise_weight"] + 1.0
+        CMCt_diag = np.einsum("ip,pq,iq->i", C, M, C)            # diag(C M C^T)
+        design = st["noise_design"] + (np.eye(n) + A_hat * A_hat - st["noise_design"]) / w
+        moment = st["noise_moment"] + (nu * nu - CMCt_diag - st["noise_moment"]) / w
+        floor = np.full(n, self.noise_floor)
+        return {"noise_var": estimate_noise_variances(design, moment, floor), "noise_design": design,
+                "noise_moment": moment, "noise_weight": w}
