@@ -14,6 +14,10 @@ from flightid.identification.base import (
 from flightid.identification.structure import ParameterStructure
 from flightid.identification.minimum_variance import MinimumVariance
 from flightid.identification.least_squares import WeightedLeastSquares
+from flightid.identification.kalman import ExtendedKalman
+from flightid.identification.stochastic_approximation import StochasticApproximation
+from flightid.identification.bias_compensated import BiasCompensatedLeastSquares, BiasCompensationError
+from flightid.identification.instrumental_variable import InstrumentalVariable
 
 __all__ = [
     "ParameterStructure",
@@ -22,6 +26,11 @@ __all__ = [
     "InnovationCovarianceError",
     "MinimumVariance",
     "WeightedLeastSquares",
+    "ExtendedKalman",
+    "StochasticApproximation",
+    "BiasCompensatedLeastSquares",
+    "BiasCompensationError",
+    "InstrumentalVariable",
 ]
 
 from flightid.identification.identify import METHODS, IdentificationResult, identify, make_estimator  # noqa: E402

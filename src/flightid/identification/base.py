@@ -43,6 +43,7 @@ __all__ = [
     "joseph_update",
     "regression_step",
     "default_P0",
+    "information_weight",
 ]
 
 _EMPTY: Mapping[str, Any] = MappingProxyType({})
@@ -192,6 +193,16 @@ def regression_step(q: np.ndarray, M: np.ndarray, C: np.ndarray, z: np.ndarray, 
     q_plus = q + np.matvec(K, nu)              # q(k) = q(k-1) + K nu        (9)
     P_plus = joseph_update(M, K, C, R_w)       # P(k) = (I-KC) M (I-KC)^T + K R_w K^T   (15)
     return q_plus, P_plus, nu, S_inv
+
+
+def information_weight(structure: ParameterStructure, noise_var: np.ndarray) -> np.ndarray:
+    """W = R^-1 (n, n) for the least-squares-type peers. A zero sigma is allowed only on rows
+    without unknowns (their regressor row is zero, so their weight does not matter; it is set 0)."""
+    rows = structure.mask.any(axis=1)
+    if np.any((noise_var == 0) & rows):
+        raise InputError("`noise_std` must be > 0 on every row with unknowns for weight R^-1; got "
+                         f"zeros on rows {np.flatnonzero((noise_var == 0) & rows).tolist()}.")
+    return np.diag(np.where(noise_var > 0, 1.0 / np.where(noise_var > 0, noise_var, 1.0), 0.0))
 
 
 def default_P0(q0: np.ndarray) -> np.ndarray:
