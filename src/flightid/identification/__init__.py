@@ -36,3 +36,6 @@ __all__ = [
 from flightid.identification.identify import METHODS, IdentificationResult, identify, make_estimator  # noqa: E402
 
 __all__ += ["METHODS", "IdentificationResult", "identify", "make_estimator"]
+from flightid.identification.state_filter import StateEstimate, StateFilter  # noqa: E402
+
+__all__ += ["StateEstimate", "StateFilter"]
