@@ -32,7 +32,7 @@ experiment (section 8.2)::
     [pilot]
     aileron_amplitude_deg = 5.0
     frequency_hz = 0.4
-    rudder_amplitude_deg = 2.0  # not in the paper: without it 6 of 10 seeds lost tracking (README)
+    rudder_amplitude_deg = 0.0  # the paper excites the aileron only
 
     [reference_model]
     design = "coordinated"    # LQR with sideslip penalised; "sampled": poles placed on the targets
@@ -146,7 +146,7 @@ class Noise:
 class Pilot:
     aileron_amplitude_deg: float = 5.0
     frequency_hz: float = 0.4
-    rudder_amplitude_deg: float = 2.0
+    rudder_amplitude_deg: float = 0.0
 
     def check(self, where: str) -> None:
         _positive(self.frequency_hz, f"{where}: pilot.frequency_hz")
