@@ -18,6 +18,7 @@ from flightid.identification.kalman import ExtendedKalman
 from flightid.identification.stochastic_approximation import StochasticApproximation
 from flightid.identification.bias_compensated import BiasCompensatedLeastSquares, BiasCompensationError
 from flightid.identification.instrumental_variable import InstrumentalVariable
+from flightid.identification.state_filter import StateEstimate, StateFilter
 
 __all__ = [
     "ParameterStructure",
@@ -31,6 +32,8 @@ __all__ = [
     "BiasCompensatedLeastSquares",
     "BiasCompensationError",
     "InstrumentalVariable",
+    "StateFilter",
+    "StateEstimate",
 ]
 
 from flightid.identification.identify import METHODS, IdentificationResult, identify, make_estimator  # noqa: E402

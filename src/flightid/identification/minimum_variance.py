@@ -26,9 +26,14 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     R is estimated on-line (beyond the paper): the equation error of row i has variance
     sigma_i^2 + sum_j a_ij^2 sigma_j^2, linear in sigma^2. The running mean of
     nu_i^2 - (C M C^T)_ii (innovation squared less its parameter-error part) and of the design
-    I + Ah o Ah are solved for sigma^2 after every update (clipped at ``noise_floor``); the given
+    I + Ah o Ah are solved for sigma^2 after every update (clipped at ``noise_floor``). The moment
+    uses the posterior residual r = z - C qh(k), whose covariance is R_omega - C P(k) C^T, so
+    r_i^2 + (C P(k) C^T)_ii estimates (R_omega)_ii without the large, sign-changing transient of
+    the prior innovation (which starts near the initial error, not the noise); the given
     ``noise_std`` is the initial guess, weighted as ``noise_prior_weight`` pseudo-updates. The
-    next update uses the new R.
+    mean becomes exponential with window ``noise_window`` updates (default 300) so the transient
+    of the first updates, when the estimates are far from truth, is forgotten; the design uses the
+    current Ah. The next update uses the new R.
 
 All rows of z are kept, also rows without unknowns (SPEC section 2): with the exact R_omega they
 are correlated with the identified rows and carry information.
@@ -88,6 +93,8 @@ class MinimumVariance(RecursiveEstimator):
     noise_prior_weight : float, default 1.0
     noise_floor : float, default 1e-12
         Lower bound of each estimated noise variance.
+    noise_window : float, default 300
+        Effective window (updates) of the residual moment when ``estimate_noise``.
 
     Examples
     --------
@@ -106,7 +113,8 @@ class MinimumVariance(RecursiveEstimator):
 
     def __init__(self, *, structure, noise_std, bias_reduction: bool = True, ell: int | None = None,
                  process_noise=None, second_moment: str = "conditional", noise_model: str = "exact",
-                 estimate_noise: bool = False, noise_prior_weight: float = 1.0, noise_floor: float = 1e-12):
+                 estimate_noise: bool = False, noise_prior_weight: float = 1.0, noise_floor: float = 1e-12,
+                 noise_window: float = 300.0):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         if second_moment not in SECOND_MOMENTS:
             raise InputError(f"`second_moment` is {second_moment!r}. Expected one of {SECOND_MOMENTS}.")
@@ -132,6 +140,9 @@ class MinimumVariance(RecursiveEstimator):
         self.estimate_noise = bool(estimate_noise)
         self.noise_prior_weight = float(noise_prior_weight)
         self.noise_floor = float(noise_floor)
+        if not noise_window >= 1:
+            raise InputError(f"`noise_window` must be >= 1, got {noise_window!r}.")
+        self.noise_window = float(noise_window)
         self._weights = column_noise_weights(structure, self.noise_var)
         self._unknown_var = unknown_noise_variances(structure, self.noise_var)
         n = structure.n_states
@@ -197,17 +208,21 @@ class MinimumVariance(RecursiveEstimator):
             if self.second_moment == "prior" and self.Q is not None:
                 state["T"] = st["T"] + self.Q                     # T(k) = T(k-1) + Q   (29)
             if self.estimate_noise:
-                state.update(self._noise_step(st, nu, C, M, A_hat))
+                state.update(self._noise_step(st, z - C @ q_new, C, P_new, A_hat))
                 diagnostics["noise_std"] = np.sqrt(state["noise_var"])
         return self._new(estimate, q_new, P_new, diagnostics, state)
 
-    def _noise_step(self, st, nu, C, M, A_hat):
+    def _noise_step(self, st, residual, C, P, A_hat):
         """Running means of the residual moment and design; solve for sigma^2 (module docstring)."""
         n = self.structure.n_states
         w = st["noise_weight"] + 1.0
-        CMCt_diag = np.einsum("ip,pq,iq->i", C, M, C)            # diag(C M C^T)
-        design = st["noise_design"] + (np.eye(n) + A_hat * A_hat - st["noise_design"]) / w
-        moment = st["noise_moment"] + (nu * nu - CMCt_diag - st["noise_moment"]) / w
+        CPCt_diag = np.einsum("ip,pq,iq->i", C, P, C)            # diag(C P(k) C^T)
+        design = np.eye(n) + A_hat * A_hat                        # I + Ah o Ah with the current Ah
+        # E{r r^T} = R_omega - C P(k) C^T for the posterior residual r = z - C qh(k).
+        # Running mean, turning into an exponential one of window ``noise_window`` so that the
+        # transient of the first updates (estimates far from truth) is forgotten.
+        moment = st["noise_moment"] + (residual * residual + CPCt_diag - st["noise_moment"]) / min(
+            w, self.noise_window)
         floor = np.full(n, self.noise_floor)
         return {"noise_var": estimate_noise_variances(design, moment, floor), "noise_design": design,
                 "noise_moment": moment, "noise_weight": w}

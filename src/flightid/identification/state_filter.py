@@ -1,0 +1,99 @@
+"""The state filter of eq. (24): a Kalman filter built on the identified Ah, Bh (Theorem 2).
+
+    xh-      = Ah xh(k-1|k-1) + Bh u(k-1),       P- = Ah P Ah^T + Q
+    Ks(k)    = P- (P- + R)^-1                     (the whole state is measured, H = I)
+    xh(k|k)  = xh- + Ks(k) [y(k) - xh-]           (24)
+    P(k|k)   = (I - Ks) P- (I - Ks)^T + Ks R Ks^T (Joseph form)
+
+Q = diag(process_noise_std^2) stands for the model error of Ah, Bh (the plant (1) itself has no
+process noise); with Q = 0 and consistent Ah, Bh the gain would go to zero. A measurement with a
+NaN or infinite entry is skipped: the filter only predicts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from flightid.errors import InputError
+from flightid.identification.base import joseph_update, kalman_gain
+from flightid.identification.structure import as_array, check_shape
+
+__all__ = ["StateFilter", "StateEstimate"]
+
+
+@dataclass(frozen=True, eq=False)
+class StateEstimate:
+    """x(k|k) (n,) and its covariance P (n, n); ``updates`` measurement updates, ``skipped``
+    predict-only steps."""
+
+    x: np.ndarray
+    P: np.ndarray
+    updates: int = 0
+    skipped: int = 0
+
+
+class StateFilter:
+    """Kalman filter on identified matrices, eq. (24).
+
+    Parameters
+    ----------
+    noise_std : array_like (n,)
+        Measurement-noise sigma (R = diag(sigma^2)).
+    process_noise_std : array_like (n,) or float, default 0.1 * noise_std
+        sigma of the process noise standing for the model error of Ah, Bh.
+
+    Examples
+    --------
+    >>> f = StateFilter(noise_std=[0.1])
+    >>> s = f.update(f.initial(x0=[0.0]), A=[[0.9]], B=[[1.0]], u_previous=[1.0], y=[1.05])
+    >>> round(float(s.x[0]), 3), s.updates
+    (1.0, 1)
+    """
+
+    def __init__(self, *, noise_std, process_noise_std=None):
+        sigma = np.atleast_1d(np.asarray(noise_std, dtype=float))
+        if sigma.ndim != 1 or not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
+            raise InputError(f"`noise_std` must be a finite (n,) array >= 0, got {sigma.tolist()}.")
+        n = sigma.size
+        w = 0.1 * sigma if process_noise_std is None else np.asarray(process_noise_std, dtype=float)
+        if w.ndim == 0:
+            w = np.full(n, float(w))
+        check_shape(w, "process_noise_std", (n,))
+        self.n = n
+        self.noise_std, self.process_noise_std = sigma, w
+        self.R, self.Q = np.diag(sigma**2), np.diag(w**2)
+        self._H = np.eye(n)
+
+    def initial(self, x0=None, P0=None) -> StateEstimate:
+        """x0 (n,) default zeros; P0 (n, n) or float, default R (as if x0 were a measurement)."""
+        n = self.n
+        x = np.zeros(n) if x0 is None else as_array(x0, "x0", (n,), finite=True).copy()
+        if P0 is None:
+            P = self.R.copy()
+        elif np.ndim(P0) == 0:
+            P = float(P0) * np.eye(n)
+        else:
+            P = as_array(P0, "P0", (n, n), finite=True).copy()
+        return StateEstimate(x=x, P=P)
+
+    def update(self, state: StateEstimate, *, A, B, u_previous, y) -> StateEstimate:
+        """One step of eq. (24): predict with (A, B, u(k-1)), correct with y(k); returns a new value."""
+        n = self.n
+        A = as_array(A, "A", (n, n), finite=True)
+        B = np.asarray(B, dtype=float)
+        if B.ndim != 2 or B.shape[0] != n:
+            raise InputError(f"Dimensions of `B` {B.shape} are inconsistent. Expected ({n}, m).")
+        u = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
+        y = as_array(y, "y", (n,))
+        x_pred = A @ state.x + B @ u                              # xh- = Ah xh + Bh u(k-1)
+        P_pred = A @ state.P @ A.T + self.Q                       # P- = Ah P Ah^T + Q
+        P_pred = 0.5 * (P_pred + P_pred.T)
+        if not math.isfinite(y.sum()):                            # NaN/Inf: predict only
+            return replace(state, x=x_pred, P=P_pred, skipped=state.skipped + 1)
+        K, _, _ = kalman_gain(P_pred, self._H, self.R)            # Ks = P- (P- + R)^-1
+        x = x_pred + K @ (y - x_pred)                             # (24)
+        P = joseph_update(P_pred, K, self._H, self.R)
+        return StateEstimate(x=x, P=P, updates=state.updates + 1, skipped=state.skipped)
