@@ -14,6 +14,7 @@ import sys
 # Modules that each add one subcommand, in the order ``flightid --help`` lists them.
 COMMAND_MODULES = [
     "flightid.testbed.commands.linearize",
+    "flightid.testbed.commands.identify",
 ]
 
 
