@@ -28,7 +28,7 @@ def add_parsers(subparsers) -> None:
     parser.add_argument("--ell", type=int, default=None, help="identification period (default: the method's)")
     parser.add_argument("--unknown-rows", default="1,3", help="1-based rows of [A B] to identify (default: 1,3)")
     parser.add_argument("--theta0-json", default=None,
-                        help="JSON file with the initial [A B] as a list of rows (known rows are taken from it)")
+                        help="JSON file with the initial [A B] as a list of rows; the known rows are taken from it (without it they are zero, so give it for real data)")
     parser.set_defaults(func=run)
 
 
