@@ -50,7 +50,7 @@ class StateFilter:
     >>> f = StateFilter(noise_std=[0.1])
     >>> s = f.update(f.initial(x0=[0.0]), A=[[0.9]], B=[[1.0]], u_previous=[1.0], y=[1.05])
     >>> round(float(s.x[0]), 3), s.updates
-    (1.0, 1)
+    (1.023, 1)
     """
 
     def __init__(self, *, noise_std, process_noise_std=None):
