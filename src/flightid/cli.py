@@ -15,6 +15,7 @@ import sys
 COMMAND_MODULES = [
     "flightid.testbed.commands.linearize",
     "flightid.testbed.commands.fly",
+    "flightid.testbed.commands.identify",
 ]
 
 
