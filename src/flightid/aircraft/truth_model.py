@@ -38,6 +38,7 @@ from flightid.aircraft.linearize import (
 from flightid.aircraft.modes import Mode, lateral_modes
 from flightid.aircraft.trim import TrimPoint
 from flightid.errors import InputError
+from flightid.files import read_text, write_text_atomic
 
 FORMAT_NAME = "flightid-truth-model"
 FORMAT_VERSION = 1
@@ -123,11 +124,7 @@ class TruthModel:
 
     def save(self, path: str | Path) -> Path:
         """Write the model as JSON (atomically: a temporary file renamed into place)."""
-        path = Path(path)
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        temporary.replace(path)
-        return path
+        return write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "truth model") -> "TruthModel":
@@ -185,10 +182,7 @@ class TruthModel:
     def load(cls, path: str | Path) -> "TruthModel":
         """Read a model written by :meth:`save` (or ``flightid linearize --json``)."""
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as error:
-            raise InputError(f"{path}: cannot read truth model ({error.strerror})") from None
+        text = read_text(path, what="truth model")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as error:

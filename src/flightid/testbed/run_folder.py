@@ -14,14 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.files import write_text_atomic
 from flightid.testbed.scenario import Scenario
 
 
 def write_json_atomic(path: Path, data: dict) -> Path:
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
-    temporary.replace(path)
-    return path
+    return write_text_atomic(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
 def _json_default(value):

@@ -61,6 +61,7 @@ import tomli_w
 
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
 from flightid.errors import InputError
+from flightid.files import read_text, write_text_atomic
 
 PLANTS = ("jsbsim", "linear")
 
@@ -233,11 +234,7 @@ class Scenario:
 
     def save(self, path: str | Path) -> Path:
         """Write the scenario atomically (temporary file, then rename)."""
-        path = Path(path)
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(self.to_toml())
-        temporary.replace(path)
-        return path
+        return write_text_atomic(path, self.to_toml())
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "scenario") -> "Scenario":
@@ -257,10 +254,7 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> "Scenario":
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as error:
-            raise InputError(f"{path}: cannot read scenario ({error.strerror})") from None
+        text = read_text(path, what="scenario")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:

@@ -8,11 +8,13 @@ printed with the standard errors of the identified entries.
 from __future__ import annotations
 
 import csv
+import io
 import json
 
 import numpy as np
 
 from flightid.errors import InputError
+from flightid.files import read_text
 
 
 def add_parsers(subparsers) -> None:
@@ -44,11 +46,7 @@ def _floats(text: str, what: str, count: int | None = None) -> np.ndarray:
 
 def read_csv(path: str, time: str, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """(t (K,), data (K, len(columns))) from a CSV; InputError names file, line and column."""
-    try:
-        handle = open(path, newline="")
-    except OSError as error:
-        raise InputError(f"{path}: cannot open: {error.strerror}.") from None
-    with handle:
+    with io.StringIO(read_text(path, what="CSV"), newline="") as handle:
         reader = csv.reader(handle)
         header = next(reader, None)
         if header is None:
