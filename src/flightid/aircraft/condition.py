@@ -50,6 +50,12 @@ class FlightCondition:
         if not -180.0 <= self.longitude_deg <= 180.0:
             raise InputError(f"flight condition: longitude {self.longitude_deg} deg; expected -180 to 180")
 
+    @classmethod
+    def at(cls, *, mach: float, altitude_m: float, **position) -> "FlightCondition":
+        """The condition at ``mach`` and ``altitude_m``, named "FC2" when it is the paper's FC2."""
+        name = FC2.name if (mach, altitude_m) == (FC2.mach, FC2.altitude_m) else ""
+        return cls(mach=mach, altitude_m=altitude_m, name=name, **position)
+
     @property
     def label(self) -> str:
         """``"FC2 (Mach 0.9, 3000 m)"`` or ``"Mach 0.6, 6000 m"``."""

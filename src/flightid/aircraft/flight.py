@@ -17,10 +17,7 @@ import numpy as np
 
 from flightid.aircraft.condition import FC2, FlightCondition
 from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
-from flightid.aircraft.trim import JSBSIM_DT_S, TrimPoint, trim
-
-FEET = 0.3048
-KNOTS = 0.514444
+from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
 
 
 @dataclass(frozen=True)
@@ -150,7 +147,7 @@ class JSBSimFlight:
     def _apply_hold(self) -> None:
         fdm, hold, dt = self.fdm, self.hold, self.dt
         altitude_error = self.condition.altitude_m - fdm["position/h-sl-meters"]
-        climb_rate = fdm["velocities/h-dot-fps"] * FEET
+        climb_rate = fdm["velocities/h-dot-fps"] * METRES_PER_FOOT
         cos_bank = max(math.cos(fdm["attitude/phi-rad"]), 0.3)
         self._altitude_integral += altitude_error * dt
         nose_up = (
@@ -183,13 +180,13 @@ class JSBSimFlight:
             sideslip_rad=fdm["aero/beta-rad"],
             alpha_rad=fdm["aero/alpha-rad"],
             mach=fdm["velocities/mach"],
-            airspeed_m_s=fdm["velocities/vt-fps"] * FEET,
-            groundspeed_m_s=fdm["velocities/vg-fps"] * FEET,
-            climb_rate_m_s=fdm["velocities/h-dot-fps"] * FEET,
+            airspeed_m_s=fdm["velocities/vt-fps"] * METRES_PER_FOOT,
+            groundspeed_m_s=fdm["velocities/vg-fps"] * METRES_PER_FOOT,
+            climb_rate_m_s=fdm["velocities/h-dot-fps"] * METRES_PER_FOOT,
             throttle=fdm["fcs/throttle-cmd-norm"],
-            velocity_north_m_s=fdm["velocities/v-north-fps"] * FEET,
-            velocity_east_m_s=fdm["velocities/v-east-fps"] * FEET,
-            velocity_down_m_s=fdm["velocities/v-down-fps"] * FEET,
+            velocity_north_m_s=fdm["velocities/v-north-fps"] * METRES_PER_FOOT,
+            velocity_east_m_s=fdm["velocities/v-east-fps"] * METRES_PER_FOOT,
+            velocity_down_m_s=fdm["velocities/v-down-fps"] * METRES_PER_FOOT,
             aileron_rad=fdm["fcs/aileron-pos-rad"],
             rudder_rad=fdm["fcs/rudder-pos-rad"],
             elevator_rad=fdm["fcs/elevator-pos-rad"],

@@ -9,6 +9,7 @@ aircraft as shipped. No JSBSim file is copied into this repository.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import shutil
@@ -107,8 +108,6 @@ def _bare_root(aircraft: str) -> str:
     """
     source = Path(jsbsim.get_default_root_dir())
     root = Path(tempfile.mkdtemp(prefix="flightid-jsbsim-"))
-    import atexit
-
     atexit.register(shutil.rmtree, root, ignore_errors=True)
     (root / "aircraft" / aircraft).mkdir(parents=True)
     for folder in ("engine", "systems"):

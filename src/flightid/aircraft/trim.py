@@ -11,7 +11,7 @@ from flightid.aircraft.condition import FlightCondition
 from flightid.aircraft.jsbsim_model import quiet_stdout
 from flightid.errors import TrimError
 
-FEET_PER_METRE = 1.0 / 0.3048
+METRES_PER_FOOT = 0.3048
 #: JSBSim's own integration rate for the F-16 (its default, 120 Hz).
 JSBSIM_DT_S = 1.0 / 120.0
 
@@ -72,7 +72,7 @@ def trim(fdm: jsbsim.FGFDMExec, condition: FlightCondition) -> TrimPoint:
     """
     fdm["simulation/dt"] = JSBSIM_DT_S
     fdm["ic/mach"] = condition.mach
-    fdm["ic/h-sl-ft"] = condition.altitude_m * FEET_PER_METRE
+    fdm["ic/h-sl-ft"] = condition.altitude_m / METRES_PER_FOOT
     fdm["ic/psi-true-deg"] = condition.heading_deg
     fdm["ic/lat-geod-deg"] = condition.latitude_deg
     fdm["ic/long-gc-deg"] = condition.longitude_deg
@@ -110,7 +110,7 @@ def read_trim_point(fdm: jsbsim.FGFDMExec) -> TrimPoint:
     return TrimPoint(
         mach=fdm["velocities/mach"],
         altitude_m=fdm["position/h-sl-meters"],
-        true_airspeed_m_s=fdm["velocities/vt-fps"] * 0.3048,
+        true_airspeed_m_s=fdm["velocities/vt-fps"] * METRES_PER_FOOT,
         alpha_rad=fdm["aero/alpha-rad"],
         theta_rad=fdm["attitude/theta-rad"],
         phi_rad=fdm["attitude/phi-rad"],

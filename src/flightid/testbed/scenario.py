@@ -88,9 +88,8 @@ class Flight:
 
     @property
     def condition(self) -> FlightCondition:
-        name = "FC2" if (self.mach, self.altitude_m) == (0.9, 3000.0) else ""
-        return FlightCondition(mach=self.mach, altitude_m=self.altitude_m, heading_deg=self.heading_deg,
-                               latitude_deg=self.latitude_deg, longitude_deg=self.longitude_deg, name=name)
+        return FlightCondition.at(mach=self.mach, altitude_m=self.altitude_m, heading_deg=self.heading_deg,
+                                  latitude_deg=self.latitude_deg, longitude_deg=self.longitude_deg)
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,7 @@ def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
 
 
 def condition_from_args(args: argparse.Namespace) -> FlightCondition:
-    name = FC2.name if (args.mach, args.altitude_m) == (FC2.mach, FC2.altitude_m) else ""
-    return FlightCondition(mach=args.mach, altitude_m=args.altitude_m, name=name)
+    return FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m)
 
 
 def truth_model_from_args(args: argparse.Namespace) -> TruthModel:

@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from flightid.aircraft.linearize import discretize as substep_model
+from flightid.aircraft.linearize import discretize
 from flightid.aircraft.flight import AircraftState
 from flightid.aircraft.truth_model import TruthModel
 from flightid.testbed.plants.base import Plant
@@ -36,7 +36,7 @@ class LinearPlant(Plant):
         self._north_m = 0.0
         self._east_m = 0.0
         self._A, self._B = truth.A, truth.B
-        self._A_sub, self._B_sub = substep_model(truth.A_continuous, truth.B_continuous, truth.dt / SUBSTEPS)
+        self._A_sub, self._B_sub = discretize(truth.A_continuous, truth.B_continuous, truth.dt / SUBSTEPS)
         self._last_u = np.zeros(truth.B.shape[1])
 
     def lateral_state(self) -> np.ndarray:
