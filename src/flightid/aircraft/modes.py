@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightid.control.reference import classify_lateral_eigenvalues
+
 
 @dataclass(frozen=True)
 class Mode:
@@ -50,30 +52,25 @@ class Mode:
 def lateral_modes(A_continuous: np.ndarray) -> tuple[Mode, Mode, Mode]:
     """Classify the eigenvalues of a 4-state lateral model (p, r, beta, phi).
 
-    The complex pair is the Dutch roll; of the two real eigenvalues the faster is the roll
-    subsidence and the slower the spiral. Returns ``(roll, spiral, dutch_roll)``.
+    The complex pair is the Dutch roll; of the two real eigenvalues the more negative is the
+    roll subsidence, the other the spiral (:func:`flightid.control.classify_lateral_eigenvalues`).
+    Returns ``(roll, spiral, dutch_roll)``.
 
     Raises
     ------
-    ValueError
+    InputError
         When the matrix does not have one complex pair and two real eigenvalues (the usual
         aircraft lateral structure), since then the names would not mean anything.
     """
-    eigenvalues = np.linalg.eigvals(np.asarray(A_continuous, dtype=float))
-    scale = max(1.0, float(np.max(np.abs(eigenvalues))))
-    complex_pair = [ev for ev in eigenvalues if ev.imag > 1e-9 * scale]
-    real = sorted((ev.real for ev in eigenvalues if abs(ev.imag) <= 1e-9 * scale), key=abs)
-    if len(complex_pair) != 1 or len(real) != 2:
-        raise ValueError(
-            f"lateral model eigenvalues {np.round(eigenvalues, 4)} are not one complex pair and two real "
-            "modes; cannot name roll, spiral and Dutch roll"
-        )
+    # One classifier serves the truth model and the reference model (flightid.control).
+    named = classify_lateral_eigenvalues(np.linalg.eigvals(np.asarray(A_continuous, dtype=float)))
 
     def real_mode(name: str, value: float) -> Mode:
         return Mode(name, complex(value), -1.0 / value if value else np.inf, abs(value), float(np.sign(-value)))
 
-    spiral, roll = real_mode("spiral", real[0]), real_mode("roll subsidence", real[1])
-    ev = complex(complex_pair[0])
+    roll = real_mode("roll subsidence", named["roll"].real)
+    spiral = real_mode("spiral", named["spiral"].real)
+    ev = named["dutch_roll"]
     frequency = abs(ev)
     dutch_roll = Mode("Dutch roll", ev, -1.0 / ev.real if ev.real else np.inf, frequency, -ev.real / frequency)
     return roll, spiral, dutch_roll

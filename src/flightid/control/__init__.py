@@ -13,7 +13,7 @@ from flightid.control.model_following import (
     ControllerGains,
     ModelFollowingController,
 )
-from flightid.control.reference import HandlingQualities, Mode, ReferenceModel
+from flightid.control.reference import HandlingQualities, Mode, ReferenceModel, classify_lateral_eigenvalues
 
 __all__ = [
     "ControlCommand",
@@ -26,5 +26,6 @@ __all__ = [
     "Mode",
     "ModelFollowingController",
     "ReferenceModel",
+    "classify_lateral_eigenvalues",
     "lqr_gain",
 ]

@@ -276,7 +276,7 @@ class ReferenceModel:
         frequency = handling_qualities.dutch_roll_frequency_rad_s
         if frequency is None:
             try:
-                plant_dutch_roll = _classify(np.linalg.eigvals(Ac))["dutch_roll"]
+                plant_dutch_roll = classify_lateral_eigenvalues(np.linalg.eigvals(Ac))["dutch_roll"]
             except InputError as exc:
                 raise InputError(
                     f"cannot keep the plant's Dutch-roll frequency: {exc} Give "
@@ -346,7 +346,7 @@ class ReferenceModel:
             raise InputError(f"modes() needs the 4-state lateral model; this one has {self.n_states}.")
         z = np.linalg.eigvals(self.A)
         lam = np.log(z.astype(complex)) / self.dt
-        by_name = _classify(lam)
+        by_name = classify_lateral_eigenvalues(lam)
         discrete = {name: z[int(np.argmin(np.abs(lam - value)))] for name, value in by_name.items()}
 
         roll = by_name["roll"].real
@@ -417,7 +417,7 @@ class ReferenceModel:
         return float(np.linalg.norm(outside) / np.linalg.norm(difference))
 
 
-def _classify(eigenvalues):
+def classify_lateral_eigenvalues(eigenvalues):
     """Split four continuous eigenvalues into roll (fast real), spiral (slow real), Dutch roll."""
     eigenvalues = np.asarray(eigenvalues, dtype=complex)
     is_real = np.abs(eigenvalues.imag) <= REAL_EIGENVALUE_TOLERANCE * np.maximum(
