@@ -16,14 +16,14 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, qui
     Returns the comparison table (markdown) that is also written to ``comparison.md``.
     """
     from flightid.testbed.commands.fly import fly_once
-    from flightid.testbed.loop import ClosedLoop, truth_for
+    from flightid.testbed.loop import measurement_noise, truth_for
     from flightid.testbed.plots import plot_parameters, plot_roll_rate
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scenario.save(out / "config.toml")
     truth = truth_for(scenario)
-    noise = ClosedLoop(scenario.replace(estimator={"method": "wls"}), truth=truth).noise
+    noise = measurement_noise(scenario, n_states=truth.A.shape[0])
     results, summaries = {}, {}
     for method in methods:
         run = scenario.replace(estimator={"method": method, "options": {} if method != scenario.estimator.method

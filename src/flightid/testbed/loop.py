@@ -70,8 +70,9 @@ class RunResult:
         final, true = self.final_parameters, self.true_parameters
         time_s = self.column("time_s")
         after = time_s >= TRACKING_START_S
-        error = self.column("true_p") - self.column("model_p")
         model = self.column("model_p")
+        error_rms = _rms((self.column("true_p") - model)[after])
+        model_rms = _rms(model[after])
         saturated = self.history[:, [self.columns.index("saturated_aileron"), self.columns.index("saturated_rudder")]]
         return {
             "completed": self.completed,
@@ -91,10 +92,9 @@ class RunResult:
                 "relative_error": (np.abs(final - true) / np.abs(true)).tolist(),
             },
             "tracking": {
-                "roll_rate_rms_error_after_15s": _rms(error[after]),
-                "roll_rate_model_rms": _rms(model[after]),
-                "roll_rate_relative_rms_error_after_15s": _rms(error[after]) / _rms(model[after])
-                if after.any() and _rms(model[after]) > 0 else None,
+                "roll_rate_rms_error_after_15s": error_rms,
+                "roll_rate_model_rms": model_rms,
+                "roll_rate_relative_rms_error_after_15s": error_rms / model_rms if model_rms else None,
             },
             "saturation_fraction": float(np.mean(saturated.any(axis=1))) if len(saturated) else 0.0,
             "counts": self.counts,
@@ -132,27 +132,21 @@ class ClosedLoop:
         timing = scenario.timing
         self.dt = timing.dt_s
         self.n_samples = int(round(scenario.flight.duration_s / self.dt))
-        n, m = self.truth.B.shape
-        noise_std = np.asarray(scenario.noise.std_si)
-        self.noise_std = noise_std
-        if noise is None:
-            rng = np.random.default_rng(scenario.flight.seed)
-            noise = rng.standard_normal((self.n_samples + 1, n)) * noise_std
-        self.noise = noise
+        self.noise = noise if noise is not None else measurement_noise(scenario, n_states=self.truth.A.shape[0])
+        # The filters need a positive noise level even for a noise-free run.
+        noise_std = np.maximum(np.asarray(scenario.noise.std_si), 1e-9)
 
         self.structure = ParameterStructure.fc2(self.truth.theta, state_names=self.truth.state_names,
                                                 input_names=self.truth.input_names)
         self.true_parameters = self.structure.unknowns(self.truth.theta)
         options = dict(scenario.estimator.options)
-        # The estimator's own default ell applies unless the scenario's differs from the paper's 2
-        # (the EKF processes every sample).
         self.identifier = make_estimator(scenario.estimator.method, structure=self.structure,
-                                         noise_std=np.maximum(noise_std, 1e-9), **_with_ell(scenario, options))
+                                         noise_std=noise_std, **_with_ell(scenario, options))
         theta0 = self.structure.theta_from(self.true_parameters * scenario.estimator.initial_fraction)
         self.estimate = self.identifier.initial(theta0=theta0)
         # The state filter's process noise: the model error of 50 % wrong parameters is large
         # early on; a modest process noise keeps the filter following the measurements.
-        self.state_filter = StateFilter(noise_std=np.maximum(noise_std, 1e-9), process_noise_std=0.5 * np.maximum(noise_std, 1e-6))
+        self.state_filter = StateFilter(noise_std=noise_std, process_noise_std=0.5 * noise_std)
 
         targets = scenario.reference_model
         self.reference = ReferenceModel.from_plant(
@@ -261,7 +255,18 @@ class ClosedLoop:
             observer.on_event(self, k, text)
 
 
+def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:
+    """The run's measurement noise eta(k) (eq. 2), (samples + 1, n_states), drawn from the scenario's seed.
+
+    Drawn whole before the run, so runs that differ only in the estimator see the same draw.
+    """
+    n_samples = int(round(scenario.flight.duration_s / scenario.timing.dt_s))
+    rng = np.random.default_rng(scenario.flight.seed)
+    return rng.standard_normal((n_samples + 1, n_states)) * np.asarray(scenario.noise.std_si)
+
+
 def _with_ell(scenario: Scenario, options: dict) -> dict:
+    """The scenario's identification period for every method but the EKF, which filters every sample."""
     if "ell" not in options and scenario.estimator.method != "ekf":
         options["ell"] = scenario.timing.identification_every
     return options

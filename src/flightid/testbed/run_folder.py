@@ -59,9 +59,10 @@ class RunRecorder:
     def on_event(self, loop, k: int, text: str) -> None:
         pass
 
-    def finish(self, result) -> dict:
+    def finish(self, result, *, extra: dict | None = None) -> dict:
+        """Close the history and write the final ``summary.json`` (the run's summary plus ``extra``)."""
         if self._file is not None:
             self._file.close()
-        summary = result.summary()
+        summary = {**result.summary(), **(extra or {})}
         write_json_atomic(self.folder / "summary.json", summary)
         return summary

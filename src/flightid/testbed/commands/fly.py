@@ -71,12 +71,7 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth=None, noise=Non
             bar.close()
         if link is not None:
             link.close()
-    summary = recorder.finish(result)
-    if link is not None:
-        summary["telemetry"] = link.report()
-        from flightid.testbed.run_folder import write_json_atomic
-
-        write_json_atomic(out / "summary.json", summary)
+    summary = recorder.finish(result, extra={"telemetry": link.report()} if link is not None else None)
     results = {label: result}
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")
