@@ -7,7 +7,7 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.testbed.loop import ClosedLoop, run_scenario
+from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
 
 

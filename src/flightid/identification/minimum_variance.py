@@ -173,7 +173,6 @@ class MinimumVariance(RecursiveEstimator):
 
     def _step(self, estimate, phi, y_next):
         s = self.structure
-        n = s.n_states
         st = estimate.state
         if self.estimate_noise:
             var = st["noise_var"]
