@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     "flightid.testbed.commands.linearize",
     "flightid.testbed.commands.fly",
     "flightid.testbed.commands.identify",
+    "flightid.testbed.commands.study",
 ]
 
 

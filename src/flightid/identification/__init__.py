@@ -39,3 +39,7 @@ __all__ = [
 from flightid.identification.identify import METHODS, IdentificationResult, identify, make_estimator  # noqa: E402
 
 __all__ += ["METHODS", "IdentificationResult", "identify", "make_estimator"]
+
+from flightid.identification.batched import BatchedEstimator, BatchEstimate  # noqa: E402
+
+__all__ += ["BatchedEstimator", "BatchEstimate"]

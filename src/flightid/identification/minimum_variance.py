@@ -68,7 +68,7 @@ def equation_error_covariance(structure, R, noise_var, weights, A_part, X):
     exact:   A_part = Ah (full current A),   X = Cov(q)          (M, or T - qh qh^T)
     literal: A_part = A_s (known entries),   X = E{q q^T}        (qh qh^T + M, or T)
     """
-    ARA = (A_part * noise_var) @ A_part.T      # A R A^T with R diagonal
+    ARA = (A_part * noise_var) @ A_part.mT     # A R A^T with R diagonal (batches over leading axes)
     return R + ARA + weighted_noise_covariance(structure, X, weights)
 
 

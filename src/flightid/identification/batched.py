@@ -1,0 +1,138 @@
+"""Many independent runs of one identifier at once: a leading run axis, vectorised over it.
+
+Monte Carlo campaigns run the same small filter (12 unknowns for FC2) over hundreds of noise
+draws; per-update Python overhead, not arithmetic, decides their speed. :class:`BatchedEstimator`
+wraps a configured single-run :class:`MinimumVariance` or :class:`WeightedLeastSquares` and
+applies the very same equations, through the same kernels, to stacked arrays: q (R, p),
+P (R, p, p), samples (R, n). It equals the single-run estimator run by run (to rounding).
+
+Supported: MV with or without bias reduction, constant or random-walk parameters, both second
+moments and both noise models; WLS with forgetting. Not batched: MV's on-line noise estimation.
+A run whose pair holds a NaN or Inf is skipped (its q and P kept, its ``skipped`` count raised),
+the others update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightid.errors import InputError
+from flightid.identification.base import regression_step, spd_inverse
+from flightid.identification.least_squares import WeightedLeastSquares
+from flightid.identification.minimum_variance import MinimumVariance, equation_error_covariance
+from flightid.identification.noise import bias_vector
+from flightid.identification.structure import check_shape, pseudo_measurement, regressor, state_matrix
+
+__all__ = ["BatchEstimate", "BatchedEstimator"]
+
+
+@dataclass(frozen=True)
+class BatchEstimate:
+    """Estimates of R runs: ``q`` (R, p), ``P`` (R, p, p), ``T`` (R, p, p) for the prior second
+    moment (else None), ``updates`` (one count for all), ``skipped`` (R,) per run."""
+
+    q: np.ndarray
+    P: np.ndarray
+    updates: int
+    skipped: np.ndarray
+    T: np.ndarray | None = None
+
+    @property
+    def runs(self) -> int:
+        return self.q.shape[0]
+
+
+class BatchedEstimator:
+    """The single-run ``estimator``'s equations over a leading run axis.
+
+    Parameters
+    ----------
+    estimator : MinimumVariance or WeightedLeastSquares
+        A configured single-run estimator: its structure, noise and options are used as they are.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flightid.identification import ParameterStructure, MinimumVariance
+    >>> from flightid.identification.batched import BatchedEstimator
+    >>> s = ParameterStructure(mask=np.array([[True, True]]), theta=np.zeros((1, 2)))
+    >>> batch = BatchedEstimator(MinimumVariance(structure=s, noise_std=[0.01]))
+    >>> est = batch.initial(q0=np.full((3, 2), 0.5))
+    >>> est = batch.update(est, y=np.ones((3, 1)), u=np.ones((3, 1)), y_next=np.full((3, 1), 1.8))
+    >>> est.q.shape, est.updates
+    ((3, 2), 1)
+    """
+
+    def __init__(self, estimator: MinimumVariance | WeightedLeastSquares) -> None:
+        if isinstance(estimator, MinimumVariance):
+            if estimator.estimate_noise:
+                raise InputError("BatchedEstimator: MV with estimate_noise=True is not batched; use the single-run estimator.")
+        elif not isinstance(estimator, WeightedLeastSquares):
+            raise InputError(f"BatchedEstimator batches MinimumVariance and WeightedLeastSquares, not {type(estimator).__name__}.")
+        self.estimator = estimator
+        self.structure = estimator.structure
+        self.ell = estimator.ell
+
+    def initial(self, *, q0: np.ndarray, P0: np.ndarray | None = None) -> BatchEstimate:
+        """Start R runs from ``q0`` (R, p) with ``P0`` (R, p, p) (default: each run's single-run default)."""
+        p = self.structure.n_unknowns
+        q0 = np.asarray(q0, dtype=float)
+        if q0.ndim != 2:
+            raise InputError(f"Dimensions of `q0` {q0.shape} are inconsistent. Expected (runs, {p}).")
+        check_shape(q0, "q0", (q0.shape[0], p))
+        starts = [self.estimator.initial(q0=q, P0=None if P0 is None else P0[i]) for i, q in enumerate(q0)]
+        P = np.array([s.P for s in starts])
+        T = None
+        if isinstance(self.estimator, MinimumVariance) and self.estimator.second_moment == "prior":
+            T = np.array([s.state["T"] for s in starts])
+        return BatchEstimate(q=q0.copy(), P=P, updates=0, skipped=np.zeros(len(q0), dtype=int), T=T)
+
+    def update(self, estimate: BatchEstimate, *, y: np.ndarray, u: np.ndarray, y_next: np.ndarray) -> BatchEstimate:
+        """One identification on every run's pair (y(k), u(k)) -> y(k+1): arrays (R, n), (R, m), (R, n)."""
+        s, R = self.structure, estimate.runs
+        n, m = s.n_states, s.n_inputs
+        for name, value, width in (("y", y, n), ("u", u, m), ("y_next", y_next, n)):
+            check_shape(np.asarray(value), name, (R, width))
+        phi = np.concatenate((y, u), axis=1)
+        good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
+        if not good.all():
+            phi = np.where(good[:, None], phi, 0.0)
+            y_next = np.where(good[:, None], y_next, 0.0)
+        C = regressor(s, phi)                                     # (R, n, p)
+        z = pseudo_measurement(s, phi, y_next)                    # (R, n)   (7)
+        q, P = estimate.q, estimate.P
+        T = estimate.T
+        if isinstance(self.estimator, WeightedLeastSquares):
+            forgetting = self.estimator.forgetting
+            M = P if forgetting == 1.0 else P / forgetting
+            q_new, P_new, _, _ = regression_step(q, M, C, z, self.estimator.R)
+        else:
+            q_new, P_new, T = self._mv_step(q, P, T, C, z)
+        if not good.all():
+            q_new = np.where(good[:, None], q_new, q)
+            P_new = np.where(good[:, None, None], P_new, P)
+            if T is not None:
+                T = np.where(good[:, None, None], T, estimate.T)
+        return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1, skipped=estimate.skipped + ~good, T=T)
+
+    def _mv_step(self, q, P, T, C, z):
+        """The body of :meth:`MinimumVariance._step`, on stacked runs (see its comments)."""
+        mv, s = self.estimator, self.structure
+        M = P if mv.Q is None else P + mv.Q                       # (26)
+        A_hat = state_matrix(s, q)                                # (R, n, n)
+        if mv.noise_model == "exact":
+            X = M if mv.second_moment == "conditional" else T - q[:, :, None] * q[:, None, :]
+            R_omega = equation_error_covariance(s, mv.R, mv.noise_var, mv._weights, A_hat, X)
+        else:
+            X = q[:, :, None] * q[:, None, :] + M if mv.second_moment == "conditional" else T
+            R_omega = equation_error_covariance(s, mv.R, mv.noise_var, mv._weights, mv._A_known, X)
+        q_new, P_new, _, _ = regression_step(q, M, C, z, R_omega)  # (9), (14), (15)
+        if mv.bias_reduction and mv._unknown_var.any():
+            W = spd_inverse(R_omega, "equation-error covariance R_omega")
+            A_bias = A_hat if mv.noise_model == "exact" else A_hat - mv._A_known
+            q_new = q_new + np.matvec(P_new, bias_vector(s, W, A_bias, mv._unknown_var))   # (21)
+        if T is not None and mv.Q is not None:
+            T = T + mv.Q                                          # (29)
+        return q_new, P_new, T

@@ -1,0 +1,61 @@
+"""The batched identifiers equal the single-run ones, run by run."""
+
+import numpy as np
+import pytest
+
+from flightid.errors import InputError
+from flightid.identification import BatchedEstimator, MinimumVariance, WeightedLeastSquares
+
+from conftest import SIGMA, noisy
+
+CONFIGS = [
+    (MinimumVariance, {}),
+    (MinimumVariance, {"bias_reduction": False}),
+    (MinimumVariance, {"noise_model": "literal"}),
+    (MinimumVariance, {"second_moment": "prior", "process_noise": np.full(12, 1e-6)}),
+    (MinimumVariance, {"process_noise": np.full(12, 1e-5)}),
+    (WeightedLeastSquares, {}),
+    (WeightedLeastSquares, {"forgetting": 0.99}),
+]
+
+
+@pytest.mark.parametrize("kind, options", CONFIGS, ids=[f"{k.__name__}-{o}" for k, o in CONFIGS])
+def test_batched_equals_single_run(kind, options, fc2, theta_true, flight):
+    x, u = flight
+    runs = 5
+    y = noisy(x, SIGMA, runs, seed=11)
+    single = kind(structure=fc2, noise_std=SIGMA, **options)
+    batch = BatchedEstimator(single)
+    q0 = 0.5 * fc2.unknowns(theta_true) * (1 + 0.1 * np.arange(runs))[:, None]
+    estimate = batch.initial(q0=q0)
+    singles = [single.initial(q0=q) for q in q0]
+    for k in range(0, 200, single.ell):
+        estimate = batch.update(estimate, y=y[:, k], u=np.repeat(u[k][None], runs, 0), y_next=y[:, k + 1])
+        singles = [single.update(e, y=y[i, k], u=u[k], y_next=y[i, k + 1]) for i, e in enumerate(singles)]
+    for i, one in enumerate(singles):
+        np.testing.assert_allclose(estimate.q[i], one.q, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(estimate.P[i], one.P, rtol=0, atol=1e-10)
+    assert estimate.updates == singles[0].updates
+
+
+def test_nan_run_is_skipped_alone(fc2, theta_true, flight):
+    x, u = flight
+    y = noisy(x, SIGMA, 3, seed=2)
+    y[1, 0, 2] = np.nan
+    batch = BatchedEstimator(MinimumVariance(structure=fc2, noise_std=SIGMA))
+    start = batch.initial(q0=np.repeat(0.5 * fc2.unknowns(theta_true)[None], 3, 0))
+    after = batch.update(start, y=y[:, 0], u=np.repeat(u[0][None], 3, 0), y_next=y[:, 1])
+    np.testing.assert_array_equal(after.skipped, [0, 1, 0])
+    np.testing.assert_array_equal(after.q[1], start.q[1])
+    assert not np.array_equal(after.q[0], start.q[0])
+
+
+def test_unbatched_options_and_shapes_are_refused(fc2, theta_true):
+    with pytest.raises(InputError, match="estimate_noise"):
+        BatchedEstimator(MinimumVariance(structure=fc2, noise_std=SIGMA, estimate_noise=True))
+    batch = BatchedEstimator(MinimumVariance(structure=fc2, noise_std=SIGMA))
+    with pytest.raises(InputError, match="q0"):
+        batch.initial(q0=np.zeros(12))
+    estimate = batch.initial(q0=np.zeros((2, 12)) + 0.1)
+    with pytest.raises(InputError, match="`y`"):
+        batch.update(estimate, y=np.zeros((3, 4)), u=np.zeros((2, 2)), y_next=np.zeros((2, 4)))

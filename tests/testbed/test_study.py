@@ -1,0 +1,71 @@
+"""``flightid study``: the Monte Carlo report, on a small campaign."""
+
+import numpy as np
+import pytest
+
+from flightid.aircraft import build_truth_model
+from flightid.cli import main
+from flightid.errors import InputError
+from flightid.testbed.study import StudyConfig, open_loop_flight, run_study
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return build_truth_model()
+
+
+def test_open_loop_flight_is_bounded_and_excites_both_surfaces(truth):
+    x, u = open_loop_flight(truth, StudyConfig(duration_s=300.0))
+    assert x.shape == (1501, 4) and u.shape == (1500, 2)
+    assert np.max(np.abs(x[:, 3])) < np.radians(60)  # the bank hold keeps the spiral in check
+    assert np.std(u[:, 0]) > 0 and np.std(u[:, 1]) > 0
+
+
+def test_serial_and_pooled_runs_agree(truth):
+    config = StudyConfig(runs=3, duration_s=20.0, horizons_s=(10.0, 20.0), noise_scales=(1.0,),
+                         variants=("mv", "wls"), workers=1)
+    serial = run_study(truth, config)
+    pooled = run_study(truth, StudyConfig(**{**config.__dict__, "workers": 2}))
+    np.testing.assert_array_equal(serial.q[1.0]["mv"], pooled.q[1.0]["mv"])
+    assert serial.q[1.0]["mv"].shape == (3, 2, 12)
+
+
+def test_bias_reduction_cuts_the_bias_of_insensitive_parameters(truth):
+    # 40 seeds at 120 s: the bias of WLS and of plain MV on a13 is many standard errors; MV with
+    # bias reduction must bring a13's bias below plain MV's by more than its standard error.
+    config = StudyConfig(runs=40, duration_s=120.0, horizons_s=(120.0,), noise_scales=(1.0,),
+                         variants=("mv", "mv_nobr", "wls"), workers=2)
+    result = run_study(truth, config)
+    j = result.names.index("a13")
+    stats = {v: result.statistics(1.0, v) for v in config.variants}
+    standard_error = stats["mv"]["std"][0, j] / np.sqrt(config.runs)
+    assert abs(stats["mv"]["bias"][0, j]) + standard_error < abs(stats["mv_nobr"]["bias"][0, j])
+    assert abs(stats["wls"]["bias_in_standard_errors"][0, j]) > 3
+
+
+def test_study_command_writes_report_and_plots(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["study", "--runs", "4", "--duration", "20", "--horizons", "10,20", "--noise-scales", "1",
+                 "--methods", "mv,wls,ekf", "--out", str(out)]) == 0
+    report = (out / "study.md").read_text()
+    assert "most accurate on" in report and "bias in standard errors" in report and "slope" in report
+    for name in ("statistics.csv", "study.json", "mse_vs_updates.png", "bias_reduction.png", "rmse_vs_noise.png"):
+        assert (out / name).stat().st_size > 100
+    lines = (out / "statistics.csv").read_text().splitlines()
+    assert len(lines) == 1 + 2 * 3 * 12  # header + horizons x methods x parameters
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["study", "--runs", "1"], "runs = 1"),
+    (["study", "--methods", "mv,magic"], "unknown methods ['magic']"),
+    (["study", "--horizons", "20,999"], "horizons [999.0]"),
+    (["study", "--noise-scales", "a,b"], "--noise-scales 'a,b'"),
+])
+def test_study_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_config_rejects_unknown_variant():
+    with pytest.raises(InputError):
+        StudyConfig(variants=("nope",)).check()
