@@ -17,6 +17,8 @@ COMMAND_MODULES = [
     "flightid.testbed.commands.fly",
     "flightid.testbed.commands.identify",
     "flightid.testbed.commands.study",
+    "flightid.testbed.commands.campaign",
+    "flightid.testbed.commands.bench",
 ]
 
 

@@ -57,3 +57,23 @@ def test_bad_weights_and_shapes(lateral_discrete):
         lqr_gain(A, B, Q=Q + np.triu(np.ones((4, 4)), 1), R=R)
     with pytest.raises(InputError, match="semi-definite"):
         lqr_gain(A, B, Q=-Q, R=R)
+
+
+def test_doubling_solves_the_riccati_equation_of_random_systems():
+    from flightid.control.lqr import solve_dare_doubling
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        A = rng.normal(size=(4, 4)) * 0.6          # often unstable, always controllable here
+        B = rng.normal(size=(4, 2))
+        Qw = np.diag(rng.uniform(0.1, 10, 4))
+        Rw = np.diag(rng.uniform(0.1, 10, 2))
+        X = solve_dare_doubling(A, B, Qw, Rw)
+        np.testing.assert_allclose(X, scipy.linalg.solve_discrete_are(A, B, Qw, Rw), rtol=1e-8, atol=1e-10)
+
+
+def test_doubling_reports_non_convergence_instead_of_a_wrong_answer():
+    from flightid.control.lqr import solve_dare_doubling
+
+    # Unstable and unreachable by B: no stabilising solution exists.
+    assert solve_dare_doubling(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)) is None

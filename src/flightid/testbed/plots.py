@@ -157,3 +157,39 @@ def plot_rmse_against_noise(result, *, path: Path) -> Path:
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
+
+
+def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
+    """Bias and RMS error against the noise level per estimator, and convergence against time."""
+    plt = _pyplot()
+    figure, (bias_axis, rms_axis, time_axis) = plt.subplots(1, 3, figsize=(14, 4))
+    estimators = sorted({r["estimator"] for r in records})
+    for estimator in estimators:
+        mine = [r for r in records if r["estimator"] == estimator]
+        by_noise: dict[float, list[dict]] = {}
+        for record in mine:
+            by_noise.setdefault(float(record.get("noise_scale", 1.0)), []).append(record)
+        noise = sorted(by_noise)
+        bias = [np.mean([np.mean(np.abs(list(r["relative_bias"].values()))) for r in by_noise[s]]) for s in noise]
+        rms = [np.mean([np.mean(list(r["rms_relative_error"].values())) for r in by_noise[s]]) for s in noise]
+        bias_axis.plot(noise, 100 * np.array(bias), "o-", label=estimator)
+        rms_axis.plot(noise, 100 * np.array(rms), "o-", label=estimator)
+        columns = [c for c in rows[0] if c.startswith("mean_abs_relative_error_at_")]
+        times = [float(c[len("mean_abs_relative_error_at_"):-1]) for c in columns]
+        values = np.array([[float(r[c]) for c in columns] for r in rows if r["estimator"] == estimator])
+        keep = np.isfinite(values).all(axis=0)
+        time_axis.plot(np.array(times)[keep], 100 * np.median(values[:, keep], axis=0), "o-", label=estimator)
+    for axis, title in ((bias_axis, "mean |bias| of the final estimates"), (rms_axis, "mean RMS error of the final estimates")):
+        axis.set_xlabel("noise scale (x default)")
+        axis.set_ylabel("% of |true value|")
+        axis.set_yscale("log")
+        axis.set_title(title, fontsize=9)
+    time_axis.set_xlabel("time (s)")
+    time_axis.set_ylabel("median mean |relative error| (%)")
+    time_axis.set_yscale("log")
+    time_axis.set_title("convergence", fontsize=9)
+    time_axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path

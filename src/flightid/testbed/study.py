@@ -16,7 +16,6 @@ a few tens of degrees and leaves the regression's noise structure as the paper h
 from __future__ import annotations
 
 import json
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -182,7 +181,9 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
         jobs = [_Job(truth.theta, x, u, truth.dt, noise_std, config.first_seed + i, config.variants,
                      config.horizons_s, config.initial_fraction) for i in range(config.runs)]
         if config.workers > 1:
-            with ProcessPoolExecutor(max_workers=config.workers) as pool:
+            from flightid.testbed.parallel import process_pool
+
+            with process_pool(config.workers) as pool:
                 runs = []
                 for run in pool.map(_run_seed, jobs, chunksize=max(1, len(jobs) // (4 * config.workers))):
                     runs.append(run)

@@ -1,0 +1,202 @@
+"""Speed benchmarks (``flightid bench``): ratios against a baseline measured in the same run.
+
+1. Identifier updates per second: single-run MV, WLS and EKF and batched MV and WLS, against
+   filterpy's ``KalmanFilter`` doing the same recursive least-squares update (F = I, H = C(k)).
+2. The closed loop on JSBSim (identifier, state filter, controller, recording) against JSBSim
+   stepping alone, the same number of 120 Hz steps.
+3. How the cost grows with the number of unknowns (12, 24, 48, 96) and with the number of runs.
+
+The machines are shared and noisy: each figure is the median of several repeats.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from typing import Callable
+
+import numpy as np
+
+REPEATS = 7
+
+
+def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float:
+    """Median wall time of ``work()`` over ``repeats`` calls (one warm-up call first)."""
+    work()
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
+
+
+def machine_info() -> str:
+    import jsbsim
+    import scipy
+
+    blas = ""
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = ", ".join(f"{i['internal_api']} {i.get('version', '')} ({i['num_threads']} threads)" for i in threadpool_info())
+    except ImportError:
+        pass
+    return (f"{platform.platform()}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}, JSBSim {jsbsim.__version__}" + (f", BLAS {blas}" if blas else ""))
+
+
+def _structure_and_data(n_states: int, n_inputs: int, *, all_rows: bool, samples: int, seed: int = 0):
+    """A stable random system (or FC2) with its simulated noisy samples for the update benchmarks."""
+    from flightid.identification import ParameterStructure
+
+    rng = np.random.default_rng(seed)
+    if not all_rows:
+        from flightid.aircraft import build_truth_model
+
+        theta = build_truth_model().theta
+        structure = ParameterStructure.fc2(theta)
+    else:
+        A = rng.normal(size=(n_states, n_states))
+        A *= 0.9 / max(abs(np.linalg.eigvals(A)))
+        theta = np.hstack([A, rng.normal(size=(n_states, n_inputs))])
+        structure = ParameterStructure.rows_unknown(theta, range(n_states))
+    n, m = structure.n_states, structure.n_inputs
+    u = np.sign(rng.normal(size=(samples, m))) * 0.1
+    x = np.zeros((samples + 1, n))
+    for k in range(samples):
+        x[k + 1] = theta[:, :n] @ x[k] + theta[:, n:] @ u[k]
+    sigma = np.full(n, 0.01)
+    y = x + rng.normal(size=x.shape) * sigma
+    return structure, theta, y, u, sigma
+
+
+def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 1000, 10000)) -> list[tuple]:
+    """Rows (what, run-updates per second, ratio to filterpy) for the FC2 structure."""
+    from filterpy.kalman import KalmanFilter
+
+    from flightid.identification import BatchedEstimator, make_estimator
+    from flightid.identification.structure import pseudo_measurement, regressor
+
+    structure, theta, y, u, sigma = _structure_and_data(4, 2, all_rows=False, samples=updates + 1)
+    q0 = 0.5 * structure.unknowns(theta)
+    rows = []
+
+    # Baseline: filterpy's KalmanFilter as recursive least squares on z = C q + e.
+    phis = np.hstack([y[:-1], u])
+    Cs = [regressor(structure, phi) for phi in phis]
+    zs = [pseudo_measurement(structure, phi, y_next) for phi, y_next in zip(phis, y[1:])]
+
+    def filterpy_run():
+        kf = KalmanFilter(dim_x=structure.n_unknowns, dim_z=structure.n_states)
+        kf.x, kf.P, kf.R, kf.Q = q0.copy(), np.diag((np.abs(q0) + 1) ** 2), np.diag(sigma**2), np.zeros((12, 12))
+        for C, z in zip(Cs[:updates], zs[:updates]):
+            kf.update(z, H=C)
+
+    baseline = updates / median_seconds(filterpy_run)
+    rows.append(("filterpy KalmanFilter.update (RLS), single run", baseline, 1.0))
+    for method in ("mv", "wls", "ekf"):
+        estimator = make_estimator(method, structure=structure, noise_std=sigma, ell=1)
+
+        def single():
+            estimate = estimator.initial(q0=q0)
+            for k in range(updates):
+                estimate = estimator.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
+
+        rate = updates / median_seconds(single)
+        rows.append((f"{method} single run ({1e6 / rate:.0f} us per update)", rate, rate / baseline))
+    for method in ("mv", "wls"):
+        for runs in batch_runs:
+            batch = BatchedEstimator(make_estimator(method, structure=structure, noise_std=sigma, ell=1))
+            Y = np.repeat(y[None], runs, 0) + np.random.default_rng(1).normal(size=(runs,) + y.shape) * 1e-4
+            U = np.repeat(u[None], runs, 0)
+            steps = max(5, min(updates, 200_000 // runs))
+
+            def batched():
+                estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
+                for k in range(steps):
+                    estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
+
+            rate = runs * steps / median_seconds(batched, repeats=3)
+            rows.append((f"{method} batched, {runs} runs", rate, rate / baseline))
+    return rows
+
+
+def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
+    """JSBSim stepping alone against the whole closed loop on JSBSim, same simulated time."""
+    from flightid.aircraft.flight import JSBSimFlight
+    from flightid.testbed.loop import ClosedLoop, truth_for
+    from flightid.testbed.scenario import Scenario
+
+    scenario = Scenario().replace(flight={"duration_s": duration_s})
+    truth = truth_for(scenario)
+    steps = int(round(duration_s * 120))
+
+    def jsbsim_alone():
+        flight = JSBSimFlight(condition=truth.condition, hold=None)
+        run = flight.fdm.run
+        for _ in range(steps):
+            run()
+
+    def jsbsim_with_hold():
+        flight = JSBSimFlight(condition=truth.condition)
+        flight.step(surfaces_rad=np.zeros(2), duration_s=duration_s)
+
+    def loop():
+        ClosedLoop(scenario, truth=truth).run()
+
+    alone = median_seconds(jsbsim_alone, repeats=5)
+    hold = median_seconds(jsbsim_with_hold, repeats=5)
+    closed = median_seconds(loop, repeats=5)
+    return [
+        ("JSBSim F-16 stepping alone (120 Hz)", steps / alone, 1.0),
+        ("JSBSim + altitude/Mach hold", steps / hold, alone / hold),
+        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / closed, alone / closed),
+    ]
+
+
+def scaling_table(*, updates: int = 200) -> list[tuple]:
+    """MV cost per update against the number of unknowns, single run and 1000 runs batched."""
+    from flightid.identification import BatchedEstimator, MinimumVariance
+
+    rows = []
+    for n, m, all_rows in ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True)):
+        structure, theta, y, u, sigma = _structure_and_data(n, m, all_rows=all_rows, samples=updates + 1)
+        q0 = 0.5 * structure.unknowns(theta)
+        mv = MinimumVariance(structure=structure, noise_std=sigma, ell=1)
+
+        def single():
+            estimate = mv.initial(q0=q0)
+            for k in range(updates):
+                estimate = mv.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
+
+        per_update = median_seconds(single, repeats=3) / updates
+        batch = BatchedEstimator(mv)
+        timings = []
+        for runs in (10, 100, 1000):
+            Y, U = np.repeat(y[None], runs, 0), np.repeat(u[None], runs, 0)
+            steps = 20
+
+            def batched():
+                estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
+                for k in range(steps):
+                    estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
+
+            timings.append(median_seconds(batched, repeats=3) / (steps * runs))
+        rows.append((structure.n_unknowns, per_update, *timings))
+    return rows
+
+
+def format_tables(identifiers, closed_loop, scaling) -> str:
+    lines = [f"machine: {machine_info()}", "", "1. Identifier updates (FC2, 12 unknowns), medians",
+             f"  {'what':<60}{'run-updates/s':>15}{'x filterpy':>12}"]
+    lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in identifiers]
+    lines += ["", "2. Closed loop on JSBSim against JSBSim alone, 60 s simulated, medians",
+              f"  {'what':<60}{'steps/s':>15}{'x JSBSim':>12}"]
+    lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in closed_loop]
+    lines += ["", "3. MV cost per run-update (microseconds) against unknowns and runs",
+              f"  {'unknowns':>9}{'single':>10}{'10 runs':>10}{'100 runs':>10}{'1000 runs':>11}"]
+    lines += [f"  {p:>9}{1e6 * a:>10.1f}{1e6 * b:>10.1f}{1e6 * c:>10.1f}{1e6 * d:>11.2f}" for p, a, b, c, d in scaling]
+    return "\n".join(lines)

@@ -1,0 +1,245 @@
+"""Campaigns: closed-loop runs over seeds x a grid of conditions x estimators, at scale.
+
+Each task is one closed-loop run (:func:`flightid.testbed.loop.run_scenario`) of the base
+scenario with one seed, one grid point and one estimator. Tasks run in a local process pool or on
+a Dask cluster; each finished task is appended to ``results.csv`` (flushed) as it completes, so an
+interrupted campaign loses nothing and ``resume`` runs only the tasks that are missing. The
+table is the same whichever way it ran: every task is seeded by its own seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from flightid.errors import InputError
+from flightid.testbed.scenario import Scenario
+
+#: Grid keys and the scenario key each sets.
+GRID_KEYS = {"mach": ("flight", "mach"), "altitude_m": ("flight", "altitude_m"), "noise_scale": ("noise", "scale")}
+#: Times (s) at which each run's mean relative parameter error is kept (convergence plots).
+CHECKPOINTS_S = (5.0, 10.0, 20.0, 40.0, 60.0, 120.0, 300.0, 600.0)
+TASK_COLUMNS = ["task", "seed", "estimator", *GRID_KEYS]
+
+
+def parse_grid(text: str | None) -> dict[str, list[float]]:
+    """``"mach=0.6,0.9 noise_scale=1,2"`` -> {"mach": [0.6, 0.9], "noise_scale": [1.0, 2.0]}."""
+    grid = {}
+    for item in (text or "").split():
+        key, _, values = item.partition("=")
+        if key not in GRID_KEYS:
+            raise InputError(f"--grid: unknown key {key!r}; expected some of: {', '.join(GRID_KEYS)}")
+        try:
+            grid[key] = [float(v) for v in values.split(",")]
+        except ValueError:
+            raise InputError(f"--grid: {item!r}: expected {key}=number,number,...") from None
+    return grid
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run of the campaign: a seed, an estimator and a grid point."""
+
+    task: str
+    seed: int
+    estimator: str
+    point: tuple[tuple[str, float], ...]
+
+    def scenario(self, base: Scenario) -> Scenario:
+        sections: dict[str, dict] = {"flight": {"seed": self.seed}, "estimator": {"method": self.estimator}}
+        for key, value in self.point:
+            section, field = GRID_KEYS[key]
+            sections.setdefault(section, {})[field] = value
+        return base.replace(**sections)
+
+
+def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[str], first_seed: int = 0) -> list[Task]:
+    """Seeds x grid points x estimators, each with a stable identifier (its row key in results.csv)."""
+    keys = list(grid)
+    tasks = []
+    for values in itertools.product(*(grid[k] for k in keys)):
+        point = tuple(zip(keys, values))
+        for estimator in estimators:
+            for seed in range(first_seed, first_seed + runs):
+                label = "-".join([f"s{seed}", estimator] + [f"{k}{v:g}" for k, v in point])
+                tasks.append(Task(task=label, seed=seed, estimator=estimator, point=point))
+    return tasks
+
+
+@lru_cache(maxsize=16)
+def _truth(flight_key: tuple, dt: float):
+    """Truth models are built once per condition and process (trimming JSBSim is the slow part)."""
+    from flightid.aircraft.truth_model import build_truth_model
+    from flightid.aircraft.condition import FlightCondition
+
+    aircraft, airframe, mach, altitude_m = flight_key
+    return build_truth_model(condition=FlightCondition.at(mach=mach, altitude_m=altitude_m),
+                             aircraft=aircraft, airframe=airframe, dt=dt)
+
+
+def run_task(task: Task, base: Scenario) -> dict:
+    """Fly one task; its row of the results table."""
+    from flightid.testbed.loop import run_scenario
+
+    scenario = task.scenario(base)
+    flight = scenario.flight
+    truth = _truth((flight.aircraft, flight.airframe, flight.mach, flight.altitude_m), scenario.timing.dt_s)
+    result = run_scenario(scenario, truth=truth)
+    summary = result.summary()
+    row = {"task": task.task, "seed": task.seed, "estimator": task.estimator,
+           **{k: dict(task.point).get(k, _base_value(base, k)) for k in GRID_KEYS},
+           "completed": int(summary["completed"]), "end_reason": summary["end_reason"],
+           "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
+           "saturation_fraction": summary["saturation_fraction"], "wall_time_s": summary["wall_time_s"]}
+    time_s = result.column("time_s")
+    estimates = result.history[:, [result.columns.index(n) for n in result.parameter_names]]
+    relative = (estimates - result.true_parameters) / np.abs(result.true_parameters)   # signed
+    for t in CHECKPOINTS_S:
+        index = np.searchsorted(time_s, t - 1e-9)
+        row[f"mean_abs_relative_error_at_{t:g}s"] = float(np.abs(relative[index]).mean()) if index < len(time_s) else math.nan
+    for name, value, error in zip(result.parameter_names, estimates[-1], relative[-1]):
+        row[f"final_{name}"] = float(value)
+        row[f"relative_error_{name}"] = float(error)
+    return row
+
+
+def _base_value(base: Scenario, key: str) -> float:
+    section, field = GRID_KEYS[key]
+    return getattr(getattr(base, section), field)
+
+
+class ResultsTable:
+    """``results.csv`` in the campaign folder: one row per finished task, appended and flushed."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.rows = self._read() if self.path.exists() else []
+        self._file = None
+        self._writer = None
+
+    def _read(self) -> list[dict]:
+        with open(self.path, newline="") as handle:
+            return list(csv.DictReader(handle))
+
+    @property
+    def done(self) -> set[str]:
+        return {row["task"] for row in self.rows}
+
+    def append(self, row: dict) -> None:
+        if self._writer is None:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self._file = open(self.path, "a", newline="")
+            fields = list(row) if new or not self.rows else list(self.rows[0])
+            self._writer = csv.DictWriter(self._file, fieldnames=fields)
+            if new:
+                self._writer.writeheader()
+        self._writer.writerow(row)
+        self._file.flush()
+        self.rows.append({k: str(v) for k, v in row.items()})
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int = 2, dask: str | None = None,
+                 resume: bool = False, progress=None) -> ResultsTable:
+    """Run the tasks not yet in ``out/results.csv`` and append each as it finishes."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results_path = out / "results.csv"
+    if results_path.exists() and not resume:
+        raise InputError(f"{results_path} exists: pass --resume to continue that campaign, or choose another --out")
+    base.save(out / "config.toml")
+    table = ResultsTable(results_path)
+    todo = [t for t in tasks if t.task not in table.done]
+    if progress:
+        progress(len(tasks) - len(todo), len(tasks))
+    try:
+        for row in _execute(todo, base, workers=workers, dask=dask):
+            table.append(row)
+            if progress:
+                progress(len(table.rows), len(tasks))
+    finally:
+        table.close()
+    return table
+
+
+def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | None):
+    """Rows in completion order, from a process pool, a Dask cluster, or this process (workers=1)."""
+    if not tasks:
+        return
+    if dask:
+        try:
+            from dask.distributed import Client, LocalCluster, as_completed
+        except ImportError:
+            raise InputError("--dask needs Dask: pip install 'flightid[dask]'") from None
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None) if dask == "local" else None
+        client = Client(cluster if cluster is not None else dask)
+        try:
+            futures = client.map(run_task, tasks, base=base, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        return
+    if workers <= 1:
+        for task in tasks:
+            yield run_task(task, base)
+        return
+    from concurrent.futures import as_completed
+
+    from flightid.testbed.parallel import process_pool
+
+    with process_pool(workers) as pool:
+        futures = [pool.submit(run_task, task, base) for task in tasks]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
+    """Per grid point and estimator: runs, completed, median tracking ratio, per-parameter bias
+    and RMS of the relative error. Rows sorted, so the table does not depend on completion order."""
+    rows = table.rows
+    if not rows:
+        return "no finished runs\n", []
+    names = [c[len("final_"):] for c in rows[0] if c.startswith("final_")]
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        key = tuple(float(row[k]) for k in grid_keys) + (row["estimator"],)
+        groups.setdefault(key, []).append(row)
+    header = [*grid_keys, "estimator", "runs", "completed", "tracking ratio (median)", "mean |rel. error| (median)",
+              "mean |bias|", "mean RMS error"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    records = []
+    for key in sorted(groups):
+        group = groups[key]
+        ratio = np.array([float(r["tracking_ratio"]) if r["tracking_ratio"] not in ("", "None") else np.nan for r in group])
+        errors = np.array([[float(r[f"relative_error_{n}"]) for n in names] for r in group])
+        record = {**dict(zip(grid_keys, key[:-1])), "estimator": key[-1], "runs": len(group),
+                  "completed": sum(int(r["completed"]) for r in group),
+                  "tracking_ratio_median": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else math.nan,
+                  "mean_relative_error_median": float(np.median(np.abs(errors).mean(axis=1))),
+                  "relative_bias": dict(zip(names, errors.mean(axis=0).tolist())),
+                  "rms_relative_error": dict(zip(names, np.sqrt(np.mean(errors**2, axis=0)).tolist()))}
+        records.append(record)
+        lines.append("| " + " | ".join([f"{v:g}" for v in key[:-1]] + [
+            key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
+            f"{100 * record['mean_relative_error_median']:.1f}%",
+            f"{100 * np.mean(np.abs(list(record['relative_bias'].values()))):.1f}%",
+            f"{100 * np.mean(list(record['rms_relative_error'].values())):.1f}%"]) + " |")
+    return "\n".join(lines) + "\n", records

@@ -1,0 +1,72 @@
+"""``flightid campaign``: tasks, the appended results table, resume, and the Dask backend."""
+
+import csv
+
+import pytest
+
+from flightid.cli import main
+from flightid.errors import InputError
+from flightid.testbed.campaign import ResultsTable, campaign_tasks, parse_grid, run_campaign, summarize
+from flightid.testbed.scenario import Scenario
+
+BASE = Scenario().replace(flight={"plant": "linear", "duration_s": 6.0})
+
+
+def rows_without_timing(path):
+    with open(path, newline="") as handle:
+        rows = [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(handle)]
+    return sorted(rows, key=lambda r: r["task"])
+
+
+def test_grid_and_tasks():
+    grid = parse_grid("noise_scale=0.5,1 mach=0.9")
+    assert grid == {"noise_scale": [0.5, 1.0], "mach": [0.9]}
+    tasks = campaign_tasks(runs=3, grid=grid, estimators=["mv", "wls"])
+    assert len(tasks) == 2 * 1 * 2 * 3 and len({t.task for t in tasks}) == len(tasks)
+    scenario = tasks[0].scenario(BASE)
+    assert scenario.noise.scale == 0.5 and scenario.flight.mach == 0.9 and scenario.flight.seed == 0
+    with pytest.raises(InputError, match="unknown key 'wind'"):
+        parse_grid("wind=1,2")
+    with pytest.raises(InputError, match="expected noise_scale=number"):
+        parse_grid("noise_scale=a")
+
+
+def test_interrupted_campaign_resumes_with_only_the_missing_tasks(tmp_path):
+    tasks = campaign_tasks(runs=3, grid={"noise_scale": [1.0]}, estimators=["mv", "wls"])
+    # A first campaign that finished only part of its tasks (as after an interruption).
+    run_campaign(BASE, tasks[:2], out=tmp_path, workers=1)
+    with pytest.raises(InputError, match="--resume"):
+        run_campaign(BASE, tasks, out=tmp_path, workers=1)
+    table = run_campaign(BASE, tasks, out=tmp_path, workers=2, resume=True)
+    assert sorted(r["task"] for r in table.rows) == sorted(t.task for t in tasks)
+    assert len(ResultsTable(tmp_path / "results.csv").rows) == len(tasks)  # no task twice
+    text, records = summarize(table, grid_keys=["noise_scale"])
+    assert [r["runs"] for r in records] == [3, 3] and "tracking ratio" in text
+
+
+def test_process_pool_and_serial_give_the_same_table(tmp_path):
+    tasks = campaign_tasks(runs=2, grid={}, estimators=["mv"])
+    run_campaign(BASE, tasks, out=tmp_path / "serial", workers=1)
+    run_campaign(BASE, tasks, out=tmp_path / "pool", workers=2)
+    assert rows_without_timing(tmp_path / "serial" / "results.csv") == rows_without_timing(tmp_path / "pool" / "results.csv")
+
+
+def test_campaign_command_on_dask_local_matches_the_process_pool(tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    common = ["campaign", "--runs", "2", "--duration", "5", "--estimators", "mv,wls", "--grid", "noise_scale=1,2"]
+    assert main(common + ["--out", str(tmp_path / "pool")]) == 0
+    assert main(common + ["--dask", "local", "--out", str(tmp_path / "dask")]) == 0
+    assert rows_without_timing(tmp_path / "pool" / "results.csv") == rows_without_timing(tmp_path / "dask" / "results.csv")
+    summary = (tmp_path / "dask" / "summary.md").read_text()
+    assert "| 2 | mv |" in summary
+    assert (tmp_path / "dask" / "campaign.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["campaign", "--runs", "0"], "--runs 0"),
+    (["campaign", "--estimators", "mv,nope"], "unknown nope"),
+    (["campaign", "--grid", "gust=1"], "unknown key 'gust'"),
+])
+def test_campaign_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
