@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "flightid.testbed.commands.study",
     "flightid.testbed.commands.campaign",
     "flightid.testbed.commands.bench",
+    "flightid.testbed.commands.faults",
 ]
 
 

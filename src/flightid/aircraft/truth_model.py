@@ -137,7 +137,19 @@ class TruthModel:
             raise InputError(f"{source}: key 'format' is {data.get('format')!r}; expected {FORMAT_NAME!r}")
         if data.get("version") != FORMAT_VERSION:
             raise InputError(f"{source}: key 'version' is {data.get('version')!r}; this flightid reads version {FORMAT_VERSION}")
-        states, inputs = list(need("states")), list(need("inputs"))
+        def names(key):
+            value = need(key)
+            if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
+                raise InputError(f"{source}: key {key!r} is {value!r}; expected a list of names")
+            return value
+
+        def table(key):
+            value = need(key)
+            if not isinstance(value, dict):
+                raise InputError(f"{source}: key {key!r} is {value!r}; expected a JSON object")
+            return value
+
+        states, inputs = names("states"), names("inputs")
         n, m = len(states), len(inputs)
 
         def matrix(key, shape):
@@ -155,12 +167,15 @@ class TruthModel:
         dt = need("dt")
         if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
             raise InputError(f"{source}: key 'dt' is {dt!r}; expected a number > 0 (seconds)")
-        units = need("units")
+        units = table("units")
         try:
-            condition = FlightCondition.from_dict(need("condition"))
-            trim = TrimPoint.from_dict(need("trim"))
+            condition = FlightCondition.from_dict(table("condition"))
+        except (TypeError, InputError) as error:
+            raise InputError(f"{source}: key 'condition' is not a flight condition ({error})") from None
+        try:
+            trim = TrimPoint.from_dict(table("trim"))
         except TypeError as error:
-            raise InputError(f"{source}: key 'condition' or 'trim' has unexpected fields ({error})") from None
+            raise InputError(f"{source}: key 'trim' is not a trim point ({error})") from None
         return cls(
             A=matrix("A", (n, n)),
             B=matrix("B", (n, m)),

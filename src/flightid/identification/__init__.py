@@ -8,6 +8,7 @@ numpy and scipy.
 
 from flightid.identification.base import (
     InnovationCovarianceError,
+    NonFiniteEstimateError,
     ParameterEstimate,
     RecursiveEstimator,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "ParameterEstimate",
     "RecursiveEstimator",
     "InnovationCovarianceError",
+    "NonFiniteEstimateError",
     "MinimumVariance",
     "WeightedLeastSquares",
     "ExtendedKalman",

@@ -49,6 +49,10 @@ __all__ = [
 _EMPTY: Mapping[str, Any] = MappingProxyType({})
 
 
+class NonFiniteEstimateError(EstimatorError):
+    """An update overflowed: a finite but extreme sample produced a non-finite estimate."""
+
+
 class InnovationCovarianceError(EstimatorError):
     """The innovation covariance (or R_omega) is not symmetric positive definite: its Cholesky
     factorisation failed. This means lost excitation, a zero noise model on a row without
@@ -308,7 +312,15 @@ class RecursiveEstimator:
         phi, y_next = self._check_pair(y, u, y_next)
         if not (math.isfinite(phi.sum()) and math.isfinite(y_next.sum())):  # NaN/Inf anywhere
             return replace(estimate, skipped=estimate.skipped + 1)
-        return self._step(estimate, phi, y_next)
+        # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
+        with np.errstate(over="ignore", invalid="ignore"):
+            new = self._step(estimate, phi, y_next)
+            finite = math.isfinite(new.q.sum()) and math.isfinite(new.P.sum())
+        if not finite:
+            raise NonFiniteEstimateError(
+                f"The {self.method} update gave a non-finite estimate: the sample (largest magnitude "
+                f"{max(np.max(np.abs(phi)), np.max(np.abs(y_next))):.3g}) is out of range for the filter's arithmetic.")
+        return new
 
     # ------------------------------------------------------------------ helpers for subclasses
     def _initial_state(self, q: np.ndarray, P: np.ndarray) -> dict[str, Any]:

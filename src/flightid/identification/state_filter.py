@@ -7,7 +7,9 @@
 
 Q = diag(process_noise_std^2) stands for the model error of Ah, Bh (the plant (1) itself has no
 process noise); with Q = 0 and consistent Ah, Bh the gain would go to zero. A measurement with a
-NaN or infinite entry is skipped: the filter only predicts.
+NaN or infinite entry is skipped: the filter only predicts. With a ``gate`` the innovation is
+tested against its predicted covariance, nu^T S^-1 nu > gate (chi-square with n degrees of
+freedom): such a measurement (a spike, a sensor fault) is rejected and counted, not absorbed.
 """
 
 from __future__ import annotations
@@ -27,12 +29,13 @@ __all__ = ["StateFilter", "StateEstimate"]
 @dataclass(frozen=True, eq=False)
 class StateEstimate:
     """x(k|k) (n,) and its covariance P (n, n); ``updates`` measurement updates, ``skipped``
-    predict-only steps."""
+    predict-only steps (missing measurements), ``rejected`` measurements the gate refused."""
 
     x: np.ndarray
     P: np.ndarray
     updates: int = 0
     skipped: int = 0
+    rejected: int = 0
 
 
 class StateFilter:
@@ -79,8 +82,12 @@ class StateFilter:
             P = as_array(P0, "P0", (n, n), finite=True).copy()
         return StateEstimate(x=x, P=P)
 
-    def update(self, state: StateEstimate, *, A, B, u_previous, y) -> StateEstimate:
-        """One step of eq. (24): predict with (A, B, u(k-1)), correct with y(k); returns a new value."""
+    def update(self, state: StateEstimate, *, A, B, u_previous, y, gate: float | None = None) -> StateEstimate:
+        """One step of eq. (24): predict with (A, B, u(k-1)), correct with y(k); returns a new value.
+
+        ``gate``: reject y(k) (predict only, ``rejected`` + 1) when its normalised innovation
+        squared exceeds it; None accepts every finite measurement.
+        """
         n = self.n
         A = as_array(A, "A", (n, n), finite=True)
         B = np.asarray(B, dtype=float)
@@ -93,7 +100,10 @@ class StateFilter:
         P_pred = 0.5 * (P_pred + P_pred.T)
         if not math.isfinite(y.sum()):                            # NaN/Inf: predict only
             return replace(state, x=x_pred, P=P_pred, skipped=state.skipped + 1)
-        K, _, _ = kalman_gain(P_pred, self._H, self.R)            # Ks = P- (P- + R)^-1
-        x = x_pred + K @ (y - x_pred)                             # (24)
+        K, _, S_inv = kalman_gain(P_pred, self._H, self.R)        # Ks = P- (P- + R)^-1
+        innovation = y - x_pred
+        if gate is not None and innovation @ S_inv @ innovation > gate:
+            return replace(state, x=x_pred, P=P_pred, rejected=state.rejected + 1)
+        x = x_pred + K @ innovation                               # (24)
         P = joseph_update(P_pred, K, self._H, self.R)
-        return StateEstimate(x=x, P=P, updates=state.updates + 1, skipped=state.skipped)
+        return replace(state, x=x, P=P, updates=state.updates + 1)

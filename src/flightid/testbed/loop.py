@@ -12,20 +12,27 @@ One step every T (paper section 8.2, DESIGN "data flow")::
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
+import scipy.special
 
 from flightid.aircraft.truth_model import TruthModel, build_truth_model
 from flightid.control import HandlingQualities, ModelFollowingController, ReferenceModel
-from flightid.errors import FlightIdError
+from flightid.errors import EstimatorError, FlightIdError
 from flightid.identification import ParameterStructure, StateFilter, make_estimator
+from flightid.testbed.faults import FaultInjector
 from flightid.testbed.pilot import pilot_inputs
 from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
 from flightid.testbed.scenario import Scenario
 
+#: Estimator faults (a failed factorisation, a lost covariance) survived by a reset before the run ends.
+MAX_ESTIMATOR_RESETS = 10
+#: On a detected change, each parameter's standard deviation grows by this fraction of its value.
+CHANGE_INFLATION = 0.2
 #: Roll-rate tracking is scored after this time (the paper: "reasonable after 15 s").
 TRACKING_START_S = 15.0
 
@@ -108,7 +115,11 @@ def _rms(values: np.ndarray) -> float | None:
 
 
 def make_plant(scenario: Scenario, truth: TruthModel) -> Plant:
-    return JSBSimPlant(truth=truth) if scenario.flight.plant == "jsbsim" else LinearPlant(truth=truth)
+    if scenario.flight.plant == "linear":
+        return LinearPlant(truth=truth)
+    faults = scenario.faults
+    return JSBSimPlant(truth=truth, turbulence_severity=faults.turbulence_severity,
+                       turbulence_wind_20ft_m_s=faults.turbulence_wind_20ft_m_s, seed=scenario.flight.seed)
 
 
 def truth_for(scenario: Scenario) -> TruthModel:
@@ -173,8 +184,18 @@ class ClosedLoop:
             + list(self.structure.names)
         )
         self.counts = {"samples": 0, "identifications": 0, "adaptations": 0, "kept_previous_gains": 0,
-                       "saturated_samples": 0, "skipped_samples": 0}
+                       "saturated_samples": 0, "skipped_samples": 0, "missing_measurements": 0,
+                       "rejected_measurements": 0, "estimator_resets": 0, "divergence_warnings": 0,
+                       "change_detections": 0}
         self.events: list[tuple[float, str]] = []
+        self.faults = FaultInjector(scenario.faults, n_samples=self.n_samples, dt=self.dt,
+                                    noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed)
+        monitor = scenario.monitor
+        # Chi-square threshold of the normalised innovation squared (n degrees of freedom).
+        n_states = self.truth.A.shape[0]
+        self.gate = scipy.special.chdtri(n_states, monitor.gate_probability) if monitor.gate_probability > 0 else None
+        self.gate_after_k = int(round(monitor.gate_after_s / self.dt))
+        self.divergence_nis = monitor.divergence_nis_factor * n_states
 
     def run(self, *, observers: tuple = (), progress: Callable[[int, int], None] | None = None) -> RunResult:
         started = time.perf_counter()
@@ -186,8 +207,14 @@ class ClosedLoop:
         n_states = self.truth.A.shape[0]
         self.x = self.plant.lateral_state()
         self.x_model = np.zeros(n_states)
-        self.y = self.x + self.noise[0]
-        self.state_estimate = self.state_filter.initial(x0=self.y)
+        self.y = self.faults.measure(self.x + self.noise[0], 0)
+        self.state_estimate = self.state_filter.initial(x0=np.where(np.isfinite(self.y), self.y, 0.0))
+        for time_s, text in self.faults.faults.events():
+            self.events.append((time_s, text))
+        recent_nis: list[float] = []
+        warned = False
+        recent_rejections: list[bool] = []
+        gate_suspended_until = 0
         self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=None)
         self.counts["adaptations"] += 1
         y_previous = u_previous = None
@@ -196,14 +223,58 @@ class ClosedLoop:
             for k in range(n + 1):
                 self.time_s = k * dt
                 if k > 0:
-                    self.y = self.x + self.noise[k]
+                    self.y = self.faults.measure(self.x + self.noise[k], k)
+                    rejected = self.state_estimate.rejected
+                    gate = self.gate if k >= max(self.gate_after_k, gate_suspended_until) else None
                     self.state_estimate = self.state_filter.update(
-                        self.state_estimate, A=self.estimate.A, B=self.estimate.B, u_previous=u_previous, y=self.y)
+                        self.state_estimate, A=self.estimate.A, B=self.estimate.B, u_previous=u_previous, y=self.y,
+                        gate=gate)
+                    recent_rejections = (recent_rejections + [self.state_estimate.rejected > rejected])[-10:]
+                    if sum(recent_rejections) >= 3:
+                        # Spikes are isolated; innovations that stay large mean the aircraft changed,
+                        # which the identifier must learn: stop gating for a while and open up P.
+                        self.counts["change_detections"] += 1
+                        gate_suspended_until = k + self.gate_after_k
+                        recent_rejections = []
+                        q = np.asarray(self.estimate.q)
+                        self.estimate = dataclasses.replace(
+                            self.estimate, P=self.estimate.P + np.diag((CHANGE_INFLATION * np.abs(q) + 1e-3) ** 2))
+                        self._event(observers, k, "persistent large innovations: change suspected, gate suspended, "
+                                    "parameter covariance opened")
+                    if not np.all(np.isfinite(self.y)):
+                        self.counts["missing_measurements"] += 1
+                    y_used = self.y
+                    if self.state_estimate.rejected > rejected:
+                        # A gated-out sample is as good as missing for the identifier too.
+                        self.counts["rejected_measurements"] += 1
+                        y_used = np.full_like(self.y, np.nan)
                     if k % ell == 0:
-                        skipped = self.estimate.skipped
-                        self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous, y_next=self.y)
+                        skipped, good = self.estimate.skipped, self.estimate
+                        try:
+                            self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous,
+                                                                   y_next=y_used)
+                            fault = None if _healthy(self.estimate) else "non-finite or indefinite covariance"
+                        except EstimatorError as error:
+                            fault = str(error).split(":")[0]
                         self.counts["identifications"] += 1
                         self.counts["skipped_samples"] += self.estimate.skipped - skipped
+                        if fault:
+                            self.counts["estimator_resets"] += 1
+                            if self.counts["estimator_resets"] > MAX_ESTIMATOR_RESETS:
+                                raise EstimatorError(f"{MAX_ESTIMATOR_RESETS} estimator faults, the last: {fault}")
+                            self.estimate = dataclasses.replace(good, P=good.P * 10.0)
+                            self._event(observers, k, f"estimator fault ({fault}): reset to the last good estimate")
+                        nis = self.estimate.diagnostics.get("nis") if self.estimate.updates > good.updates else None
+                        if nis is not None and np.isfinite(nis):
+                            recent_nis = (recent_nis + [float(nis)])[-25:]
+                            mean_nis = sum(recent_nis) / len(recent_nis)
+                            if len(recent_nis) == 25 and mean_nis > self.divergence_nis and not warned:
+                                warned = True
+                                self.counts["divergence_warnings"] += 1
+                                self._event(observers, k, f"estimator innovations {mean_nis / n_states:.1f} x their "
+                                            "predicted size: divergence suspected")
+                            elif mean_nis <= self.divergence_nis:
+                                warned = False
                         for observer in observers:
                             observer.on_identification(self, k)
                     if k % adapt_every == 0:
@@ -228,8 +299,9 @@ class ClosedLoop:
                     progress(k, n)
                 if k == n:
                     break
-                y_previous, u_previous = self.y, self.command.u
-                self.x = self.plant.step(surfaces_rad=self.command.u, on_substep=on_substep)
+                applied, u_previous = self.faults.actuate(self.command.u, k)
+                y_previous = y_used if k > 0 else self.y
+                self.x = self.plant.step(surfaces_rad=applied, on_substep=on_substep)
                 self.x_model = self.reference.step(self.x_model, self.u_model)
                 if self.plant.end_reason:
                     end_reason, completed = self.plant.end_reason, False
@@ -253,6 +325,17 @@ class ClosedLoop:
         self.events.append((k * self.dt, text))
         for observer in observers:
             observer.on_event(self, k, text)
+
+
+def _healthy(estimate) -> bool:
+    """Finite parameters and a finite, symmetric positive definite covariance."""
+    if not (np.all(np.isfinite(estimate.q)) and np.all(np.isfinite(estimate.P))):
+        return False
+    try:
+        np.linalg.cholesky(estimate.P)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:

@@ -40,6 +40,16 @@ experiment (section 8.2)::
     dutch_roll_damping = 0.6
     spiral_time_constant_s = 5.0
 
+    [faults]                  # see flightid.testbed.faults; none by default
+    outlier_rate = 0.0
+    aileron_effectiveness = 1.0
+    aileron_loss_time_s = inf
+
+    [monitor]
+    gate_probability = 1e-6   # chi-square gate on the state filter's innovation; 0 = off
+    gate_after_s = 5.0        # no gate while the first estimates are still far off
+    divergence_nis_factor = 5.0
+
     [telemetry]
     mavlink = ""              # pymavlink URL, "" = off
     tlog = ""
@@ -62,6 +72,7 @@ import tomli_w
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
+from flightid.testbed.faults import Faults
 
 PLANTS = ("jsbsim", "linear")
 
@@ -186,6 +197,22 @@ class Telemetry:
                 raise InputError(f"{where}: telemetry.{key} = {getattr(self, key)}; expected 1 to 255")
 
 
+@dataclass(frozen=True)
+class Monitor:
+    """Detection: the innovation gate of the state filter and the estimator's divergence monitor."""
+
+    gate_probability: float = 1e-6
+    gate_after_s: float = 5.0
+    divergence_nis_factor: float = 5.0
+
+    def check(self, where: str) -> None:
+        if not 0.0 <= self.gate_probability < 1.0:
+            raise InputError(f"{where}: monitor.gate_probability = {self.gate_probability}; expected 0 (no gate) to < 1")
+        if not self.gate_after_s >= 0:
+            raise InputError(f"{where}: monitor.gate_after_s = {self.gate_after_s}; expected >= 0")
+        _positive(self.divergence_nis_factor, f"{where}: monitor.divergence_nis_factor")
+
+
 _SECTIONS = {
     "flight": Flight,
     "timing": Timing,
@@ -194,6 +221,8 @@ _SECTIONS = {
     "pilot": Pilot,
     "reference_model": ReferenceModelTargets,
     "telemetry": Telemetry,
+    "faults": Faults,
+    "monitor": Monitor,
 }
 
 
@@ -208,6 +237,8 @@ class Scenario:
     pilot: Pilot = Pilot()
     reference_model: ReferenceModelTargets = ReferenceModelTargets()
     telemetry: Telemetry = Telemetry()
+    faults: Faults = Faults()
+    monitor: Monitor = Monitor()
 
     def __post_init__(self) -> None:
         self.check("scenario")
@@ -243,7 +274,7 @@ class Scenario:
                 raise InputError(f"{source}: unknown table [{name}]; expected one of: {', '.join(_SECTIONS)}")
             if not isinstance(table, dict):
                 raise InputError(f"{source}: [{name}] must be a table")
-            sections[name] = _section_from_table(_SECTIONS[name], table, f"{source}: {name}")
+            sections[name] = section_from_table(_SECTIONS[name], table, f"{source}: {name}")
         scenario = cls.__new__(cls)
         for name, kind in _SECTIONS.items():
             object.__setattr__(scenario, name, sections.get(name, kind()))
@@ -261,7 +292,7 @@ class Scenario:
         return cls.from_dict(data, source=str(path))
 
 
-def _section_from_table(kind, table: dict, where: str):
+def section_from_table(kind, table: dict, where: str):
     hints = typing.get_type_hints(kind)
     values = {}
     for key, value in table.items():

@@ -23,6 +23,8 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, estimator: bool = T
     parser.add_argument("--duration", type=float, help="simulated seconds (default 60)")
     parser.add_argument("--seed", type=int, help="measurement-noise seed (default 0)")
     parser.add_argument("--noise-scale", type=float, help="multiply the noise standard deviations (default 1)")
+    parser.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
+                        help="a [faults] setting, e.g. outlier_rate=0.02 or aileron_effectiveness=0.5 (repeatable)")
     parser.add_argument("--out", type=Path, help="run folder (default runs/<command>-<time>)")
 
 
@@ -41,7 +43,29 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         telemetry["realtime"] = args.realtime
     if getattr(args, "tlog", None):
         telemetry["tlog"] = str(args.tlog)
-    return scenario.replace(flight=flight, estimator=estimator, noise=noise, telemetry=telemetry)
+    scenario = scenario.replace(flight=flight, estimator=estimator, noise=noise, telemetry=telemetry)
+    return with_faults(scenario, args.fault) if args.fault else scenario
+
+
+def with_faults(scenario: Scenario, settings: list[str]) -> Scenario:
+    """``--fault KEY=VALUE`` settings on top of the scenario's [faults] table (TOML values)."""
+    import dataclasses
+    import tomllib
+
+    from flightid.testbed.faults import Faults
+    from flightid.testbed.scenario import section_from_table
+
+    table = dataclasses.asdict(scenario.faults)
+    for setting in settings:
+        key, equals, text = setting.partition("=")
+        if not equals or not key:
+            raise InputError(f"--fault {setting}: expected KEY=VALUE, e.g. outlier_rate=0.02")
+        try:
+            table[key] = tomllib.loads(f"value = {text}")["value"]
+        except tomllib.TOMLDecodeError:
+            table[key] = text                       # a bare word, such as a state name
+    faults = section_from_table(Faults, table, "--fault")
+    return dataclasses.replace(scenario, faults=faults)
 
 
 def default_out(command: str) -> Path:
@@ -116,6 +140,9 @@ def format_summary(summary: dict) -> str:
         f"  identifications {counts['identifications']}, adaptations {counts['adaptations']} "
         f"(kept previous gains {counts['kept_previous_gains']}), saturated {100 * summary['saturation_fraction']:.1f}% of samples",
     ]
+    lines.append(f"  measurements missing {counts['missing_measurements']}, rejected by the gate "
+                 f"{counts['rejected_measurements']}; estimator resets {counts['estimator_resets']}, "
+                 f"change detections {counts['change_detections']}, divergence warnings {counts['divergence_warnings']}")
     if "telemetry" in summary:
         lines.append(f"  telemetry: {summary['telemetry']}")
     return "\n".join(lines)

@@ -23,10 +23,18 @@ class JSBSimPlant(Plant):
     and telemetry. Fuel is frozen at trim so the trim point holds for the run.
     """
 
-    def __init__(self, *, truth: TruthModel) -> None:
+    def __init__(self, *, truth: TruthModel, turbulence_severity: int = 0, turbulence_wind_20ft_m_s: float = 15.0,
+                 seed: int = 0) -> None:
         self.truth = truth
         self.dt = truth.dt
         self.flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe)
+        if turbulence_severity > 0:
+            # JSBSim's MIL-F-8785C (Dryden) turbulence, seeded for a repeatable draw.
+            fdm = self.flight.fdm
+            fdm["atmosphere/randomseed"] = seed
+            fdm["atmosphere/turb-type"] = 3
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = turbulence_wind_20ft_m_s / 0.3048
+            fdm["atmosphere/turbulence/milspec/severity"] = turbulence_severity
 
     def lateral_state(self) -> np.ndarray:
         return self.flight.lateral_state()

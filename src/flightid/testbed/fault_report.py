@@ -1,0 +1,122 @@
+"""The fault table (``flightid faults``): which faults the closed loop survives, and how well.
+
+Every case flies the default scenario with one fault, with MV and with WLS, on the same noise
+draw. Reported per run: survived (completed), roll-rate tracking after 15 s, tracking in the
+30 s after the fault's onset, and the time after onset until tracking is back within 1.5 times
+its pre-fault level (5 s windows); for the aileron failure also the time until the b11 estimate
+is within 10 % of the new effective value and stays there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightid.testbed.scenario import Scenario
+
+#: (label, plant, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
+FAULT_CASES = [
+    ("no fault", "linear", {}),
+    ("p sensor dropout 30-35 s", "linear", {"dropout_state": "p", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
+    ("all sensors dropout 30-32 s", "linear", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
+    ("outliers 2 %, 10 sigma", "linear", {"outlier_rate": 0.02}),
+    ("r sensor stuck 30-40 s", "linear", {"stuck_state": "r", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
+    ("aileron effectiveness 50 % at 30 s", "linear", {"aileron_effectiveness": 0.5, "aileron_loss_time_s": 30.0}),
+    ("rudder stuck at 5 deg at 30 s", "linear", {"rudder_stuck_deg": 5.0, "rudder_stuck_time_s": 30.0}),
+    ("moderate turbulence (JSBSim)", "jsbsim", {"turbulence_severity": 4}),
+]
+WINDOW_S = 5.0
+#: Random-walk standard deviation per identification, as a fraction of each parameter (MV's
+#: time-varying form, eqs. 25-28, for the aileron failure).
+RANDOM_WALK_FRACTION = 1e-2
+
+
+def estimator_choice(label: str, truth) -> dict:
+    """The [estimator] keys of a table column: a method name, or "mv_rw" for MV with a random walk."""
+    if label != "mv_rw":
+        return {"method": label}
+    from flightid.identification import ParameterStructure
+
+    q = np.abs(ParameterStructure.fc2(truth.theta).unknowns(truth.theta))
+    return {"method": "mv", "options": {"process_noise": ((RANDOM_WALK_FRACTION * (q + 0.01)) ** 2).tolist()}}
+
+
+def _onset(faults: dict) -> float:
+    times = [faults.get(k, math.inf) for k in ("dropout_start_s", "stuck_start_s", "aileron_loss_time_s", "rudder_stuck_time_s")]
+    return min(times)
+
+
+def _windowed_ratio(result, start: float, end: float) -> float:
+    t = result.column("time_s")
+    window = (t >= start) & (t < end)
+    if not window.any():
+        return math.nan
+    model = result.column("model_p")[window]
+    error = result.column("true_p")[window] - model
+    return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(model**2)), 1e-12))
+
+
+def fault_metrics(result, faults: dict) -> dict:
+    """The figures of one run of the fault table."""
+    summary = result.summary()
+    onset = _onset(faults)
+    row = {"survived": summary["completed"], "end_reason": summary["end_reason"],
+           "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
+           "after_fault_ratio": math.nan, "recovery_s": math.nan, "b11_within_10pct_s": math.nan,
+           **{k: summary["counts"][k] for k in ("missing_measurements", "rejected_measurements", "estimator_resets",
+                                                "change_detections", "divergence_warnings")}}
+    if math.isfinite(onset) and summary["completed"]:
+        row["after_fault_ratio"] = _windowed_ratio(result, onset, onset + 30.0)
+        before = _windowed_ratio(result, 15.0, onset)
+        end = result.column("time_s")[-1]
+        for start in np.arange(onset, end - WINDOW_S + 1e-9, result.truth.dt):
+            if _windowed_ratio(result, start, start + WINDOW_S) <= 1.5 * before:
+                row["recovery_s"] = float(start - onset)
+                break
+    if "aileron_effectiveness" in faults and summary["completed"]:
+        j = list(result.parameter_names).index("b11")
+        target = result.true_parameters[j] * faults["aileron_effectiveness"]
+        t, b11 = result.column("time_s"), result.column("b11")
+        outside = np.flatnonzero((t >= onset) & (np.abs(b11 - target) > 0.1 * abs(target)))
+        last = outside[-1] if len(outside) else None
+        if last is None:
+            row["b11_within_10pct_s"] = 0.0
+        elif last + 1 < len(t):
+            row["b11_within_10pct_s"] = float(t[last + 1] - onset)
+    return row
+
+
+def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
+    """Fly every case of :data:`FAULT_CASES` with each method; one row per run."""
+    from flightid.testbed.loop import run_scenario, truth_for
+
+    rows = []
+    truths = {}
+    for label, plant, faults in FAULT_CASES:
+        for method in methods:
+            scenario = base.replace(flight={"plant": plant}, faults=faults)
+            if plant not in truths:
+                truths[plant] = truth_for(scenario)
+            scenario = scenario.replace(estimator=estimator_choice(method, truths[plant]))
+            result = run_scenario(scenario, truth=truths[plant])
+            rows.append({"fault": label, "plant": plant, "estimator": method, **fault_metrics(result, faults)})
+            if progress:
+                progress()
+    return rows
+
+
+def format_fault_table(rows: list[dict]) -> str:
+    def number(value, digits=3, unit=""):
+        return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}{unit}"
+
+    lines = ["| fault | estimator | survived | tracking after 15 s | 30 s after onset | back to 1.5x pre-fault | "
+             "b11 within 10 % | rejected | missing | resets | change detections |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['fault']} | {r['estimator']} | {'yes' if r['survived'] else 'NO: ' + r['end_reason']} | "
+                     f"{number(r['tracking_ratio'])} | {number(r['after_fault_ratio'])} | "
+                     f"{number(r['recovery_s'], 1, ' s')} | {number(r['b11_within_10pct_s'], 1, ' s')} | "
+                     f"{r['rejected_measurements']} | {r['missing_measurements']} | {r['estimator_resets']} | "
+                     f"{r['change_detections']} |")
+    return "\n".join(lines)

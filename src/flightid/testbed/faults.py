@@ -1,0 +1,131 @@
+"""Faults a flight can meet, injected into the closed loop (the ``[faults]`` scenario table).
+
+Sensor faults act on the measurements y(k) = x(k) + eta(k):
+
+- dropout: one state (or "all") reads NaN from ``dropout_start_s`` to ``dropout_end_s``;
+- outliers: each state sample is, with probability ``outlier_rate``, off by ``outlier_size``
+  noise standard deviations (random sign);
+- stuck sensor: ``stuck_state`` keeps reading its value at ``stuck_start_s`` until ``stuck_end_s``.
+
+Actuator faults act between the controller and the plant:
+
+- loss of aileron effectiveness: from ``aileron_loss_time_s`` the aileron deflects only
+  ``aileron_effectiveness`` times the command (a step change in B's aileron column as the
+  identifier sees it, since it is given the commanded deflection);
+- stuck rudder: from ``rudder_stuck_time_s`` the rudder stays at ``rudder_stuck_deg`` (a surface
+  position sensor reports it, so the identifier is given the stuck position).
+
+Atmosphere (JSBSim plant only): ``turbulence_severity`` 1-7 turns on JSBSim's MIL-spec
+(Dryden) turbulence model with ``turbulence_wind_20ft_m_s`` of wind at 20 ft.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightid.errors import InputError
+
+STATES = ("p", "r", "beta", "phi")
+NEVER = math.inf
+
+
+@dataclass(frozen=True)
+class Faults:
+    dropout_state: str = ""
+    dropout_start_s: float = 0.0
+    dropout_end_s: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_size: float = 10.0
+    stuck_state: str = ""
+    stuck_start_s: float = 0.0
+    stuck_end_s: float = 0.0
+    aileron_effectiveness: float = 1.0
+    aileron_loss_time_s: float = NEVER
+    rudder_stuck_deg: float = 0.0
+    rudder_stuck_time_s: float = NEVER
+    turbulence_severity: int = 0
+    turbulence_wind_20ft_m_s: float = 15.0
+
+    def check(self, where: str) -> None:
+        for key in ("dropout_state", "stuck_state"):
+            value = getattr(self, key)
+            if value not in ("", "all", *STATES) or (key == "stuck_state" and value == "all"):
+                raise InputError(f"{where}: faults.{key} = {value!r}; expected one of: {', '.join(STATES)}"
+                                 + (", all" if key == "dropout_state" else ""))
+        if not 0.0 <= self.outlier_rate <= 1.0:
+            raise InputError(f"{where}: faults.outlier_rate = {self.outlier_rate}; expected a probability 0 to 1")
+        if not (math.isfinite(self.aileron_effectiveness) and 0.0 <= self.aileron_effectiveness <= 2.0):
+            raise InputError(f"{where}: faults.aileron_effectiveness = {self.aileron_effectiveness}; expected 0 to 2")
+        if not 0 <= self.turbulence_severity <= 7:
+            raise InputError(f"{where}: faults.turbulence_severity = {self.turbulence_severity}; expected 0 (off) to 7")
+        for key in ("dropout", "stuck"):
+            start, end = getattr(self, f"{key}_start_s"), getattr(self, f"{key}_end_s")
+            if end < start:
+                raise InputError(f"{where}: faults.{key}_end_s = {end} is before {key}_start_s = {start}")
+
+    @property
+    def any(self) -> bool:
+        return self != Faults()
+
+    def events(self) -> list[tuple[float, str]]:
+        """(time, text) of each fault's onset, for the run's event log and telemetry."""
+        events = []
+        if self.dropout_state and self.dropout_end_s > self.dropout_start_s:
+            events.append((self.dropout_start_s, f"fault: {self.dropout_state} sensor dropout"))
+        if self.stuck_state and self.stuck_end_s > self.stuck_start_s:
+            events.append((self.stuck_start_s, f"fault: {self.stuck_state} sensor stuck"))
+        if math.isfinite(self.aileron_loss_time_s):
+            events.append((self.aileron_loss_time_s, f"fault: aileron effectiveness {self.aileron_effectiveness:g}"))
+        if math.isfinite(self.rudder_stuck_time_s):
+            events.append((self.rudder_stuck_time_s, f"fault: rudder stuck at {self.rudder_stuck_deg:g} deg"))
+        return events
+
+
+class FaultInjector:
+    """Applies :class:`Faults` sample by sample; its random draws come from the run's seed."""
+
+    def __init__(self, faults: Faults, *, n_samples: int, dt: float, noise_std: np.ndarray, seed: int) -> None:
+        self.faults, self.dt = faults, dt
+        n = len(noise_std)
+        rng = np.random.default_rng([seed, 7])          # independent of the measurement-noise stream
+        self.spikes = np.zeros((n_samples + 1, n))
+        if faults.outlier_rate > 0:
+            hit = rng.random((n_samples + 1, n)) < faults.outlier_rate
+            sign = np.where(rng.random((n_samples + 1, n)) < 0.5, -1.0, 1.0)
+            self.spikes = hit * sign * faults.outlier_size * np.asarray(noise_std)
+        self._dropped = _state_indices(faults.dropout_state)
+        self._stuck = _state_indices(faults.stuck_state)
+        self._stuck_value = None
+
+    def measure(self, y: np.ndarray, k: int) -> np.ndarray:
+        """The measurement the loop receives at sample k."""
+        f, t = self.faults, k * self.dt
+        y = y + self.spikes[k]
+        if self._dropped and f.dropout_start_s <= t < f.dropout_end_s:
+            y = y.copy()
+            y[self._dropped] = np.nan
+        if self._stuck and f.stuck_start_s <= t < f.stuck_end_s:
+            if self._stuck_value is None:
+                self._stuck_value = y[self._stuck].copy()
+            y = y.copy()
+            y[self._stuck] = self._stuck_value
+        return y
+
+    def actuate(self, u: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(deflection applied to the plant, input given to the identifier) for the command u."""
+        f, t = self.faults, k * self.dt
+        applied, seen = u.copy(), u.copy()
+        if t >= f.aileron_loss_time_s:
+            applied[0] = u[0] * f.aileron_effectiveness
+        if t >= f.rudder_stuck_time_s:
+            applied[1] = seen[1] = math.radians(f.rudder_stuck_deg)
+        return applied, seen
+
+
+def _state_indices(name: str) -> list[int]:
+    if not name:
+        return []
+    return list(range(len(STATES))) if name == "all" else [STATES.index(name)]

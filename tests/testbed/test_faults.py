@@ -1,0 +1,134 @@
+"""Faults in flight: each fault type, detection and reaction, clean ends, the fault table."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flightid.cli import main
+from flightid.errors import InputError
+from flightid.testbed.faults import Faults
+from flightid.testbed.loop import ClosedLoop, run_scenario
+from flightid.testbed.scenario import Scenario
+
+
+@pytest.fixture(scope="module")
+def truth():
+    from flightid.aircraft import build_truth_model
+
+    return build_truth_model()
+
+
+def fly(truth, duration=40.0, monitor=None, **faults):
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": duration}, faults=faults,
+                                  monitor=monitor or {})
+    return run_scenario(scenario, truth=truth)
+
+
+def test_dropout_is_counted_and_skipped_not_absorbed(truth):
+    result = fly(truth, dropout_state="p", dropout_start_s=20.0, dropout_end_s=25.0)
+    assert result.completed
+    assert result.counts["missing_measurements"] == 25          # 5 s at T = 0.2 s
+    assert result.counts["skipped_samples"] >= 12               # every pair touching a missing sample
+    t, p = result.column("time_s"), result.column("measured_p")
+    assert np.all(np.isnan(p[(t >= 20) & (t < 25)])) and np.all(np.isfinite(result.final_parameters))
+
+
+def test_outliers_are_rejected_by_the_gate(truth):
+    gated = fly(truth, outlier_rate=0.02)
+    open_loop_gate = fly(truth, outlier_rate=0.02, monitor={"gate_probability": 0.0})
+    spikes = ClosedLoop(gated.scenario, truth=truth).faults.spikes
+    t = gated.column("time_s")
+    spiked_after_gate = int(np.sum(np.any(spikes[: len(t)] != 0, axis=1) & (t >= 5.0)))
+    assert spiked_after_gate > 10
+    # Most spikes are caught; few clean samples are refused.
+    assert 0.7 * spiked_after_gate <= gated.counts["rejected_measurements"] <= spiked_after_gate + 5
+    assert open_loop_gate.counts["rejected_measurements"] == 0
+    relative = lambda r: np.mean(np.abs(r.final_parameters - r.true_parameters) / np.abs(r.true_parameters))
+    assert relative(gated) < relative(open_loop_gate)
+
+
+def test_stuck_sensor_holds_its_reading(truth):
+    result = fly(truth, stuck_state="r", stuck_start_s=20.0, stuck_end_s=30.0)
+    t, r = result.column("time_s"), result.column("measured_r")
+    window = (t >= 20) & (t < 30)
+    assert np.ptp(r[window]) == 0.0 and np.ptp(r[(t >= 30) & (t < 40)]) > 0
+    assert result.completed
+
+
+def test_aileron_failure_is_detected_and_tracked(truth):
+    result = fly(truth, duration=70.0, aileron_effectiveness=0.5, aileron_loss_time_s=30.0)
+    assert result.completed and result.counts["change_detections"] >= 1
+    j = list(result.parameter_names).index("b11")
+    assert result.final_parameters[j] == pytest.approx(0.5 * result.true_parameters[j], rel=0.1)
+    assert any("change suspected" in text for _, text in result.events)
+
+
+def test_stuck_rudder_is_survived(truth):
+    result = fly(truth, duration=60.0, rudder_stuck_deg=5.0, rudder_stuck_time_s=30.0)
+    assert result.completed
+    assert result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.5
+
+
+def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monkeypatch):
+    # Noise-free measurements make MV's covariances nearly singular: each failure is reset to
+    # the last good estimate (with an opened covariance) and the loop flies on.
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0}, noise={"scale": 0.0})
+    survived = run_scenario(scenario, truth=truth)
+    assert survived.completed and survived.counts["estimator_resets"] >= 1
+    assert survived.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.05
+    import flightid.testbed.loop as loop
+
+    monkeypatch.setattr(loop, "MAX_ESTIMATOR_RESETS", 1)
+    ended = run_scenario(scenario, truth=truth)
+    assert not ended.completed and "1 estimator faults" in ended.end_reason
+    assert len(ended.history) == ended.counts["samples"] > 0
+
+
+@pytest.mark.jsbsim
+def test_jsbsim_turbulence_changes_the_flight_and_is_survived():
+    base = Scenario().replace(flight={"duration_s": 10.0})
+    calm = run_scenario(base)
+    rough = run_scenario(base.replace(faults={"turbulence_severity": 4}))
+    assert rough.completed
+    assert np.max(np.abs(rough.column("true_beta") - calm.column("true_beta"))) > np.radians(0.05)
+
+
+@pytest.mark.jsbsim
+def test_leaving_the_envelope_ends_the_jsbsim_plant_with_a_reason(truth):
+    from flightid.testbed.plants import JSBSimPlant
+
+    plant = JSBSimPlant(truth=truth)
+    for _ in range(100):
+        plant.step(surfaces_rad=np.array([0.375, 0.0]))
+        if plant.end_reason:
+            break
+    assert plant.end_reason and "bank" in plant.end_reason
+
+
+@pytest.mark.parametrize("faults, message", [
+    ({"dropout_state": "q"}, "faults.dropout_state = 'q'"),
+    ({"outlier_rate": 2.0}, "faults.outlier_rate"),
+    ({"stuck_state": "p", "stuck_start_s": 5.0, "stuck_end_s": 1.0}, "before stuck_start_s"),
+    ({"turbulence_severity": 9}, "turbulence_severity"),
+])
+def test_bad_fault_settings(faults, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        Scenario().replace(faults=faults)
+
+
+def test_fly_fault_option(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["fly", "--plant", "linear", "--duration", "20", "--fault", "outlier_rate=0.05",
+                 "--fault", "dropout_state=p", "--out", str(out)]) == 0
+    assert "rejected" in capsys.readouterr().out
+    assert Scenario.load(out / "config.toml").faults == Faults(outlier_rate=0.05, dropout_state="p")
+    assert main(["fly", "--fault", "outlier_rate"]) == 2
+    assert "--fault outlier_rate: expected KEY=VALUE" in capsys.readouterr().err
+
+
+def test_fault_table_command(tmp_path, capsys):
+    assert main(["faults", "--duration", "40", "--estimators", "mv", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "faults.md").read_text()
+    assert "aileron effectiveness 50 %" in table and "outliers" in table and "| mv | yes |" in table
+    assert not math.isnan(float(len(table)))
