@@ -1,5 +1,7 @@
 """Discrete linear-quadratic regulator gain (the feedback u2 of SPEC section 8)."""
 
+import math
+
 import control
 import numpy as np
 
@@ -142,7 +144,7 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=1e-13, max_iterations=64):
             H_next = H_k + A_k.T @ H_k @ W_inv_A
             G_k = G_k + A_k @ W_inv_G @ A_k.T
             A_k = A_k @ W_inv_A
-        if not (np.all(np.isfinite(H_next)) and np.all(np.isfinite(G_k)) and np.all(np.isfinite(A_k))):
+        if not math.isfinite(H_next.sum() + G_k.sum() + A_k.sum()):
             return None
         converged = np.max(np.abs(H_next - H_k)) <= tolerance * max(1.0, np.max(np.abs(H_next)))
         H_k = 0.5 * (H_next + H_next.T)

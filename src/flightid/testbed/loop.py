@@ -13,6 +13,7 @@ One step every T (paper section 8.2, DESIGN "data flow")::
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
@@ -241,7 +242,7 @@ class ClosedLoop:
                             self.estimate, P=self.estimate.P + np.diag((CHANGE_INFLATION * np.abs(q) + 1e-3) ** 2))
                         self._event(observers, k, "persistent large innovations: change suspected, gate suspended, "
                                     "parameter covariance opened")
-                    if not np.all(np.isfinite(self.y)):
+                    if not math.isfinite(self.y.sum()):
                         self.counts["missing_measurements"] += 1
                     y_used = self.y
                     if self.state_estimate.rejected > rejected:
@@ -329,7 +330,7 @@ class ClosedLoop:
 
 def _healthy(estimate) -> bool:
     """Finite parameters and a finite, symmetric positive definite covariance."""
-    if not (np.all(np.isfinite(estimate.q)) and np.all(np.isfinite(estimate.P))):
+    if not (math.isfinite(estimate.q.sum()) and math.isfinite(estimate.P.sum())):
         return False
     try:
         np.linalg.cholesky(estimate.P)
