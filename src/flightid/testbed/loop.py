@@ -210,8 +210,7 @@ class ClosedLoop:
         self.x_model = np.zeros(n_states)
         self.y = self.faults.measure(self.x + self.noise[0], 0)
         self.state_estimate = self.state_filter.initial(x0=np.where(np.isfinite(self.y), self.y, 0.0))
-        for time_s, text in self.faults.faults.events():
-            self.events.append((time_s, text))
+        onsets = sorted(self.faults.faults.events())     # told to observers when they happen
         recent_nis: list[float] = []
         warned = False
         recent_rejections: list[bool] = []
@@ -223,6 +222,8 @@ class ClosedLoop:
         try:
             for k in range(n + 1):
                 self.time_s = k * dt
+                while onsets and onsets[0][0] <= self.time_s + 1e-9:
+                    self._event(observers, k, onsets.pop(0)[1])
                 if k > 0:
                     self.y = self.faults.measure(self.x + self.noise[k], k)
                     rejected = self.state_estimate.rejected
