@@ -73,6 +73,28 @@ def _structure_and_data(n_states: int, n_inputs: int, *, all_rows: bool, samples
     return structure, theta, y, u, sigma
 
 
+def _single_run_rate(estimator, q0, y, u, updates: int, repeats: int = REPEATS) -> float:
+    """Updates per second of one estimator on one run."""
+    def run():
+        estimate = estimator.initial(q0=q0)
+        for k in range(updates):
+            estimate = estimator.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
+
+    return updates / median_seconds(run, repeats=repeats)
+
+
+def _batched_rate(batch, q0, Y, U, steps: int) -> float:
+    """Run-updates per second of a batched estimator on stacked runs Y (R, N+1, n), U (R, N, m)."""
+    runs = Y.shape[0]
+
+    def run():
+        estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
+        for k in range(steps):
+            estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
+
+    return runs * steps / median_seconds(run, repeats=3)
+
+
 def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 1000, 10000)) -> list[tuple]:
     """Rows (what, run-updates per second, ratio to filterpy) for the FC2 structure."""
     from filterpy.kalman import KalmanFilter
@@ -98,28 +120,13 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
     baseline = updates / median_seconds(filterpy_run)
     rows.append(("filterpy KalmanFilter.update (RLS), single run", baseline, 1.0))
     for method in ("mv", "wls", "ekf"):
-        estimator = make_estimator(method, structure=structure, noise_std=sigma, ell=1)
-
-        def single():
-            estimate = estimator.initial(q0=q0)
-            for k in range(updates):
-                estimate = estimator.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
-
-        rate = updates / median_seconds(single)
+        rate = _single_run_rate(make_estimator(method, structure=structure, noise_std=sigma, ell=1), q0, y, u, updates)
         rows.append((f"{method} single run ({1e6 / rate:.0f} us per update)", rate, rate / baseline))
     for method in ("mv", "wls"):
         for runs in batch_runs:
             batch = BatchedEstimator(make_estimator(method, structure=structure, noise_std=sigma, ell=1))
             Y = np.repeat(y[None], runs, 0) + np.random.default_rng(1).normal(size=(runs,) + y.shape) * 1e-4
-            U = np.repeat(u[None], runs, 0)
-            steps = max(5, min(updates, 200_000 // runs))
-
-            def batched():
-                estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
-                for k in range(steps):
-                    estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
-
-            rate = runs * steps / median_seconds(batched, repeats=3)
+            rate = _batched_rate(batch, q0, Y, np.repeat(u[None], runs, 0), max(5, min(updates, 200_000 // runs)))
             rows.append((f"{method} batched, {runs} runs", rate, rate / baseline))
     return rows
 
@@ -166,25 +173,10 @@ def scaling_table(*, updates: int = 200) -> list[tuple]:
         structure, theta, y, u, sigma = _structure_and_data(n, m, all_rows=all_rows, samples=updates + 1)
         q0 = 0.5 * structure.unknowns(theta)
         mv = MinimumVariance(structure=structure, noise_std=sigma, ell=1)
-
-        def single():
-            estimate = mv.initial(q0=q0)
-            for k in range(updates):
-                estimate = mv.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
-
-        per_update = median_seconds(single, repeats=3) / updates
+        per_update = 1.0 / _single_run_rate(mv, q0, y, u, updates, repeats=3)
         batch = BatchedEstimator(mv)
-        timings = []
-        for runs in (10, 100, 1000):
-            Y, U = np.repeat(y[None], runs, 0), np.repeat(u[None], runs, 0)
-            steps = 20
-
-            def batched():
-                estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
-                for k in range(steps):
-                    estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
-
-            timings.append(median_seconds(batched, repeats=3) / (steps * runs))
+        timings = [1.0 / _batched_rate(batch, q0, np.repeat(y[None], runs, 0), np.repeat(u[None], runs, 0), 20)
+                   for runs in (10, 100, 1000)]
         rows.append((structure.n_unknowns, per_update, *timings))
     return rows
 

@@ -180,19 +180,14 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
         noise_std = np.radians(np.asarray(config.noise_std_deg)) * scale
         jobs = [_Job(truth.theta, x, u, truth.dt, noise_std, config.first_seed + i, config.variants,
                      config.horizons_s, config.initial_fraction) for i in range(config.runs)]
-        if config.workers > 1:
-            from flightid.testbed.parallel import process_pool
+        from flightid.testbed.parallel import process_pool
 
-            with process_pool(config.workers) as pool:
-                runs = []
-                for run in pool.map(_run_seed, jobs, chunksize=max(1, len(jobs) // (4 * config.workers))):
-                    runs.append(run)
-                    if progress:
-                        progress()
-        else:
+        with process_pool(max(config.workers, 1)) as pool:
+            mapped = (pool.map(_run_seed, jobs, chunksize=max(1, len(jobs) // (4 * config.workers)))
+                      if config.workers > 1 else map(_run_seed, jobs))
             runs = []
-            for job in jobs:
-                runs.append(_run_seed(job))
+            for run in mapped:
+                runs.append(run)
                 if progress:
                     progress()
         result.q[scale], result.predicted_std[scale], result.squared_error[scale] = {}, {}, {}

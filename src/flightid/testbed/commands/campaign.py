@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from flightid.errors import InputError
-from flightid.testbed.commands.fly import add_scenario_options, scenario_from_args
+from flightid.testbed.commands.fly import add_scenario_options, methods_from, scenario_from_args
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
@@ -22,10 +22,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         raise InputError(f"--runs {args.runs}: expected an integer >= 1")
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected an integer >= 1")
-    estimators = args.estimators.split(",")
-    unknown = [e for e in estimators if e not in METHODS]
-    if unknown:
-        raise InputError(f"--estimators: unknown {', '.join(unknown)}; expected some of: {', '.join(METHODS)}")
+    estimators = methods_from(args.estimators, allowed=METHODS)
     grid = parse_grid(args.grid)
     base = scenario_from_args(args)
     if args.plant is None:

@@ -20,7 +20,10 @@ def run_faults(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise InputError(f"--duration {args.duration}: expected a number of seconds > 0")
     base = Scenario().replace(flight={"duration_s": args.duration, "seed": args.seed})
-    methods = args.estimators.split(",")
+    from flightid.identification import METHODS
+    from flightid.testbed.commands.fly import methods_from
+
+    methods = methods_from(args.estimators, allowed=(*METHODS, "mv_rw"))
     with tqdm(total=len(FAULT_CASES) * len(methods), desc="faults", unit="run", leave=False) as bar:
         rows = run_fault_table(base, methods=methods, progress=lambda: bar.update(1))
     table = format_fault_table(rows)

@@ -68,6 +68,15 @@ def with_faults(scenario: Scenario, settings: list[str]) -> Scenario:
     return dataclasses.replace(scenario, faults=faults)
 
 
+def methods_from(text: str | None, *, allowed, option: str = "--estimators") -> list[str]:
+    """A comma-separated list of methods, each one of ``allowed`` (all of them when ``text`` is empty)."""
+    methods = text.split(",") if text else list(allowed)
+    unknown = [m for m in methods if m not in allowed]
+    if unknown:
+        raise InputError(f"{option}: unknown {', '.join(unknown)}; expected some of: {', '.join(allowed)}")
+    return methods
+
+
 def default_out(command: str) -> Path:
     return Path("runs") / f"{command}-{time.strftime('%Y%m%d-%H%M%S')}"
 
@@ -164,10 +173,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from flightid.testbed.compare import compare_estimators
 
     scenario = scenario_from_args(args)
-    methods = args.estimators.split(",") if args.estimators else list(METHODS)
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise InputError(f"--estimators: unknown {', '.join(unknown)}; expected some of: {', '.join(METHODS)}")
+    methods = methods_from(args.estimators, allowed=METHODS)
     out = args.out or default_out("compare")
     table = compare_estimators(scenario, methods=methods, out=out)
     print(table)
