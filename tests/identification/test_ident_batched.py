@@ -19,7 +19,10 @@ CONFIGS = [
 ]
 
 
-@pytest.mark.parametrize("kind, options", CONFIGS, ids=[f"{k.__name__}-{o}" for k, o in CONFIGS])
+NUMPY_PATH = [(MinimumVariance, {**o, "compiled": False}) for k, o in CONFIGS[:2] + CONFIGS[4:5] if k is MinimumVariance]
+
+
+@pytest.mark.parametrize("kind, options", CONFIGS + NUMPY_PATH, ids=[f"{k.__name__}-{o}" for k, o in CONFIGS + NUMPY_PATH])
 def test_batched_equals_single_run(kind, options, fc2, theta_true, flight):
     x, u = flight
     runs = 5
@@ -59,3 +62,29 @@ def test_unbatched_options_and_shapes_are_refused(fc2, theta_true):
     estimate = batch.initial(q0=np.zeros((2, 12)) + 0.1)
     with pytest.raises(InputError, match="`y`"):
         batch.update(estimate, y=np.zeros((3, 4)), u=np.zeros((2, 2)), y_next=np.zeros((2, 4)))
+
+
+@pytest.mark.parametrize("options", [{}, {"bias_reduction": False}, {"process_noise": np.full(12, 1e-6)}])
+def test_compiled_kernel_equals_the_numpy_path(options, fc2, theta_true, flight):
+    from flightid.identification import kernels
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    x, u = flight
+    y = noisy(x, SIGMA, 1, seed=4)[0]
+    compiled = MinimumVariance(structure=fc2, noise_std=SIGMA, **options)
+    numpy_path = MinimumVariance(structure=fc2, noise_std=SIGMA, compiled=False, **options)
+    assert compiled.compiled and not numpy_path.compiled
+    a = compiled.initial(theta0=0.5 * theta_true)
+    b = numpy_path.initial(theta0=0.5 * theta_true)
+    for k in range(0, 298, 2):
+        a = compiled.update(a, y=y[k], u=u[k], y_next=y[k + 1])
+        b = numpy_path.update(b, y=y[k], u=u[k], y_next=y[k + 1])
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a.P, b.P, rtol=0, atol=1e-10)
+    assert a.diagnostics["nis"] == pytest.approx(b.diagnostics["nis"], rel=1e-9)
+
+
+def test_compiled_needs_the_default_form(fc2):
+    with pytest.raises(InputError, match="compiled=True"):
+        MinimumVariance(structure=fc2, noise_std=SIGMA, noise_model="literal", compiled=True)

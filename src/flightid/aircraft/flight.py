@@ -32,7 +32,9 @@ class LongitudinalHold:
 
         dt = k_mach e_M + k_mach_integral int e_M
 
-    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave.
+    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave. The hold runs
+    every ``every_steps`` JSBSim steps (default 4: 30 Hz, ten times the bandwidth it needs),
+    which keeps its Python cost off most of JSBSim's 120 Hz steps.
     """
 
     k_altitude: float = 0.0015
@@ -42,6 +44,7 @@ class LongitudinalHold:
     k_pitch_rate: float = 0.0
     k_mach: float = 8.0
     k_mach_integral: float = 1.5
+    every_steps: int = 4
 
 
 @dataclass(frozen=True)
@@ -135,8 +138,9 @@ class JSBSimFlight:
         command = np.clip(np.asarray(surfaces_rad, dtype=float) / self.surface_limits_rad, -1.0, 1.0)
         fdm["fcs/aileron-cmd-norm"] = float(command[0])
         fdm["fcs/rudder-cmd-norm"] = float(command[1])
+        hold_every = self.hold.every_steps if self.hold is not None else 0
         for _ in range(int(round(duration_s / self.dt))):
-            if self.hold is not None:
+            if hold_every and self.steps % hold_every == 0:
                 self._apply_hold()
             fdm.run()
             self.steps += 1
@@ -145,7 +149,7 @@ class JSBSimFlight:
         return math.isfinite(fdm["attitude/phi-rad"]) and math.isfinite(fdm["position/h-sl-meters"])
 
     def _apply_hold(self) -> None:
-        fdm, hold, dt = self.fdm, self.hold, self.dt
+        fdm, hold, dt = self.fdm, self.hold, self.dt * self.hold.every_steps
         altitude_error = self.condition.altitude_m - fdm["position/h-sl-meters"]
         climb_rate = fdm["velocities/h-dot-fps"] * METRES_PER_FOOT
         cos_bank = max(math.cos(fdm["attitude/phi-rad"]), 0.3)

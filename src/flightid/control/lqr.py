@@ -93,27 +93,37 @@ def lqr_gain(A, B, *, Q, R):
     R = as_array(R, name="R", shape=(m, m))
     check_weight(Q, name="Q", definite=False)
     check_weight(R, name="R", definite=True)
+    return stabilising_gain(A, B, Q, R)[0]
 
-    stuck = unstabilisable_modes(A, B)
-    if stuck:
-        modes = ", ".join(f"{z:.4g}" for z in stuck)
-        raise ControlError(f"(A, B) is not stabilisable: B cannot move the eigenvalue(s) {modes}.")
+
+def stabilising_gain(A, B, Q, R):
+    """``(K, spectral radius of A - B K)`` for checked arrays and weights (see :func:`lqr_gain`).
+
+    A stabilising Riccati solution proves (A, B) stabilisable, so the PBH test runs only when
+    doubling fails, to say why.
+    """
     X = solve_dare_doubling(A, B, Q, R)
     if X is not None:
         BtX = B.T @ X
         K = np.linalg.solve(R + BtX @ B, BtX @ A)              # K = (R + B^T X B)^-1 B^T X A
-    else:
-        try:
-            K, _, _ = control.dlqr(A, B, Q, R)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise ControlError(f"discrete Riccati equation failed: {exc}") from None
+        radius = spectral_radius(A - B @ K)
+        if radius < 1.0:
+            return K, radius
+    stuck = unstabilisable_modes(A, B)
+    if stuck:
+        modes = ", ".join(f"{z:.4g}" for z in stuck)
+        raise ControlError(f"(A, B) is not stabilisable: B cannot move the eigenvalue(s) {modes}.")
+    try:
+        K, _, _ = control.dlqr(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ControlError(f"discrete Riccati equation failed: {exc}") from None
     K = np.asarray(K, dtype=float)
     if not np.all(np.isfinite(K)):
         raise ControlError("discrete Riccati equation gave a non-finite gain.")
     radius = spectral_radius(A - B @ K)
     if radius >= 1.0:
         raise ControlError(f"LQR gain does not stabilise: spectral radius of A - B K is {radius:.6g}.")
-    return K
+    return K, radius
 
 
 def solve_dare_doubling(A, B, Q, R, *, tolerance=1e-13, max_iterations=64):

@@ -21,7 +21,7 @@ import scipy.linalg
 
 from flightid.control._arrays import as_array, frozen
 from flightid.control.errors import ControlError
-from flightid.control.lqr import check_weight, lqr_gain, spectral_radius
+from flightid.control.lqr import check_weight, stabilising_gain
 from flightid.control.reference import ReferenceModel
 from flightid.errors import InputError
 
@@ -222,14 +222,14 @@ class ModelFollowingController:
         solution, _, rank, _ = scipy.linalg.lstsq(B_p, np.hstack([A_m - A_p, B_m]))
         if rank < m:
             raise ControlError(f"B_hat has rank {rank} < {m}: the feedforward is not unique.")
-        K = lqr_gain(A_p, B_p, Q=self.state_weight, R=self.input_weight)
+        K, radius = stabilising_gain(A_p, B_p, self.state_weight, self.input_weight)   # weights checked in __init__
         return ControllerGains(
             feedforward_state=solution[:, : A_p.shape[0]],
             feedforward_input=solution[:, A_p.shape[0] :],
             feedback=K,
             A_p=A_p,
             B_p=B_p,
-            closed_loop_spectral_radius=spectral_radius(A_p - B_p @ K),
+            closed_loop_spectral_radius=radius,
         )
 
     def command(self, gains, *, x_plant, x_model, u_model):

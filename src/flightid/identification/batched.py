@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.identification.base import regression_step, spd_inverse
+from flightid.identification import kernels
+from flightid.identification.base import InnovationCovarianceError, regression_step, spd_inverse
 from flightid.identification.least_squares import WeightedLeastSquares
 from flightid.identification.minimum_variance import MinimumVariance, equation_error_covariance
 from flightid.identification.noise import bias_vector
@@ -96,6 +97,17 @@ class BatchedEstimator:
         for name, value, width in (("y", y, n), ("u", u, m), ("y_next", y_next, n)):
             check_shape(np.asarray(value), name, (R, width))
         phi = np.concatenate((y, u), axis=1)
+        if getattr(self.estimator, "compiled", False):              # the MV kernel skips non-finite pairs itself
+            mv = self.estimator
+            q_new, P_new, status = kernels.mv_step_batch(s, estimate.q, estimate.P, phi, np.asarray(y_next, dtype=float),
+                                                         mv.noise_var, mv.Q,
+                                                         mv.bias_reduction and bool(mv._unknown_var.any()))
+            if np.any(status == 0):
+                raise InnovationCovarianceError(
+                    f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "
+                    "positive definite (Cholesky failed).")
+            return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1,
+                                 skipped=estimate.skipped + (status == 2), T=estimate.T)
         good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
         if not good.all():
             phi = np.where(good[:, None], phi, 0.0)

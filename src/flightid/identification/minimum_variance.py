@@ -46,7 +46,15 @@ from typing import Any
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step, spd_inverse
+from flightid.identification import kernels
+from flightid.identification.base import (
+    InnovationCovarianceError,
+    RecursiveEstimator,
+    _frozen,
+    innovation_diagnostics,
+    regression_step,
+    spd_inverse,
+)
 from flightid.identification.noise import (
     bias_vector,
     column_noise_weights,
@@ -95,6 +103,11 @@ class MinimumVariance(RecursiveEstimator):
         Lower bound of each estimated noise variance.
     noise_window : float, default 300
         Effective window (updates) of the residual moment when ``estimate_noise``.
+    compiled : bool, optional
+        Use the compiled kernel (:mod:`flightid.identification.kernels`) for the default form
+        (exact R_omega, conditional second moment, known noise). Default: whenever numba is
+        installed and the form is the default one; ``False`` forces the numpy path. Both give the
+        same estimates to rounding (tested to 1e-10).
 
     Examples
     --------
@@ -114,7 +127,7 @@ class MinimumVariance(RecursiveEstimator):
     def __init__(self, *, structure, noise_std, bias_reduction: bool = True, ell: int | None = None,
                  process_noise=None, second_moment: str = "conditional", noise_model: str = "exact",
                  estimate_noise: bool = False, noise_prior_weight: float = 1.0, noise_floor: float = 1e-12,
-                 noise_window: float = 300.0):
+                 noise_window: float = 300.0, compiled: bool | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         if second_moment not in SECOND_MOMENTS:
             raise InputError(f"`second_moment` is {second_moment!r}. Expected one of {SECOND_MOMENTS}.")
@@ -147,6 +160,11 @@ class MinimumVariance(RecursiveEstimator):
         self._unknown_var = unknown_noise_variances(structure, self.noise_var)
         n = structure.n_states
         self._A_known = structure.theta_known[:, :n]
+        default_form = noise_model == "exact" and second_moment == "conditional" and not self.estimate_noise
+        if compiled and not (default_form and kernels.AVAILABLE):
+            raise InputError("`compiled=True` needs numba and the default form (noise_model='exact', "
+                             "second_moment='conditional', estimate_noise=False).")
+        self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
 
     @property
     def options(self) -> dict[str, Any]:
@@ -172,6 +190,16 @@ class MinimumVariance(RecursiveEstimator):
         return state
 
     def _step(self, estimate, phi, y_next):
+        if self.compiled:
+            # g = 0 when no regressor is noisy (as in the numpy path below).
+            out = kernels.mv_step(self.structure, estimate.q, estimate.P, phi, y_next, self.noise_var, self.Q,
+                                  self.bias_reduction and bool(self._unknown_var.any()))
+            if out is None:
+                raise InnovationCovarianceError(
+                    "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "
+                    "excitation, a zero noise level on a row without unknowns, or bad input.")
+            q_new, P_new, nu, nis = out
+            return self._new(estimate, q_new, P_new, {"innovation": _frozen(nu), "nis": float(nis)})
         s = self.structure
         st = estimate.state
         if self.estimate_noise:
@@ -198,9 +226,7 @@ class MinimumVariance(RecursiveEstimator):
             W = spd_inverse(R_omega, "equation-error covariance R_omega")
             # (21): qh(k) += P(k) g; literal g = H qh(k-1) (unknown part of A), exact g uses all of Ah.
             A_bias = A_hat if self.noise_model == "exact" else A_hat - self._A_known
-            correction = P_new @ bias_vector(s, W, A_bias, unknown_var)
-            q_new = q_new + correction
-            diagnostics["bias_correction"] = correction
+            q_new = q_new + P_new @ bias_vector(s, W, A_bias, unknown_var)
         state = None
         if self.second_moment == "prior" or self.estimate_noise:
             state = dict(st)

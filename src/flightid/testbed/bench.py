@@ -33,6 +33,20 @@ def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float
     return statistics.median(times)
 
 
+def interleaved_medians(works: list[Callable[[], None]], *, rounds: int = REPEATS) -> list[float]:
+    """Median wall time of each work, run in turn round after round, so that a change of load on
+    a shared machine falls on all of them alike (their ratios are what the tables report)."""
+    for work in works:
+        work()
+    times = [[] for _ in works]
+    for _ in range(rounds):
+        for work, bucket in zip(works, times):
+            started = time.perf_counter()
+            work()
+            bucket.append(time.perf_counter() - started)
+    return [statistics.median(bucket) for bucket in times]
+
+
 def machine_info() -> str:
     import jsbsim
     import scipy
@@ -154,9 +168,7 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     def loop():
         ClosedLoop(scenario, truth=truth).run()
 
-    alone = median_seconds(jsbsim_alone, repeats=5)
-    hold = median_seconds(jsbsim_with_hold, repeats=5)
-    closed = median_seconds(loop, repeats=5)
+    alone, hold, closed = interleaved_medians([jsbsim_alone, jsbsim_with_hold, loop], rounds=7)
     return [
         ("JSBSim F-16 stepping alone (120 Hz)", steps / alone, 1.0),
         ("JSBSim + altitude/Mach hold", steps / hold, alone / hold),
