@@ -193,7 +193,7 @@ class ClosedLoop:
                                     noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed)
         monitor = scenario.monitor
         # Chi-square threshold of the normalised innovation squared (n degrees of freedom).
-        n_states = self.truth.A.shape[0]
+        self.n_states = n_states = self.truth.A.shape[0]
         self.gate = scipy.special.chdtri(n_states, monitor.gate_probability) if monitor.gate_probability > 0 else None
         self.gate_after_k = int(round(monitor.gate_after_s / self.dt))
         self.divergence_nis = monitor.divergence_nis_factor * n_states
@@ -201,90 +201,33 @@ class ClosedLoop:
     def run(self, *, observers: tuple = (), progress: Callable[[int, int], None] | None = None) -> RunResult:
         started = time.perf_counter()
         scenario, dt, n = self.scenario, self.dt, self.n_samples
-        ell = self.identifier.ell
-        adapt_every = scenario.timing.adaptation_every
+        self.observers = observers
         history = np.full((n + 1, len(self.columns)), np.nan)
         on_substep = _substep_dispatch(observers, self)
-        n_states = self.truth.A.shape[0]
         self.x = self.plant.lateral_state()
-        self.x_model = np.zeros(n_states)
+        self.x_model = np.zeros(self.n_states)
         self.y = self.faults.measure(self.x + self.noise[0], 0)
         self.state_estimate = self.state_filter.initial(x0=np.where(np.isfinite(self.y), self.y, 0.0))
         onsets = sorted(self.faults.faults.events())     # told to observers when they happen
-        recent_nis: list[float] = []
-        warned = False
-        recent_rejections: list[bool] = []
-        gate_suspended_until = 0
+        self._recent_rejections: list[bool] = []
+        self._gate_suspended_until = 0
+        self._recent_nis: list[float] = []
+        self._divergence_warned = False
         self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=None)
         self.counts["adaptations"] += 1
-        y_previous = u_previous = None
+        y_previous = u_previous = y_used = None
         end_reason, completed, k = "completed", True, 0
         try:
             for k in range(n + 1):
                 self.time_s = k * dt
                 while onsets and onsets[0][0] <= self.time_s + 1e-9:
-                    self._event(observers, k, onsets.pop(0)[1])
+                    self._event(k, onsets.pop(0)[1])
                 if k > 0:
-                    self.y = self.faults.measure(self.x + self.noise[k], k)
-                    rejected = self.state_estimate.rejected
-                    gate = self.gate if k >= max(self.gate_after_k, gate_suspended_until) else None
-                    self.state_estimate = self.state_filter.update(
-                        self.state_estimate, A=self.estimate.A, B=self.estimate.B, u_previous=u_previous, y=self.y,
-                        gate=gate)
-                    recent_rejections = (recent_rejections + [self.state_estimate.rejected > rejected])[-10:]
-                    if sum(recent_rejections) >= 3:
-                        # Spikes are isolated; innovations that stay large mean the aircraft changed,
-                        # which the identifier must learn: stop gating for a while and open up P.
-                        self.counts["change_detections"] += 1
-                        gate_suspended_until = k + self.gate_after_k
-                        recent_rejections = []
-                        q = np.asarray(self.estimate.q)
-                        self.estimate = dataclasses.replace(
-                            self.estimate, P=self.estimate.P + np.diag((CHANGE_INFLATION * np.abs(q) + 1e-3) ** 2))
-                        self._event(observers, k, "persistent large innovations: change suspected, gate suspended, "
-                                    "parameter covariance opened")
-                    if not math.isfinite(self.y.sum()):
-                        self.counts["missing_measurements"] += 1
-                    y_used = self.y
-                    if self.state_estimate.rejected > rejected:
-                        # A gated-out sample is as good as missing for the identifier too.
-                        self.counts["rejected_measurements"] += 1
-                        y_used = np.full_like(self.y, np.nan)
-                    if k % ell == 0:
-                        skipped, good = self.estimate.skipped, self.estimate
-                        try:
-                            self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous,
-                                                                   y_next=y_used)
-                            fault = None if _healthy(self.estimate) else "non-finite or indefinite covariance"
-                        except EstimatorError as error:
-                            fault = str(error).split(":")[0]
-                        self.counts["identifications"] += 1
-                        self.counts["skipped_samples"] += self.estimate.skipped - skipped
-                        if fault:
-                            self.counts["estimator_resets"] += 1
-                            if self.counts["estimator_resets"] > MAX_ESTIMATOR_RESETS:
-                                raise EstimatorError(f"{MAX_ESTIMATOR_RESETS} estimator faults, the last: {fault}")
-                            self.estimate = dataclasses.replace(good, P=good.P * 10.0)
-                            self._event(observers, k, f"estimator fault ({fault}): reset to the last good estimate")
-                        nis = self.estimate.diagnostics.get("nis") if self.estimate.updates > good.updates else None
-                        if nis is not None and np.isfinite(nis):
-                            recent_nis = (recent_nis + [float(nis)])[-25:]
-                            mean_nis = sum(recent_nis) / len(recent_nis)
-                            if len(recent_nis) == 25 and mean_nis > self.divergence_nis and not warned:
-                                warned = True
-                                self.counts["divergence_warnings"] += 1
-                                self._event(observers, k, f"estimator innovations {mean_nis / n_states:.1f} x their "
-                                            "predicted size: divergence suspected")
-                            elif mean_nis <= self.divergence_nis:
-                                warned = False
-                        for observer in observers:
-                            observer.on_identification(self, k)
-                    if k % adapt_every == 0:
-                        self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=self.gains)
-                        self.counts["adaptations"] += 1
-                        if self.gains.kept_previous:
-                            self.counts["kept_previous_gains"] += 1
-                            self._event(observers, k, f"adaptation kept the previous gains: {self.gains.reason}")
+                    y_used = self._measure_and_filter(k, u_previous)
+                    if k % self.identifier.ell == 0:
+                        self._identify(k, y_previous, u_previous, y_used)
+                    if k % scenario.timing.adaptation_every == 0:
+                        self._adapt(k)
                 self.u_model = self.pilot[k]
                 self.command = self.controller.command(self.gains, x_plant=self.state_estimate.x,
                                                        x_model=self.x_model, u_model=self.u_model)
@@ -307,13 +250,13 @@ class ClosedLoop:
                 self.x_model = self.reference.step(self.x_model, self.u_model)
                 if self.plant.end_reason:
                     end_reason, completed = self.plant.end_reason, False
-                    self._event(observers, k, f"run ended: {end_reason}")
+                    self._event(k, f"run ended: {end_reason}")
                     break
         except KeyboardInterrupt:
             end_reason, completed = f"interrupted by the user at t = {k * dt:.1f} s", False
         except FlightIdError as error:
             end_reason, completed = f"{type(error).__name__} at t = {k * dt:.1f} s: {error}", False
-            self._event(observers, k, end_reason)
+            self._event(k, end_reason)
         rows = history[: self.counts["samples"]]
         return RunResult(
             scenario=scenario, truth=self.truth, parameter_names=self.structure.names,
@@ -323,9 +266,74 @@ class ClosedLoop:
             wall_time_s=time.perf_counter() - started,
         )
 
-    def _event(self, observers, k: int, text: str) -> None:
+    def _measure_and_filter(self, k: int, u_previous: np.ndarray) -> np.ndarray:
+        """Measure, run the gated state filter (24), watch for a change; the y the identifier may use."""
+        self.y = self.faults.measure(self.x + self.noise[k], k)
+        rejected = self.state_estimate.rejected
+        gate = self.gate if k >= max(self.gate_after_k, self._gate_suspended_until) else None
+        self.state_estimate = self.state_filter.update(self.state_estimate, A=self.estimate.A, B=self.estimate.B,
+                                                       u_previous=u_previous, y=self.y, gate=gate)
+        was_rejected = self.state_estimate.rejected > rejected
+        self._recent_rejections = (self._recent_rejections + [was_rejected])[-10:]
+        if sum(self._recent_rejections) >= 3:
+            # Spikes are isolated; innovations that stay large mean the aircraft changed, which the
+            # identifier must learn: stop gating for a while and open up the parameter covariance.
+            self.counts["change_detections"] += 1
+            self._gate_suspended_until = k + self.gate_after_k
+            self._recent_rejections = []
+            q = np.asarray(self.estimate.q)
+            self.estimate = dataclasses.replace(
+                self.estimate, P=self.estimate.P + np.diag((CHANGE_INFLATION * np.abs(q) + 1e-3) ** 2))
+            self._event(k, "persistent large innovations: change suspected, gate suspended, "
+                        "parameter covariance opened")
+        if not math.isfinite(self.y.sum()):
+            self.counts["missing_measurements"] += 1
+        if was_rejected:
+            # A gated-out sample is as good as missing for the identifier too.
+            self.counts["rejected_measurements"] += 1
+            return np.full_like(self.y, np.nan)
+        return self.y
+
+    def _identify(self, k: int, y_previous, u_previous, y_used) -> None:
+        """One identification, with the estimator-fault reset and the divergence monitor."""
+        skipped, good = self.estimate.skipped, self.estimate
+        try:
+            self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous, y_next=y_used)
+            fault = None if _healthy(self.estimate) else "non-finite or indefinite covariance"
+        except EstimatorError as error:
+            fault = str(error).split(":")[0]
+        self.counts["identifications"] += 1
+        self.counts["skipped_samples"] += self.estimate.skipped - skipped
+        if fault:
+            self.counts["estimator_resets"] += 1
+            if self.counts["estimator_resets"] > MAX_ESTIMATOR_RESETS:
+                raise EstimatorError(f"{MAX_ESTIMATOR_RESETS} estimator faults, the last: {fault}")
+            self.estimate = dataclasses.replace(good, P=good.P * 10.0)
+            self._event(k, f"estimator fault ({fault}): reset to the last good estimate")
+        nis = self.estimate.diagnostics.get("nis") if self.estimate.updates > good.updates else None
+        if nis is not None and math.isfinite(nis):
+            self._recent_nis = (self._recent_nis + [float(nis)])[-25:]
+            mean_nis = sum(self._recent_nis) / len(self._recent_nis)
+            if len(self._recent_nis) == 25 and mean_nis > self.divergence_nis and not self._divergence_warned:
+                self._divergence_warned = True
+                self.counts["divergence_warnings"] += 1
+                self._event(k, f"estimator innovations {mean_nis / self.n_states:.1f} x their predicted size: "
+                            "divergence suspected")
+            elif mean_nis <= self.divergence_nis:
+                self._divergence_warned = False
+        for observer in self.observers:
+            observer.on_identification(self, k)
+
+    def _adapt(self, k: int) -> None:
+        self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=self.gains)
+        self.counts["adaptations"] += 1
+        if self.gains.kept_previous:
+            self.counts["kept_previous_gains"] += 1
+            self._event(k, f"adaptation kept the previous gains: {self.gains.reason}")
+
+    def _event(self, k: int, text: str) -> None:
         self.events.append((k * self.dt, text))
-        for observer in observers:
+        for observer in self.observers:
             observer.on_event(self, k, text)
 
 
