@@ -97,16 +97,19 @@ class BatchedEstimator:
         for name, value, width in (("y", y, n), ("u", u, m), ("y_next", y_next, n)):
             check_shape(np.asarray(value), name, (R, width))
         phi = np.concatenate((y, u), axis=1)
-        if getattr(self.estimator, "compiled", False):              # the MV kernel skips non-finite pairs itself
+        if getattr(self.estimator, "compiled", False):
+            # The kernel keeps runs on the last axis (SIMD over runs); the estimate's q and P are
+            # views of its output, so chained updates hand the arrays back without a copy.
             mv = self.estimator
-            q_new, P_new, status = kernels.mv_step_batch(s, estimate.q, estimate.P, phi, np.asarray(y_next, dtype=float),
-                                                         mv.noise_var, mv.Q,
-                                                         mv.bias_reduction and bool(mv._unknown_var.any()))
+            q_new, P_new, status = kernels.mv_step_soa(
+                s, np.ascontiguousarray(estimate.q.T), np.ascontiguousarray(estimate.P.transpose(1, 2, 0)),
+                np.ascontiguousarray(phi.T), np.ascontiguousarray(np.asarray(y_next, dtype=float).T),
+                mv.noise_var, mv.Q, mv.bias_reduction and bool(mv._unknown_var.any()))
             if np.any(status == 0):
                 raise InnovationCovarianceError(
                     f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "
                     "positive definite (Cholesky failed).")
-            return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1,
+            return BatchEstimate(q=q_new.T, P=P_new.transpose(2, 0, 1), updates=estimate.updates + 1,
                                  skipped=estimate.skipped + (status == 2), T=estimate.T)
         good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
         if not good.all():

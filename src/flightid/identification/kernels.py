@@ -11,8 +11,10 @@ parameters), written as loops over the structure's index arrays so that numba co
     P+      = (I - K C) M (I - K C)^T + K R_omega K^T                   (15), Joseph form
 
 The regressor C has one non-zero per column (unknown k lives in row r_k, multiplying
-phi[c_k]); the loops use that, which is where the speed comes from besides compilation. Tests
-check the kernel against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
+phi[c_k]); the loops use that, which is where the speed comes from besides compilation.
+:func:`mv_step` serves one run (``MinimumVariance``); :func:`mv_step_soa` serves a batch with the
+run axis last, so that each scalar step becomes a SIMD loop over runs (``BatchedEstimator``).
+Tests check both against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def _cholesky_inverse(S, n, L, Linv, out):
 
 
 def _workspace(p, n):
-    """Scratch arrays of one update, allocated once per call of the batch kernel."""
+    """Scratch arrays of one update."""
     return (np.empty((p, p)), np.empty(p), np.empty(n), np.empty((n, n)), np.empty((n, n)), np.empty((p, n)),
             np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((p, n)),
             np.empty((n, p)), np.empty((p, p)), np.empty((p, n)), np.empty((p, n)), np.empty((n, n)), np.empty(p))
@@ -191,59 +193,260 @@ def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q,
     return True, nis
 
 
-def _mv_step_one(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-                 q_out, P_out, nu_out):
-    return _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-                    q_out, P_out, nu_out, _workspace(q.shape[0], n))
-
-
-def _mv_step_batch(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-                   q_out, P_out, ok_out):
-    """The kernel over a leading run axis (runs whose pair is not finite are left unchanged)."""
-    nu = np.empty(n)
-    work = _workspace(q.shape[1], n)
-    for r in range(q.shape[0]):
-        finite = True
-        for j in range(phi.shape[1]):
-            if not np.isfinite(phi[r, j]):
-                finite = False
-        for i in range(n):
-            if not np.isfinite(y_next[r, i]):
-                finite = False
-        if not finite:
-            q_out[r] = q[r]
-            P_out[r] = P[r]
-            ok_out[r] = 2
-            continue
-        ok, _ = _mv_step(q[r], P[r], phi[r], y_next[r], theta_known, rows, cols, n, noise_var, Q, use_Q,
-                         bias_reduction, q_out[r], P_out[r], nu, work)
-        ok_out[r] = 1 if ok else 0
-
-
 if AVAILABLE:
     _cholesky_inverse = numba.njit(cache=True)(_cholesky_inverse)
     _workspace = numba.njit(cache=True)(_workspace)
     _mv_step = numba.njit(cache=True)(_mv_step)
-    _mv_step_one = numba.njit(cache=True)(_mv_step_one)
-    _mv_step_batch = numba.njit(cache=True)(_mv_step_batch)
 
 
-def mv_step(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
+def workspace(structure):
+    """Scratch arrays for :func:`mv_step`, made once per estimator and reused by every update."""
+    return _workspace(structure.n_unknowns, structure.n_states)
+
+
+def mv_step(structure, q, P, phi, y_next, noise_var, Q, bias_reduction, work):
     """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite."""
     p, n = q.shape[0], structure.n_states
     q_out, P_out, nu = np.empty(p), np.empty((p, p)), np.empty(n)
-    ok, nis = _mv_step_one(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, n, noise_var,
-                           Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, nu)
+    ok, nis = _mv_step(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, n, noise_var,
+                       Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, nu, work)
     return (q_out, P_out, nu, nis) if ok else None
 
 
-def mv_step_batch(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
-    """(q+, P+, status) over runs; status 1 updated, 2 skipped (non-finite pair), 0 failed."""
-    q_out, P_out = np.empty_like(q), np.empty_like(P)
-    status = np.empty(q.shape[0], dtype=np.int64)
-    _mv_step_batch(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, structure.n_states,
-                   noise_var, Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, status)
-    return q_out, P_out, status
-
-
 _NO_Q = np.zeros((1, 1))
+
+
+# ---------------------------------------------------------------------- runs as the inner axis
+# The batch kernel below keeps the run axis last ("structure of arrays": q (p, R), P (p, p, R)):
+# every scalar step of the update is a loop over runs, which the compiler turns into SIMD
+# instructions. Same equations and order of operations per run as :func:`_mv_step`.
+
+def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
+    """out[:, :, r] = S[:, :, r]^-1 for every run; ok[r] False where S[:, :, r] is not SPD."""
+    for i in range(n):
+        for j in range(i + 1):
+            for r in range(R):
+                L[i, j, r] = S[i, j, r]
+            for k in range(j):
+                for r in range(R):
+                    L[i, j, r] -= L[i, k, r] * L[j, k, r]
+            if i == j:
+                for r in range(R):
+                    if not L[i, i, r] > 0.0:
+                        ok[r] = False
+                        L[i, i, r] = 1.0
+                    L[i, i, r] = np.sqrt(L[i, i, r])
+            else:
+                for r in range(R):
+                    L[i, j, r] /= L[j, j, r]
+    for i in range(n):
+        for r in range(R):
+            Linv[i, i, r] = 1.0 / L[i, i, r]
+        for j in range(i):
+            for r in range(R):
+                Linv[i, j, r] = 0.0
+            for k in range(j, i):
+                for r in range(R):
+                    Linv[i, j, r] -= L[i, k, r] * Linv[k, j, r]
+            for r in range(R):
+                Linv[i, j, r] /= L[i, i, r]
+    for i in range(n):
+        for j in range(i + 1):
+            for r in range(R):
+                out[i, j, r] = 0.0
+            for k in range(i, n):
+                for r in range(R):
+                    out[i, j, r] += Linv[k, i, r] * Linv[k, j, r]
+            for r in range(R):
+                out[j, i, r] = out[i, j, r]
+
+
+def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
+                  q_out, P_out, status):
+    """MV update of R runs at once: q (p, R), P (p, p, R), phi (n+m, R), y_next (n, R).
+
+    status[r]: 1 updated, 2 skipped (non-finite pair: q, P kept), 0 failed (S or R_omega not SPD).
+    """
+    p, R = q.shape
+    width = phi.shape[0]
+    finite = np.ones(R, dtype=np.bool_)
+    x = np.empty((width, R))
+    yn = np.empty((n, R))
+    for j in range(width):
+        for r in range(R):
+            value = phi[j, r]
+            if not np.isfinite(value):
+                finite[r] = False
+            x[j, r] = value
+    for i in range(n):
+        for r in range(R):
+            value = y_next[i, r]
+            if not np.isfinite(value):
+                finite[r] = False
+            yn[i, r] = value
+    for r in range(R):
+        if not finite[r]:
+            for j in range(width):
+                x[j, r] = 0.0
+            for i in range(n):
+                yn[i, r] = 0.0
+    M = np.empty((p, p, R))
+    for a in range(p):
+        for b in range(p):
+            if use_Q:
+                for r in range(R):
+                    M[a, b, r] = P[a, b, r] + Q[a, b]
+            else:
+                for r in range(R):
+                    M[a, b, r] = P[a, b, r]
+    c = np.empty((p, R))
+    for k in range(p):
+        for r in range(R):
+            c[k, r] = x[cols[k], r]
+    z = np.empty((n, R))
+    for i in range(n):
+        for r in range(R):
+            z[i, r] = yn[i, r]
+        for j in range(width):
+            t = theta_known[i, j]
+            for r in range(R):
+                z[i, r] -= t * x[j, r]
+    A = np.empty((n, n, R))
+    for i in range(n):
+        for j in range(n):
+            for r in range(R):
+                A[i, j, r] = theta_known[i, j]
+    for k in range(p):
+        if cols[k] < n:
+            for r in range(R):
+                A[rows[k], cols[k], r] = q[k, r]
+    Rw = np.zeros((n, n, R))
+    for i in range(n):
+        for l in range(n):
+            if i == l:
+                for r in range(R):
+                    Rw[i, l, r] = noise_var[i]
+            for j in range(n):
+                v = noise_var[j]
+                for r in range(R):
+                    Rw[i, l, r] += A[i, j, r] * v * A[l, j, r]
+    for a in range(p):
+        if cols[a] < n:
+            v = noise_var[cols[a]]
+            for b in range(p):
+                if cols[b] == cols[a]:
+                    for r in range(R):
+                        Rw[rows[a], rows[b], r] += v * M[a, b, r]
+    U = np.zeros((p, n, R))
+    for a in range(p):
+        for k in range(p):
+            i = rows[k]
+            for r in range(R):
+                U[a, i, r] += M[a, k, r] * c[k, r]
+    S = Rw.copy()
+    for k in range(p):
+        for i in range(n):
+            for r in range(R):
+                S[rows[k], i, r] += c[k, r] * U[k, i, r]
+    ok = np.ones(R, dtype=np.bool_)
+    L, Linv, S_inv = np.empty((n, n, R)), np.empty((n, n, R)), np.empty((n, n, R))
+    _cholesky_inverse_soa(S, n, R, L, Linv, S_inv, ok)
+    K = np.zeros((p, n, R))
+    for a in range(p):
+        for i in range(n):
+            for l in range(n):
+                for r in range(R):
+                    K[a, i, r] += U[a, l, r] * S_inv[l, i, r]
+    nu = np.empty((n, R))
+    for i in range(n):
+        for r in range(R):
+            nu[i, r] = z[i, r]
+    for k in range(p):
+        i = rows[k]
+        for r in range(R):
+            nu[i, r] -= c[k, r] * q[k, r]
+    for a in range(p):
+        for r in range(R):
+            q_out[a, r] = q[a, r]
+        for i in range(n):
+            for r in range(R):
+                q_out[a, r] += K[a, i, r] * nu[i, r]
+    CM = np.zeros((n, p, R))
+    for k in range(p):
+        i = rows[k]
+        for b in range(p):
+            for r in range(R):
+                CM[i, b, r] += c[k, r] * M[k, b, r]
+    T = M              # M is not needed any more: T = M - K (C M) overwrites it
+    for a in range(p):
+        for b in range(p):
+            for i in range(n):
+                for r in range(R):
+                    T[a, b, r] -= K[a, i, r] * CM[i, b, r]
+    TC = np.zeros((p, n, R))
+    for a in range(p):
+        for k in range(p):
+            i = rows[k]
+            for r in range(R):
+                TC[a, i, r] += T[a, k, r] * c[k, r]
+    KR = np.zeros((p, n, R))
+    for a in range(p):
+        for i in range(n):
+            for l in range(n):
+                for r in range(R):
+                    KR[a, i, r] += K[a, l, r] * Rw[l, i, r]
+    left = np.empty(R)
+    right = np.empty(R)
+    extra = np.empty(R)
+    for a in range(p):
+        for b in range(a + 1):
+            for r in range(R):
+                left[r] = T[a, b, r]
+                right[r] = T[b, a, r]
+                extra[r] = 0.0
+            for i in range(n):
+                for r in range(R):
+                    left[r] -= TC[a, i, r] * K[b, i, r]
+                    right[r] -= TC[b, i, r] * K[a, i, r]
+                    extra[r] += KR[a, i, r] * K[b, i, r]
+            for r in range(R):
+                value = 0.5 * (left[r] + right[r]) + extra[r]
+                P_out[a, b, r] = value
+                P_out[b, a, r] = value
+    if bias_reduction:
+        W = np.empty((n, n, R))
+        _cholesky_inverse_soa(Rw, n, R, L, Linv, W, ok)
+        g = np.zeros((p, R))
+        for k in range(p):
+            if cols[k] < n:
+                v = noise_var[cols[k]]
+                for l in range(n):
+                    for r in range(R):
+                        g[k, r] += W[rows[k], l, r] * A[l, cols[k], r]
+                for r in range(R):
+                    g[k, r] *= v
+        for a in range(p):
+            for b in range(p):
+                for r in range(R):
+                    q_out[a, r] += P_out[a, b, r] * g[b, r]
+    for r in range(R):
+        status[r] = 2 if not finite[r] else (1 if ok[r] else 0)
+        if status[r] != 1:
+            for a in range(p):
+                q_out[a, r] = q[a, r]
+                for b in range(p):
+                    P_out[a, b, r] = P[a, b, r]
+
+
+if AVAILABLE:
+    _cholesky_inverse_soa = numba.njit(cache=True)(_cholesky_inverse_soa)
+    _mv_batch_soa = numba.njit(cache=True)(_mv_batch_soa)
+
+
+def mv_step_soa(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
+    """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis."""
+    q_out, P_out = np.empty_like(q), np.empty_like(P)
+    status = np.empty(q.shape[1], dtype=np.int64)
+    _mv_batch_soa(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, structure.n_states,
+                  noise_var, Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, status)
+    return q_out, P_out, status

@@ -165,6 +165,7 @@ class MinimumVariance(RecursiveEstimator):
             raise InputError("`compiled=True` needs numba and the default form (noise_model='exact', "
                              "second_moment='conditional', estimate_noise=False).")
         self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
+        self._work = kernels.workspace(structure) if self.compiled else None
 
     @property
     def options(self) -> dict[str, Any]:
@@ -193,7 +194,7 @@ class MinimumVariance(RecursiveEstimator):
         if self.compiled:
             # g = 0 when no regressor is noisy (as in the numpy path below).
             out = kernels.mv_step(self.structure, estimate.q, estimate.P, phi, y_next, self.noise_var, self.Q,
-                                  self.bias_reduction and bool(self._unknown_var.any()))
+                                  self.bias_reduction and bool(self._unknown_var.any()), self._work)
             if out is None:
                 raise InnovationCovarianceError(
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "
