@@ -14,7 +14,9 @@ The regressor C has one non-zero per column (unknown k lives in row r_k, multipl
 phi[c_k]); the loops use that, which is where the speed comes from besides compilation.
 :func:`mv_step` serves one run (``MinimumVariance``); :func:`mv_step_soa` serves a batch with the
 run axis last, so that each scalar step becomes a SIMD loop over runs (``BatchedEstimator``).
-Tests check both against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
+The two are one update in two memory layouts, kept apart because the runs-last one costs twice
+as much for a single run (12 against 6 us) and the single-run update has a 30 us budget. Tests
+check both against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
 """
 
 from __future__ import annotations
