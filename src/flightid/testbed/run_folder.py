@@ -43,13 +43,21 @@ class RunRecorder:
         write_json_atomic(self.folder / "summary.json", {"completed": False, "end_reason": "running"})
         self._file = None
         self._writer = None
+        self._rows_written = 0
+
+    def _open(self, columns) -> None:
+        self._file = open(self.folder / "history.csv", "w", newline="")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(columns)
+
+    def _write(self, row) -> None:
+        self._writer.writerow([f"{v:.9g}" for v in row])
+        self._rows_written += 1
 
     def on_sample(self, loop, k: int) -> None:
         if self._writer is None:
-            self._file = open(self.folder / "history.csv", "w", newline="")
-            self._writer = csv.writer(self._file)
-            self._writer.writerow(loop.columns)
-        self._writer.writerow([f"{v:.9g}" for v in loop.row])
+            self._open(loop.columns)
+        self._write(loop.row)
         if k % self.FLUSH_EVERY == 0:
             self._file.flush()
 
@@ -60,7 +68,13 @@ class RunRecorder:
         pass
 
     def finish(self, result, *, extra: dict | None = None) -> dict:
-        """Close the history and write the final ``summary.json`` (the run's summary plus ``extra``)."""
+        """Complete and close the history, then write the final ``summary.json`` (the run's summary
+        plus ``extra``). A Ctrl-C can land between a sample's record and its row: the rows the
+        result holds beyond those written are written here, so the two files always agree."""
+        if self._writer is None and len(result.history):
+            self._open(result.columns)
+        for row in result.history[self._rows_written:]:
+            self._write(row)
         if self._file is not None:
             self._file.close()
         summary = {**result.summary(), **(extra or {})}
