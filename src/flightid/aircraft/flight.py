@@ -109,7 +109,6 @@ class JSBSimFlight:
         self._mach_integral = 0.0
         self._elevator_trim = self.fdm["fcs/elevator-cmd-norm"]
         self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
-        self.surface_limits_rad = np.array([self.spec.aileron_limit_rad, self.spec.rudder_limit_rad])
 
     @property
     def time_s(self) -> float:
@@ -135,14 +134,15 @@ class JSBSimFlight:
         Returns False when the state stopped being finite (the run should end).
         """
         fdm = self.fdm
-        command = np.clip(np.asarray(surfaces_rad, dtype=float) / self.surface_limits_rad, -1.0, 1.0)
-        fdm["fcs/aileron-cmd-norm"] = float(command[0])
-        fdm["fcs/rudder-cmd-norm"] = float(command[1])
+        aileron_rad, rudder_rad = (float(value) for value in surfaces_rad)
+        fdm["fcs/aileron-cmd-norm"] = min(max(aileron_rad / self.spec.aileron_limit_rad, -1.0), 1.0)
+        fdm["fcs/rudder-cmd-norm"] = min(max(rudder_rad / self.spec.rudder_limit_rad, -1.0), 1.0)
         hold_every = self.hold.every_steps if self.hold is not None else 0
+        run = fdm.run
         for _ in range(int(round(duration_s / self.dt))):
             if hold_every and self.steps % hold_every == 0:
                 self._apply_hold()
-            fdm.run()
+            run()
             self.steps += 1
             if on_substep is not None:
                 on_substep(self)

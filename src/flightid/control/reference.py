@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from flightid.control._arrays import as_array, frozen
+from flightid.arrays import as_array, frozen
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -177,8 +177,8 @@ class ReferenceModel:
     def __post_init__(self):
         A = np.asarray(self.A, dtype=float)
         n = A.shape[0] if A.ndim == 2 else "n"
-        A = as_array(A, name="A", shape=(n, n))
-        B = as_array(self.B, name="B", shape=(n, "m"))
+        A = as_array(A, name="A", shape=(n, n), finite=True)
+        B = as_array(self.B, name="B", shape=(n, "m"), finite=True)
         _require_positive(self.dt, name="dt")
         object.__setattr__(self, "A", frozen(A))
         object.__setattr__(self, "B", frozen(B))
@@ -259,8 +259,8 @@ class ReferenceModel:
         ControlError
             The poles cannot be placed (the plant's inputs do not reach its modes).
         """
-        Ac = as_array(A_continuous, name="A_continuous", shape=(4, 4))
-        Bc = as_array(B_continuous, name="B_continuous", shape=(4, "m"))
+        Ac = as_array(A_continuous, name="A_continuous", shape=(4, 4), finite=True)
+        Bc = as_array(B_continuous, name="B_continuous", shape=(4, "m"), finite=True)
         _require_positive(dt, name="dt")
         if handling_qualities is None:
             handling_qualities = HandlingQualities()
@@ -313,20 +313,22 @@ class ReferenceModel:
             nominal_B=Bd,
         )
 
-    def step(self, x_model, u_model):
+    def step(self, x_model, u_model, *, check_finite=True):
         """Next model state ``x_m(k+1) = A x_m(k) + B u_m(k)``.
 
         Parameters
         ----------
         x_model : array_like, shape (n,)
         u_model : array_like, shape (m,)
+        check_finite : bool
+            Check that both are finite (False skips it, as in scipy.linalg).
 
         Returns
         -------
         ndarray, shape (n,)
         """
-        x = as_array(x_model, name="x_model", shape=(self.n_states,))
-        u = as_array(u_model, name="u_model", shape=(self.n_inputs,))
+        x = as_array(x_model, name="x_model", shape=(self.n_states,), finite=check_finite)
+        u = as_array(u_model, name="u_model", shape=(self.n_inputs,), finite=check_finite)
         return self.A @ x + self.B @ u
 
     def modes(self):

@@ -98,18 +98,21 @@ class ParameterEstimate:
     diagnostics: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
     state: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
 
-    @property
+    # Cached: an estimate is a value (q read-only), and the closed loop reads A and B every sample.
+    @functools.cached_property
     def theta(self) -> np.ndarray:
-        """Full [A B] (n, n+m): the known entries with q in the unknown ones."""
-        return theta_from(self.structure, self.q)
+        """Full [A B] (n, n+m): the known entries with q in the unknown ones (read-only)."""
+        return _frozen(theta_from(self.structure, self.q))
 
-    @property
+    @functools.cached_property
     def A(self) -> np.ndarray:
-        return self.theta[:, : self.structure.n_states]
+        """Ah (n, n), contiguous and read-only."""
+        return _frozen(np.ascontiguousarray(self.theta[:, : self.structure.n_states]))
 
-    @property
+    @functools.cached_property
     def B(self) -> np.ndarray:
-        return self.theta[:, self.structure.n_states:]
+        """Bh (n, m), contiguous and read-only."""
+        return _frozen(np.ascontiguousarray(self.theta[:, self.structure.n_states:]))
 
     @property
     def std(self) -> np.ndarray:
@@ -154,6 +157,11 @@ def spd_inverse(S: np.ndarray, what: str = "innovation covariance") -> np.ndarra
         raise InnovationCovarianceError(f"The {what} has a non-finite inverse (diagonal "
                                         f"{np.diagonal(S, axis1=-2, axis2=-1).tolist()}).")
     return S_inv
+
+
+def is_positive_definite(S: np.ndarray) -> bool:
+    """True when the symmetric ``S`` (one lower triangle read) has a Cholesky factor."""
+    return _dpotrf(S, lower=1)[1] == 0
 
 
 def kalman_gain(M: np.ndarray, C: np.ndarray, R_w: np.ndarray):

@@ -23,14 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency; the numpy path remains
-    numba = None
+from flightid.compiled import AVAILABLE, jit
 
-AVAILABLE = numba is not None
+__all__ = ["AVAILABLE", "workspace", "mv_step", "mv_step_soa"]
 
 
+@jit
 def _cholesky_inverse(S, n, L, Linv, out):
     """out = S^-1 for a symmetric positive definite n x n S (Cholesky, S = L L^T); False if not SPD."""
     for i in range(n):
@@ -62,6 +60,7 @@ def _cholesky_inverse(S, n, L, Linv, out):
     return True
 
 
+@jit
 def _workspace(p, n):
     """Scratch arrays of one update."""
     return (np.empty((p, p)), np.empty(p), np.empty(n), np.empty((n, n)), np.empty((n, n)), np.empty((p, n)),
@@ -69,6 +68,7 @@ def _workspace(p, n):
             np.empty((n, p)), np.empty((p, p)), np.empty((p, n)), np.empty((p, n)), np.empty((n, n)), np.empty(p))
 
 
+@jit
 def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
              q_out, P_out, nu_out, work):
     """One MV update into q_out, P_out, nu_out; returns (ok, nis). ok False: S or R_omega not SPD."""
@@ -195,12 +195,6 @@ def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q,
     return True, nis
 
 
-if AVAILABLE:
-    _cholesky_inverse = numba.njit(cache=True)(_cholesky_inverse)
-    _workspace = numba.njit(cache=True)(_workspace)
-    _mv_step = numba.njit(cache=True)(_mv_step)
-
-
 def workspace(structure):
     """Scratch arrays for :func:`mv_step`, made once per estimator and reused by every update."""
     return _workspace(structure.n_unknowns, structure.n_states)
@@ -223,6 +217,7 @@ _NO_Q = np.zeros((1, 1))
 # every scalar step of the update is a loop over runs, which the compiler turns into SIMD
 # instructions. Same equations and order of operations per run as :func:`_mv_step`.
 
+@jit
 def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
     """out[:, :, r] = S[:, :, r]^-1 for every run; ok[r] False where S[:, :, r] is not SPD."""
     for i in range(n):
@@ -263,6 +258,7 @@ def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
                 out[j, i, r] = out[i, j, r]
 
 
+@jit
 def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
                   q_out, P_out, status):
     """MV update of R runs at once: q (p, R), P (p, p, R), phi (n+m, R), y_next (n, R).
@@ -438,11 +434,6 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
                 q_out[a, r] = q[a, r]
                 for b in range(p):
                     P_out[a, b, r] = P[a, b, r]
-
-
-if AVAILABLE:
-    _cholesky_inverse_soa = numba.njit(cache=True)(_cholesky_inverse_soa)
-    _mv_batch_soa = numba.njit(cache=True)(_mv_batch_soa)
 
 
 def mv_step_soa(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):

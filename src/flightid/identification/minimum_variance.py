@@ -166,6 +166,8 @@ class MinimumVariance(RecursiveEstimator):
                              "second_moment='conditional', estimate_noise=False).")
         self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
         self._work = kernels.workspace(structure) if self.compiled else None
+        # g = 0 when no regressor is noisy (as in the numpy path of _step).
+        self._kernel_bias_reduction = self.bias_reduction and bool(self._unknown_var.any())
 
     @property
     def options(self) -> dict[str, Any]:
@@ -192,9 +194,8 @@ class MinimumVariance(RecursiveEstimator):
 
     def _step(self, estimate, phi, y_next):
         if self.compiled:
-            # g = 0 when no regressor is noisy (as in the numpy path below).
             out = kernels.mv_step(self.structure, estimate.q, estimate.P, phi, y_next, self.noise_var, self.Q,
-                                  self.bias_reduction and bool(self._unknown_var.any()), self._work)
+                                  self._kernel_bias_reduction, self._work)
             if out is None:
                 raise InnovationCovarianceError(
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "

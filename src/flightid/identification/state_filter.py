@@ -15,12 +15,13 @@ freedom): such a measurement (a spike, a sensor fault) is rejected and counted, 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
+from flightid.compiled import jit
 from flightid.errors import InputError
-from flightid.identification.base import joseph_update, kalman_gain
+from flightid.identification.base import InnovationCovarianceError
 from flightid.identification.structure import as_array, check_shape
 
 __all__ = ["StateFilter", "StateEstimate"]
@@ -68,7 +69,6 @@ class StateFilter:
         self.n = n
         self.noise_std, self.process_noise_std = sigma, w
         self.R, self.Q = np.diag(sigma**2), np.diag(w**2)
-        self._H = np.eye(n)
 
     def initial(self, x0=None, P0=None) -> StateEstimate:
         """x0 (n,) default zeros; P0 (n, n) or float, default R (as if x0 were a measurement)."""
@@ -82,28 +82,55 @@ class StateFilter:
             P = as_array(P0, "P0", (n, n), finite=True).copy()
         return StateEstimate(x=x, P=P)
 
-    def update(self, state: StateEstimate, *, A, B, u_previous, y, gate: float | None = None) -> StateEstimate:
+    def update(self, state: StateEstimate, *, A, B, u_previous, y, gate: float | None = None,
+               check_finite: bool = True) -> StateEstimate:
         """One step of eq. (24): predict with (A, B, u(k-1)), correct with y(k); returns a new value.
 
         ``gate``: reject y(k) (predict only, ``rejected`` + 1) when its normalised innovation
-        squared exceeds it; None accepts every finite measurement.
+        squared exceeds it; None accepts every finite measurement. ``check_finite=False`` skips
+        the check that A, B and u(k-1) are finite (as in scipy.linalg), for callers that know.
         """
         n = self.n
-        A = as_array(A, "A", (n, n), finite=True)
-        B = np.asarray(B, dtype=float)
-        if B.ndim != 2 or B.shape[0] != n:
-            raise InputError(f"Dimensions of `B` {B.shape} are inconsistent. Expected ({n}, m).")
-        u = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
+        A = as_array(A, "A", (n, n), finite=check_finite)
+        B = as_array(B, "B", (n, "m"), finite=check_finite)
+        u = as_array(u_previous, "u_previous", (B.shape[1],), finite=check_finite)
         y = as_array(y, "y", (n,))
-        x_pred = A @ state.x + B @ u                              # xh- = Ah xh + Bh u(k-1)
-        P_pred = A @ state.P @ A.T + self.Q                       # P- = Ah P Ah^T + Q
-        P_pred = 0.5 * (P_pred + P_pred.T)
-        if not math.isfinite(y.sum()):                            # NaN/Inf: predict only
-            return replace(state, x=x_pred, P=P_pred, skipped=state.skipped + 1)
-        K, _, S_inv = kalman_gain(P_pred, self._H, self.R)        # Ks = P- (P- + R)^-1
-        innovation = y - x_pred
-        if gate is not None and innovation @ S_inv @ innovation > gate:
-            return replace(state, x=x_pred, P=P_pred, rejected=state.rejected + 1)
-        x = x_pred + K @ innovation                               # (24)
-        P = joseph_update(P_pred, K, self._H, self.R)
-        return replace(state, x=x, P=P, updates=state.updates + 1)
+        outcome, x, P = _filter_step(state.x, state.P, np.ascontiguousarray(A), np.ascontiguousarray(B), u, y,
+                                     self.Q, self.R, math.inf if gate is None else float(gate))
+        updates, skipped, rejected = state.updates, state.skipped, state.rejected
+        if outcome == UPDATED:
+            return StateEstimate(x, P, updates + 1, skipped, rejected)
+        if outcome == SKIPPED:
+            return StateEstimate(x, P, updates, skipped + 1, rejected)
+        if outcome == REJECTED:
+            return StateEstimate(x, P, updates, skipped, rejected + 1)
+        raise InnovationCovarianceError(
+            f"The state filter's innovation covariance P- + R is not positive definite (Cholesky failed); "
+            f"its diagonal is {np.diag(P + self.R).tolist()}.")
+
+
+#: Outcomes of :func:`_filter_step`.
+UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE = 0, 1, 2, 3
+
+
+@jit
+def _filter_step(x, P, A, B, u, y, Q, R, gate):
+    """(outcome, x, P) of one step of eq. (24); compiled when numba is available (about 3 us
+    against about 25 us as numpy calls, every sample of the closed loop)."""
+    x_pred = A @ x + B @ u                                    # xh- = Ah xh + Bh u(k-1)
+    P_pred = A @ P @ A.T + Q                                  # P- = Ah P Ah^T + Q
+    P_pred = 0.5 * (P_pred + P_pred.T)
+    if not math.isfinite(y.sum()):                            # NaN/Inf: predict only
+        return SKIPPED, x_pred, P_pred
+    try:
+        L_inv = np.linalg.inv(np.linalg.cholesky(P_pred + R))  # S = P- + R = L L^T
+    except Exception:   # not positive definite (numba raises a plain exception for LinAlgError)
+        return NOT_POSITIVE_DEFINITE, x_pred, P_pred
+    S_inv = L_inv.T @ L_inv
+    innovation = y - x_pred
+    if innovation @ S_inv @ innovation > gate:                # normalised innovation squared
+        return REJECTED, x_pred, P_pred
+    K = P_pred @ S_inv                                        # Ks = P- (P- + R)^-1
+    I_K = np.eye(x.shape[0]) - K
+    P_new = I_K @ P_pred @ I_K.T + K @ R @ K.T                # Joseph form
+    return UPDATED, x_pred + K @ innovation, 0.5 * (P_new + P_new.T)   # (24)

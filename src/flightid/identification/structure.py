@@ -19,32 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flightid.arrays import as_array, check_shape
 from flightid.errors import InputError
 
 __all__ = ["ParameterStructure", "check_shape", "as_array"]
-
-
-def as_array(value, name: str, shape: tuple[int, ...], *, finite: bool = False) -> np.ndarray:
-    """Return ``value`` as a float array of exactly ``shape``, or raise :class:`InputError`.
-
-    The message follows nfoursid: ``Dimensions of `P0` (3, 4) are inconsistent. Expected (12, 12).``
-    """
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise InputError(f"`{name}` is not a numeric array: {error}.") from None
-    check_shape(array, name, shape)
-    if finite and not np.all(np.isfinite(array)):
-        raise InputError(f"`{name}` has non-finite entries; expected finite values.")
-    return array
-
-
-def check_shape(array: np.ndarray, name: str, shape: tuple[int, ...]) -> None:
-    """Raise :class:`InputError` naming ``name``, its shape and ``shape`` when they differ."""
-    if array.shape != shape:
-        raise InputError(
-            f"Dimensions of `{name}` {tuple(array.shape)} are inconsistent. Expected {tuple(shape)}."
-        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -25,6 +25,7 @@ from flightid.aircraft.truth_model import TruthModel, build_truth_model
 from flightid.control import HandlingQualities, ModelFollowingController, ReferenceModel
 from flightid.errors import EstimatorError, FlightIdError
 from flightid.identification import ParameterStructure, StateFilter, make_estimator
+from flightid.identification.base import is_positive_definite
 from flightid.testbed.faults import FaultInjector
 from flightid.testbed.pilot import pilot_inputs
 from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
@@ -216,6 +217,7 @@ class ClosedLoop:
         self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=None)
         self.counts["adaptations"] += 1
         y_previous = u_previous = y_used = None
+        identify_every, adapt_every = self.identifier.ell, scenario.timing.adaptation_every
         end_reason, completed, k = "completed", True, 0
         try:
             for k in range(n + 1):
@@ -224,13 +226,15 @@ class ClosedLoop:
                     self._event(k, onsets.pop(0)[1])
                 if k > 0:
                     y_used = self._measure_and_filter(k, u_previous)
-                    if k % self.identifier.ell == 0:
+                    if k % identify_every == 0:
                         self._identify(k, y_previous, u_previous, y_used)
-                    if k % scenario.timing.adaptation_every == 0:
+                    if k % adapt_every == 0:
                         self._adapt(k)
                 self.u_model = self.pilot[k]
+                # The loop's own finite values: the finiteness checks are skipped on every sample.
                 self.command = self.controller.command(self.gains, x_plant=self.state_estimate.x,
-                                                       x_model=self.x_model, u_model=self.u_model)
+                                                       x_model=self.x_model, u_model=self.u_model,
+                                                       check_finite=False)
                 if self.command.saturated.any():
                     self.counts["saturated_samples"] += 1
                 self.row = np.concatenate([
@@ -247,7 +251,7 @@ class ClosedLoop:
                 applied, u_previous = self.faults.actuate(self.command.u, k)
                 y_previous = y_used if k > 0 else self.y
                 self.x = self.plant.step(surfaces_rad=applied, on_substep=on_substep)
-                self.x_model = self.reference.step(self.x_model, self.u_model)
+                self.x_model = self.reference.step(self.x_model, self.u_model, check_finite=False)
                 if self.plant.end_reason:
                     end_reason, completed = self.plant.end_reason, False
                     self._event(k, f"run ended: {end_reason}")
@@ -272,7 +276,8 @@ class ClosedLoop:
         rejected = self.state_estimate.rejected
         gate = self.gate if k >= max(self.gate_after_k, self._gate_suspended_until) else None
         self.state_estimate = self.state_filter.update(self.state_estimate, A=self.estimate.A, B=self.estimate.B,
-                                                       u_previous=u_previous, y=self.y, gate=gate)
+                                                       u_previous=u_previous, y=self.y, gate=gate,
+                                                       check_finite=False)
         was_rejected = self.state_estimate.rejected > rejected
         self._recent_rejections = (self._recent_rejections + [was_rejected])[-10:]
         if sum(self._recent_rejections) >= 3:
@@ -339,13 +344,7 @@ class ClosedLoop:
 
 def _healthy(estimate) -> bool:
     """Finite parameters and a finite, symmetric positive definite covariance."""
-    if not (math.isfinite(estimate.q.sum()) and math.isfinite(estimate.P.sum())):
-        return False
-    try:
-        np.linalg.cholesky(estimate.P)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+    return math.isfinite(estimate.q.sum() + estimate.P.sum()) and is_positive_definite(estimate.P)
 
 
 def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:

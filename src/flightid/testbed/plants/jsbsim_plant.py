@@ -44,7 +44,7 @@ class JSBSimPlant(Plant):
         finite = self.flight.step(surfaces_rad=surfaces_rad, duration_s=self.dt, on_substep=callback)
         x = self.flight.lateral_state()
         fdm = self.flight.fdm
-        if not finite or not np.all(np.isfinite(x)):
+        if not (finite and math.isfinite(x.sum())):
             self.end_reason = f"non-finite JSBSim state at t = {self.flight.time_s:.1f} s"
         elif abs(fdm["attitude/phi-rad"]) > MAX_BANK_RAD:
             self.end_reason = f"left the envelope: bank {math.degrees(fdm['attitude/phi-rad']):.0f} deg at t = {self.flight.time_s:.1f} s"
