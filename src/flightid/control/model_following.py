@@ -228,7 +228,7 @@ class ModelFollowingController:
         return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p,
                                closed_loop_spectral_radius=radius)
 
-    def command(self, gains, *, x_plant, x_model, u_model, check_finite=True):
+    def command(self, gains, *, x_plant, x_model, u_model, check_inputs=True):
         """Control ``u_p = F_x x_m + F_u u_m + K (x_m - x_p)``, clipped to the limits.
 
         Parameters
@@ -241,21 +241,23 @@ class ModelFollowingController:
             Reference-model state.
         u_model : array_like, shape (m,)
             Pilot (reference-model) input.
-        check_finite : bool
-            Check that the three vectors are finite (False skips it, as in scipy.linalg).
+        check_inputs : bool
+            Check the gains' type and the vectors' shapes and finiteness (False: float arrays
+            right by construction, as in the closed loop's every sample).
 
         Returns
         -------
         ControlCommand
         """
-        if not isinstance(gains, ControllerGains):
-            raise InputError(f"`gains` is a {type(gains).__name__}. Expected ControllerGains.")
-        n, m = self.reference.n_states, self.reference.n_inputs
-        x_p = as_array(x_plant, name="x_plant", shape=(n,), finite=check_finite)
-        x_m = as_array(x_model, name="x_model", shape=(n,), finite=check_finite)
-        u_m = as_array(u_model, name="u_model", shape=(m,), finite=check_finite)
+        if check_inputs:
+            if not isinstance(gains, ControllerGains):
+                raise InputError(f"`gains` is a {type(gains).__name__}. Expected ControllerGains.")
+            n, m = self.reference.n_states, self.reference.n_inputs
+            x_plant = as_array(x_plant, name="x_plant", shape=(n,), finite=True)
+            x_model = as_array(x_model, name="x_model", shape=(n,), finite=True)
+            u_model = as_array(u_model, name="u_model", shape=(m,), finite=True)
         u_1, u_2, u, clipped, saturated = read_only(
-            *_control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_p, x_m, u_m,
+            *_control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model, u_model,
                           self._limits))
         return ControlCommand(u=clipped, u_unsaturated=u, saturated=saturated, u_feedforward=u_1, u_feedback=u_2)
 

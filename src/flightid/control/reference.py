@@ -313,23 +313,25 @@ class ReferenceModel:
             nominal_B=Bd,
         )
 
-    def step(self, x_model, u_model, *, check_finite=True):
+    def step(self, x_model, u_model, *, check_inputs=True):
         """Next model state ``x_m(k+1) = A x_m(k) + B u_m(k)``.
 
         Parameters
         ----------
         x_model : array_like, shape (n,)
         u_model : array_like, shape (m,)
-        check_finite : bool
-            Check that both are finite (False skips it, as in scipy.linalg).
+        check_inputs : bool
+            Check shapes and finiteness (False: float arrays right by construction, as in the
+            closed loop's every sample).
 
         Returns
         -------
         ndarray, shape (n,)
         """
-        x = as_array(x_model, name="x_model", shape=(self.n_states,), finite=check_finite)
-        u = as_array(u_model, name="u_model", shape=(self.n_inputs,), finite=check_finite)
-        return self.A @ x + self.B @ u
+        if check_inputs:
+            x_model = as_array(x_model, name="x_model", shape=(self.n_states,), finite=True)
+            u_model = as_array(u_model, name="u_model", shape=(self.n_inputs,), finite=True)
+        return self.A @ x_model + self.B @ u_model
 
     def modes(self):
         """The model's roll, spiral and Dutch-roll modes against their level-1 targets.

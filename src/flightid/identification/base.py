@@ -159,6 +159,12 @@ def spd_inverse(S: np.ndarray, what: str = "innovation covariance") -> np.ndarra
     return S_inv
 
 
+def _all_finite(first: np.ndarray, second: np.ndarray) -> bool:
+    """Every entry of both finite: one sum (NaN and Inf propagate), the exact test only when the
+    sum is not finite (it may have overflowed on finite entries)."""
+    return math.isfinite(first.sum() + second.sum()) or bool(np.isfinite(first).all() and np.isfinite(second).all())
+
+
 def is_positive_definite(S: np.ndarray) -> bool:
     """True when the symmetric ``S`` (one lower triangle read) has a Cholesky factor."""
     return _dpotrf(S, lower=1)[1] == 0
@@ -318,12 +324,12 @@ class RecursiveEstimator:
         one except ``skipped`` + 1 (nothing is absorbed).
         """
         phi, y_next = self._check_pair(y, u, y_next)
-        if not (math.isfinite(phi.sum()) and math.isfinite(y_next.sum())):  # NaN/Inf anywhere
-            return replace(estimate, skipped=estimate.skipped + 1)
         # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
         with np.errstate(over="ignore", invalid="ignore"):
+            if not _all_finite(phi, y_next):                      # NaN/Inf anywhere
+                return replace(estimate, skipped=estimate.skipped + 1)
             new = self._step(estimate, phi, y_next)
-            finite = math.isfinite(new.q.sum()) and math.isfinite(new.P.sum())
+            finite = _all_finite(new.q, new.P)
         if not finite:
             raise NonFiniteEstimateError(
                 f"The {self.method} update gave a non-finite estimate: the sample (largest magnitude "

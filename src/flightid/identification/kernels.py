@@ -25,7 +25,7 @@ import numpy as np
 
 from flightid.compiled import AVAILABLE, jit
 
-__all__ = ["AVAILABLE", "workspace", "mv_step", "mv_step_soa"]
+__all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa"]
 
 
 @jit
@@ -195,17 +195,19 @@ def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q,
     return True, nis
 
 
-def workspace(structure):
-    """Scratch arrays for :func:`mv_step`, made once per estimator and reused by every update."""
-    return _workspace(structure.n_unknowns, structure.n_states)
+def fixed_arguments(structure, noise_var, Q, bias_reduction):
+    """The arguments of :func:`mv_step` that stay the same from update to update (the structure's
+    index arrays, the noise, the options and a reusable workspace), made once per estimator."""
+    return (structure.theta_known, structure.rows, structure.cols, structure.n_states, noise_var,
+            Q if Q is not None else _NO_Q, Q is not None, bias_reduction,
+            _workspace(structure.n_unknowns, structure.n_states))
 
 
-def mv_step(structure, q, P, phi, y_next, noise_var, Q, bias_reduction, work):
+def mv_step(q, P, phi, y_next, fixed):
     """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite."""
-    p, n = q.shape[0], structure.n_states
-    q_out, P_out, nu = np.empty(p), np.empty((p, p)), np.empty(n)
-    ok, nis = _mv_step(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, n, noise_var,
-                       Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, nu, work)
+    q_out, P_out, nu = np.empty(q.shape[0]), np.empty(P.shape), np.empty(y_next.shape[0])
+    *arguments, work = fixed
+    ok, nis = _mv_step(q, P, phi, y_next, *arguments, q_out, P_out, nu, work)
     return (q_out, P_out, nu, nis) if ok else None
 
 
@@ -288,7 +290,7 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
                 x[j, r] = 0.0
             for i in range(n):
                 yn[i, r] = 0.0
-    M = np.empty((p, p, R))
+    M = P_out          # M = P + Q (26) is built in P_out, turned into T below and into P+ last
     for a in range(p):
         for b in range(p):
             if use_Q:
@@ -375,7 +377,7 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
         for b in range(p):
             for r in range(R):
                 CM[i, b, r] += c[k, r] * M[k, b, r]
-    T = M              # M is not needed any more: T = M - K (C M) overwrites it
+    T = M              # M is not needed any more: T = M - K (C M) overwrites it (in P_out)
     for a in range(p):
         for b in range(p):
             for i in range(n):

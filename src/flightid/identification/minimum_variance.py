@@ -165,9 +165,10 @@ class MinimumVariance(RecursiveEstimator):
             raise InputError("`compiled=True` needs numba and the default form (noise_model='exact', "
                              "second_moment='conditional', estimate_noise=False).")
         self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
-        self._work = kernels.workspace(structure) if self.compiled else None
         # g = 0 when no regressor is noisy (as in the numpy path of _step).
-        self._kernel_bias_reduction = self.bias_reduction and bool(self._unknown_var.any())
+        self._kernel_arguments = kernels.fixed_arguments(
+            structure, self.noise_var, self.Q, self.bias_reduction and bool(self._unknown_var.any())
+        ) if self.compiled else None
 
     @property
     def options(self) -> dict[str, Any]:
@@ -194,8 +195,7 @@ class MinimumVariance(RecursiveEstimator):
 
     def _step(self, estimate, phi, y_next):
         if self.compiled:
-            out = kernels.mv_step(self.structure, estimate.q, estimate.P, phi, y_next, self.noise_var, self.Q,
-                                  self._kernel_bias_reduction, self._work)
+            out = kernels.mv_step(estimate.q, estimate.P, phi, y_next, self._kernel_arguments)
             if out is None:
                 raise InnovationCovarianceError(
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "

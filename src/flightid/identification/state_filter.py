@@ -83,19 +83,21 @@ class StateFilter:
         return StateEstimate(x=x, P=P)
 
     def update(self, state: StateEstimate, *, A, B, u_previous, y, gate: float | None = None,
-               check_finite: bool = True) -> StateEstimate:
+               check_inputs: bool = True) -> StateEstimate:
         """One step of eq. (24): predict with (A, B, u(k-1)), correct with y(k); returns a new value.
 
         ``gate``: reject y(k) (predict only, ``rejected`` + 1) when its normalised innovation
-        squared exceeds it; None accepts every finite measurement. ``check_finite=False`` skips
-        the check that A, B and u(k-1) are finite (as in scipy.linalg), for callers that know.
+        squared exceeds it; None accepts every finite measurement. ``check_inputs=False`` skips
+        the shape and finiteness checks, for callers whose float arrays are right by construction
+        (the closed loop, every sample).
         """
         n = self.n
-        A = as_array(A, "A", (n, n), finite=check_finite)
-        B = as_array(B, "B", (n, "m"), finite=check_finite)
-        u = as_array(u_previous, "u_previous", (B.shape[1],), finite=check_finite)
-        y = as_array(y, "y", (n,))
-        outcome, x, P = _filter_step(state.x, state.P, np.ascontiguousarray(A), np.ascontiguousarray(B), u, y,
+        if check_inputs:
+            A = as_array(A, "A", (n, n), finite=True)
+            B = as_array(B, "B", (n, "m"), finite=True)
+            u_previous = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
+            y = as_array(y, "y", (n,))
+        outcome, x, P = _filter_step(state.x, state.P, np.ascontiguousarray(A), np.ascontiguousarray(B), u_previous, y,
                                      self.Q, self.R, math.inf if gate is None else float(gate))
         updates, skipped, rejected = state.updates, state.skipped, state.rejected
         if outcome == UPDATED:

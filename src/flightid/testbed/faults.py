@@ -99,11 +99,14 @@ class FaultInjector:
         self._dropped = _state_indices(faults.dropout_state)
         self._stuck = _state_indices(faults.stuck_state)
         self._stuck_value = None
+        self._spiking = faults.outlier_rate > 0
+        self._actuator_faults = math.isfinite(faults.aileron_loss_time_s) or math.isfinite(faults.rudder_stuck_time_s)
 
     def measure(self, y: np.ndarray, k: int) -> np.ndarray:
         """The measurement the loop receives at sample k."""
         f, t = self.faults, k * self.dt
-        y = y + self.spikes[k]
+        if self._spiking:
+            y = y + self.spikes[k]
         if self._dropped and f.dropout_start_s <= t < f.dropout_end_s:
             y = y.copy()
             y[self._dropped] = np.nan
@@ -116,6 +119,8 @@ class FaultInjector:
 
     def actuate(self, u: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(deflection applied to the plant, input given to the identifier) for the command u."""
+        if not self._actuator_faults:
+            return u, u
         f, t = self.faults, k * self.dt
         applied, seen = u.copy(), u.copy()
         if t >= f.aileron_loss_time_s:

@@ -12,6 +12,7 @@ One step every T (paper section 8.2, DESIGN "data flow")::
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import time
@@ -210,7 +211,7 @@ class ClosedLoop:
         self.y = self.faults.measure(self.x + self.noise[0], 0)
         self.state_estimate = self.state_filter.initial(x0=np.where(np.isfinite(self.y), self.y, 0.0))
         onsets = sorted(self.faults.faults.events())     # told to observers when they happen
-        self._recent_rejections: list[bool] = []
+        self._recent_rejections: collections.deque[bool] = collections.deque(maxlen=10)
         self._gate_suspended_until = 0
         self._recent_nis: list[float] = []
         self._divergence_warned = False
@@ -231,16 +232,15 @@ class ClosedLoop:
                     if k % adapt_every == 0:
                         self._adapt(k)
                 self.u_model = self.pilot[k]
-                # The loop's own finite values: the finiteness checks are skipped on every sample.
+                # The loop's own arrays, right by construction: no argument checks on every sample.
                 self.command = self.controller.command(self.gains, x_plant=self.state_estimate.x,
                                                        x_model=self.x_model, u_model=self.u_model,
-                                                       check_finite=False)
+                                                       check_inputs=False)
                 if self.command.saturated.any():
                     self.counts["saturated_samples"] += 1
                 self.row = np.concatenate([
                     [self.time_s], self.x, self.y, self.state_estimate.x, self.x_model, self.u_model,
-                    self.command.u, self.command.saturated, self.estimate.q])
-                history[k] = self.row
+                    self.command.u, self.command.saturated, self.estimate.q], out=history[k])
                 self.counts["samples"] += 1
                 for observer in observers:
                     observer.on_sample(self, k)
@@ -251,7 +251,7 @@ class ClosedLoop:
                 applied, u_previous = self.faults.actuate(self.command.u, k)
                 y_previous = y_used if k > 0 else self.y
                 self.x = self.plant.step(surfaces_rad=applied, on_substep=on_substep)
-                self.x_model = self.reference.step(self.x_model, self.u_model, check_finite=False)
+                self.x_model = self.reference.step(self.x_model, self.u_model, check_inputs=False)
                 if self.plant.end_reason:
                     end_reason, completed = self.plant.end_reason, False
                     self._event(k, f"run ended: {end_reason}")
@@ -273,25 +273,25 @@ class ClosedLoop:
     def _measure_and_filter(self, k: int, u_previous: np.ndarray) -> np.ndarray:
         """Measure, run the gated state filter (24), watch for a change; the y the identifier may use."""
         self.y = self.faults.measure(self.x + self.noise[k], k)
-        rejected = self.state_estimate.rejected
+        before = self.state_estimate
         gate = self.gate if k >= max(self.gate_after_k, self._gate_suspended_until) else None
-        self.state_estimate = self.state_filter.update(self.state_estimate, A=self.estimate.A, B=self.estimate.B,
+        self.state_estimate = self.state_filter.update(before, A=self.estimate.A, B=self.estimate.B,
                                                        u_previous=u_previous, y=self.y, gate=gate,
-                                                       check_finite=False)
-        was_rejected = self.state_estimate.rejected > rejected
-        self._recent_rejections = (self._recent_rejections + [was_rejected])[-10:]
-        if sum(self._recent_rejections) >= 3:
+                                                       check_inputs=False)
+        was_rejected = self.state_estimate.rejected > before.rejected
+        self._recent_rejections.append(was_rejected)
+        if was_rejected and sum(self._recent_rejections) >= 3:
             # Spikes are isolated; innovations that stay large mean the aircraft changed, which the
             # identifier must learn: stop gating for a while and open up the parameter covariance.
             self.counts["change_detections"] += 1
             self._gate_suspended_until = k + self.gate_after_k
-            self._recent_rejections = []
+            self._recent_rejections.clear()
             q = np.asarray(self.estimate.q)
             self.estimate = dataclasses.replace(
                 self.estimate, P=self.estimate.P + np.diag((CHANGE_INFLATION * np.abs(q) + 1e-3) ** 2))
             self._event(k, "persistent large innovations: change suspected, gate suspended, "
                         "parameter covariance opened")
-        if not math.isfinite(self.y.sum()):
+        if self.state_estimate.skipped > before.skipped:            # a NaN or Inf in y(k)
             self.counts["missing_measurements"] += 1
         if was_rejected:
             # A gated-out sample is as good as missing for the identifier too.
@@ -304,7 +304,8 @@ class ClosedLoop:
         skipped, good = self.estimate.skipped, self.estimate
         try:
             self.estimate = self.identifier.update(self.estimate, y=y_previous, u=u_previous, y_next=y_used)
-            fault = None if _healthy(self.estimate) else "non-finite or indefinite covariance"
+            # (update raises on non-finite values itself.)
+            fault = None if is_positive_definite(self.estimate.P) else "covariance not positive definite"
         except EstimatorError as error:
             fault = str(error).split(":")[0]
         self.counts["identifications"] += 1
@@ -340,11 +341,6 @@ class ClosedLoop:
         self.events.append((k * self.dt, text))
         for observer in self.observers:
             observer.on_event(self, k, text)
-
-
-def _healthy(estimate) -> bool:
-    """Finite parameters and a finite, symmetric positive definite covariance."""
-    return math.isfinite(estimate.q.sum() + estimate.P.sum()) and is_positive_definite(estimate.P)
 
 
 def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:
