@@ -39,3 +39,14 @@ def test_longitudinal_hold_keeps_altitude_and_mach_in_bank():
         state = flight.state()
         assert abs(state.altitude_m - 3000.0) < 15.0
         assert abs(state.mach - 0.9) < 0.02
+
+
+def test_hold_runs_inside_jsbsim_only_when_engaged():
+    held, free = JSBSimFlight(), JSBSimFlight(hold=None)
+    assert held.fdm["flightid/hold/engaged"] == 1.0 and free.fdm["flightid/hold/engaged"] == 0.0
+    elevator, throttle = free.fdm["fcs/elevator-cmd-norm"], free.fdm["fcs/throttle-cmd-norm"]
+    for flight in (held, free):
+        flight.step(surfaces_rad=np.array([np.radians(5.0), 0.0]), duration_s=4.0)
+    # Without the hold the pilot's longitudinal commands stay at trim; with it they move.
+    assert (free.fdm["fcs/elevator-cmd-norm"], free.fdm["fcs/throttle-cmd-norm"]) == (elevator, throttle)
+    assert held.fdm["fcs/elevator-cmd-norm"] != elevator

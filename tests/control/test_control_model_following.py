@@ -247,3 +247,13 @@ def test_shape_errors_name_argument_shape_and_expectation(controller_and_gains, 
         ModelFollowingController(reference=ctrl.reference, state_weight=np.eye(2))
     with pytest.raises(InputError, match=r"`input_limits_rad` \(3,\) are inconsistent. Expected \(2,\)"):
         ModelFollowingController(reference=ctrl.reference, input_limits_rad=(0.1, 0.2, 0.3))
+
+
+def test_a_nan_state_gives_a_nan_command_not_a_full_deflection(controller_and_gains):
+    # Clipping must not turn a lost state into a plausible (saturated) command.
+    ctrl, gains = controller_and_gains
+    cmd = ctrl.command(gains, x_plant=np.zeros(4), x_model=np.zeros(4), u_model=np.zeros(2), check_inputs=False)
+    assert np.all(np.isfinite(cmd.u))
+    cmd = ctrl.command(gains, x_plant=np.array([np.nan, 0, 0, 0]), x_model=np.zeros(4), u_model=np.zeros(2),
+                       check_inputs=False)
+    assert np.all(np.isnan(cmd.u)) and cmd.saturated.all()

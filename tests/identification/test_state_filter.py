@@ -42,3 +42,32 @@ def test_shape_errors_name_the_argument():
         StateFilter(noise_std=[0.1, 0.1], process_noise_std=[0.1])
     with pytest.raises(InputError, match="x0"):
         StateFilter(noise_std=[0.1, 0.1], process_noise_std=[0.1, 0.1]).initial(x0=[1.0])
+
+
+def textbook_step(x, P, u, y, Q, R, gate=np.inf):
+    """Eq. (24) written with numpy matrices (the reference for the compiled step)."""
+    x_pred, P_pred = A @ x + B @ u, A @ P @ A.T + Q
+    S_inv = np.linalg.inv(P_pred + R)
+    nu = y - x_pred
+    if nu @ S_inv @ nu > gate:
+        return x_pred, P_pred, "rejected"
+    K = P_pred @ S_inv
+    I_K = np.eye(len(x)) - K
+    return x_pred + K @ nu, I_K @ P_pred @ I_K.T + K @ R @ K.T, "updated"
+
+
+def test_compiled_step_is_the_textbook_kalman_step():
+    rng = np.random.default_rng(3)
+    sigma, w = np.array([0.2, 0.1]), np.array([0.05, 0.02])
+    filt = StateFilter(noise_std=sigma, process_noise_std=w)
+    Q, R = np.diag(w**2), np.diag(sigma**2)
+    state = filt.initial(x0=[0.3, -0.1])
+    x, P = state.x, state.P
+    for k in range(200):
+        u = rng.normal(size=1)
+        y = rng.normal(size=2) * (30.0 if k % 50 == 49 else 1.0)       # a few spikes for the gate
+        state = filt.update(state, A=A, B=B, u_previous=u, y=y, gate=9.0)
+        x, P, outcome = textbook_step(x, P, u, y, Q, R, gate=9.0)
+        np.testing.assert_allclose(state.x, x, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(state.P, P, rtol=1e-12, atol=1e-16)
+    assert state.rejected >= 2 and state.updates + state.rejected == 200

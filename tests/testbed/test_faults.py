@@ -81,9 +81,10 @@ def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monk
     assert len(degenerate.history) == degenerate.counts["samples"] > 0
     import flightid.testbed.loop as loop
 
-    monkeypatch.setattr(loop, "MAX_ESTIMATOR_RESETS", 1)
+    # How many faults round-off brings varies; with no reset allowed the first one ends the run.
+    monkeypatch.setattr(loop, "MAX_ESTIMATOR_RESETS", 0)
     ended = run_scenario(scenario, truth=truth)
-    assert not ended.completed and "1 estimator faults" in ended.end_reason
+    assert not ended.completed and "more than 0 estimator faults" in ended.end_reason
     assert len(ended.history) == ended.counts["samples"] > 0
 
 

@@ -32,9 +32,10 @@ class LongitudinalHold:
 
         dt = k_mach e_M + k_mach_integral int e_M
 
-    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave. The hold runs
-    every ``every_steps`` JSBSim steps (default 4: 30 Hz, ten times the bandwidth it needs),
-    which keeps its Python cost off most of JSBSim's 120 Hz steps.
+    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave. The hold is a
+    JSBSim system (:data:`flightid.aircraft.jsbsim_model.HOLD_SYSTEM`) run inside JSBSim every
+    ``every_steps`` frames (default 4: 30 Hz, ten times the bandwidth it needs), so that the
+    120 Hz steps need no Python in between.
     """
 
     k_altitude: float = 0.0015
@@ -100,15 +101,14 @@ class JSBSimFlight:
     ) -> None:
         self.condition = condition
         self.spec = aircraft_spec(aircraft)
-        self.fdm = load_aircraft(aircraft, airframe)
+        self.fdm = load_aircraft(aircraft, airframe, hold_every_steps=hold.every_steps if hold else 4)
         self.trim: TrimPoint = trim(self.fdm, condition)
         self.hold = hold
         self.dt = JSBSIM_DT_S
         self.steps = 0
-        self._altitude_integral = 0.0
-        self._mach_integral = 0.0
-        self._elevator_trim = self.fdm["fcs/elevator-cmd-norm"]
         self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
+        if hold is not None:
+            self._engage_hold(hold)
 
     @property
     def time_s(self) -> float:
@@ -134,38 +134,31 @@ class JSBSimFlight:
         Returns False when the state stopped being finite (the run should end).
         """
         fdm = self.fdm
-        aileron_rad, rudder_rad = (float(value) for value in surfaces_rad)
+        aileron_rad, rudder_rad = float(surfaces_rad[0]), float(surfaces_rad[1])
         fdm["fcs/aileron-cmd-norm"] = min(max(aileron_rad / self.spec.aileron_limit_rad, -1.0), 1.0)
         fdm["fcs/rudder-cmd-norm"] = min(max(rudder_rad / self.spec.rudder_limit_rad, -1.0), 1.0)
-        hold_every = self.hold.every_steps if self.hold is not None else 0
-        run = fdm.run
-        for _ in range(int(round(duration_s / self.dt))):
-            if hold_every and self.steps % hold_every == 0:
-                self._apply_hold()
-            run()
-            self.steps += 1
-            if on_substep is not None:
+        run, steps = fdm.run, int(round(duration_s / self.dt))
+        if on_substep is None:
+            for _ in range(steps):
+                run()
+            self.steps += steps
+        else:
+            for _ in range(steps):
+                run()
+                self.steps += 1
                 on_substep(self)
         return math.isfinite(fdm["attitude/phi-rad"]) and math.isfinite(fdm["position/h-sl-meters"])
 
-    def _apply_hold(self) -> None:
-        fdm, hold, dt = self.fdm, self.hold, self.dt * self.hold.every_steps
-        altitude_error = self.condition.altitude_m - fdm["position/h-sl-meters"]
-        climb_rate = fdm["velocities/h-dot-fps"] * METRES_PER_FOOT
-        cos_bank = max(math.cos(fdm["attitude/phi-rad"]), 0.3)
-        self._altitude_integral += altitude_error * dt
-        nose_up = (
-            hold.k_altitude * altitude_error
-            + hold.k_integral * self._altitude_integral
-            - hold.k_climb * climb_rate
-            + hold.k_bank * (1.0 / cos_bank - 1.0)
-            - hold.k_pitch_rate * fdm["velocities/q-rad_sec"]
-        )
-        fdm["fcs/elevator-cmd-norm"] = min(max(self._elevator_trim - nose_up, -1.0), 1.0)
-        mach_error = self.condition.mach - fdm["velocities/mach"]
-        self._mach_integral += mach_error * dt
-        throttle = self.trim.throttle + hold.k_mach * mach_error + hold.k_mach_integral * self._mach_integral
-        fdm["fcs/throttle-cmd-norm"] = min(max(throttle, 0.0), 1.0)
+    def _engage_hold(self, hold: LongitudinalHold) -> None:
+        """Set the hold system's references (the trim point) and gains, and engage it."""
+        fdm = self.fdm
+        for name, value in (("altitude-m", self.condition.altitude_m), ("mach", self.condition.mach),
+                            ("elevator-trim-norm", fdm["fcs/elevator-cmd-norm"]),
+                            ("throttle-trim-norm", self.trim.throttle), ("k-altitude", hold.k_altitude),
+                            ("k-integral", hold.k_integral), ("k-climb", hold.k_climb), ("k-bank", hold.k_bank),
+                            ("k-pitch-rate", hold.k_pitch_rate), ("k-mach", hold.k_mach),
+                            ("k-mach-integral", hold.k_mach_integral), ("engaged", 1.0)):
+            fdm[f"flightid/hold/{name}"] = value
 
     def state(self) -> AircraftState:
         """The full aircraft state now."""

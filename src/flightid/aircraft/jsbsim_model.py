@@ -24,6 +24,8 @@ import jsbsim
 
 from flightid.errors import InputError
 
+METRES_PER_FOOT = 0.3048
+
 AIRFRAMES = ("bare", "augmented")
 
 #: Which summer of the shipped flight control system each stability loop enters, and the
@@ -98,13 +100,81 @@ def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
     )
 
 
+#: The altitude and Mach hold of :class:`flightid.aircraft.flight.LongitudinalHold`, as a JSBSim
+#: system: a channel run every ``execrate`` frames while ``flightid/hold/engaged`` is 1, so that
+#: JSBSim steps without a Python call in between. Its gains and references are properties, set
+#: from Python after the trim. Elevator (normalised, positive nose-down) and throttle::
+#:
+#:     de = trim - (k_h e_h + k_i int e_h - k_hdot hdot + k_bank (1/max(cos phi, 0.3) - 1) - k_q q)
+#:     dt = trim + k_M e_M + k_Mi int e_M
+HOLD_SYSTEM = """
+<system name="flightid-longitudinal-hold">
+  <property value="0">flightid/hold/engaged</property>
+  <property value="0">flightid/hold/altitude-m</property>
+  <property value="0">flightid/hold/mach</property>
+  <property value="0">flightid/hold/elevator-trim-norm</property>
+  <property value="0">flightid/hold/throttle-trim-norm</property>
+  <property value="0">flightid/hold/k-altitude</property>
+  <property value="0">flightid/hold/k-integral</property>
+  <property value="0">flightid/hold/k-climb</property>
+  <property value="0">flightid/hold/k-bank</property>
+  <property value="0">flightid/hold/k-pitch-rate</property>
+  <property value="0">flightid/hold/k-mach</property>
+  <property value="0">flightid/hold/k-mach-integral</property>
+  <channel name="flightid-hold" execute="flightid/hold/engaged" execrate="{execrate}">
+    <fcs_function name="flightid/hold/altitude-error-m">
+      <function><difference>
+        <property>flightid/hold/altitude-m</property><property>position/h-sl-meters</property>
+      </difference></function>
+    </fcs_function>
+    <integrator name="flightid/hold/altitude-error-integral">
+      <input>flightid/hold/altitude-error-m</input><c1>1</c1>
+    </integrator>
+    <fcs_function name="flightid/hold/elevator-cmd-norm">
+      <function><difference>
+        <property>flightid/hold/elevator-trim-norm</property>
+        <sum>
+          <product><property>flightid/hold/k-altitude</property><property>flightid/hold/altitude-error-m</property></product>
+          <product><property>flightid/hold/k-integral</property><property>flightid/hold/altitude-error-integral</property></product>
+          <product><value>-{metres_per_foot}</value><property>flightid/hold/k-climb</property><property>velocities/h-dot-fps</property></product>
+          <product><property>flightid/hold/k-bank</property><difference>
+            <quotient><value>1</value><max><cos><property>attitude/phi-rad</property></cos><value>0.3</value></max></quotient>
+            <value>1</value>
+          </difference></product>
+          <product><value>-1</value><property>flightid/hold/k-pitch-rate</property><property>velocities/q-rad_sec</property></product>
+        </sum>
+      </difference></function>
+      <clipto><min>-1</min><max>1</max></clipto>
+      <output>fcs/elevator-cmd-norm</output>
+    </fcs_function>
+    <fcs_function name="flightid/hold/mach-error">
+      <function><difference><property>flightid/hold/mach</property><property>velocities/mach</property></difference></function>
+    </fcs_function>
+    <integrator name="flightid/hold/mach-error-integral">
+      <input>flightid/hold/mach-error</input><c1>1</c1>
+    </integrator>
+    <fcs_function name="flightid/hold/throttle-cmd-norm">
+      <function><sum>
+        <property>flightid/hold/throttle-trim-norm</property>
+        <product><property>flightid/hold/k-mach</property><property>flightid/hold/mach-error</property></product>
+        <product><property>flightid/hold/k-mach-integral</property><property>flightid/hold/mach-error-integral</property></product>
+      </sum></function>
+      <clipto><min>0</min><max>1</max></clipto>
+      <output>fcs/throttle-cmd-norm</output>
+    </fcs_function>
+  </channel>
+</system>
+"""
+
+
 @lru_cache(maxsize=None)
-def _bare_root(aircraft: str) -> str:
-    """A JSBSim root whose ``aircraft`` has its lateral stability loops removed.
+def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
+    """A JSBSim root whose ``aircraft`` carries flightid's hold system and, for the bare
+    airframe, has its lateral stability loops removed.
 
     The engines, systems and the aircraft's own ``Systems`` folder are symbolic links into
     the installed package; only the edited aircraft file is written. Kept for the process's
-    life (one per aircraft) and removed at exit.
+    life (one per variant) and removed at exit.
     """
     source = Path(jsbsim.get_default_root_dir())
     root = Path(tempfile.mkdtemp(prefix="flightid-jsbsim-"))
@@ -117,25 +187,31 @@ def _bare_root(aircraft: str) -> str:
             os.symlink(entry, root / "aircraft" / aircraft / entry.name)
     tree = ET.parse(source / "aircraft" / aircraft / f"{aircraft}.xml")
     fcs = tree.getroot().find("flight_control")
-    for component, loop in _F16_AUGMENTATION_LOOPS:
-        summer = next(e for e in fcs.iter() if e.get("name") == component)
-        removed = [i for i in summer.findall("input") if i.text.strip() == loop]
-        if not removed:
-            raise InputError(f"{aircraft}.xml: {component} has no input {loop}; cannot build the bare airframe")
-        for element in removed:
-            summer.remove(element)
-        for channel in fcs.iter("channel"):
-            for pid in channel.findall("pid"):
-                if pid.get("name") == loop:
-                    channel.remove(pid)
+    if airframe == "bare":
+        for component, loop in _F16_AUGMENTATION_LOOPS:
+            summer = next(e for e in fcs.iter() if e.get("name") == component)
+            removed = [i for i in summer.findall("input") if i.text.strip() == loop]
+            if not removed:
+                raise InputError(f"{aircraft}.xml: {component} has no input {loop}; cannot build the bare airframe")
+            for element in removed:
+                summer.remove(element)
+            for channel in fcs.iter("channel"):
+                for pid in channel.findall("pid"):
+                    if pid.get("name") == loop:
+                        channel.remove(pid)
+    # After the flight control: the hold's command enters the FCS on the next frame.
+    hold = ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT))
+    children = list(tree.getroot())
+    tree.getroot().insert(children.index(fcs) + 1, hold)
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")
     return str(root)
 
 
-def load_aircraft(aircraft: str = "f16", airframe: str = "bare") -> jsbsim.FGFDMExec:
-    """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant."""
+def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4) -> jsbsim.FGFDMExec:
+    """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant, its hold
+    system (:data:`HOLD_SYSTEM`, disengaged) run every ``hold_every_steps`` frames once engaged."""
     _check_aircraft(aircraft, airframe)
-    root = _bare_root(aircraft) if airframe == "bare" else None
+    root = _flightid_root(aircraft, airframe, int(hold_every_steps))
     with quiet_stdout():
         fdm = jsbsim.FGFDMExec(root)
         fdm.set_debug_level(0)

@@ -8,10 +8,9 @@ from dataclasses import asdict, dataclass
 import jsbsim
 
 from flightid.aircraft.condition import FlightCondition
-from flightid.aircraft.jsbsim_model import quiet_stdout
+from flightid.aircraft.jsbsim_model import METRES_PER_FOOT, quiet_stdout
 from flightid.errors import TrimError
 
-METRES_PER_FOOT = 0.3048
 #: JSBSim's own integration rate for the F-16 (its default, 120 Hz).
 JSBSIM_DT_S = 1.0 / 120.0
 

@@ -6,7 +6,7 @@ import control
 import numpy as np
 
 from flightid.arrays import as_array
-from flightid.compiled import jit
+from flightid.compiled import jit, product, solve_in_place
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -101,19 +101,15 @@ def stabilising_gain(A, B, Q, R):
     """``(K, spectral radius of A - B K)`` for checked arrays and weights (see :func:`lqr_gain`).
 
     A stabilising Riccati solution proves (A, B) stabilisable, so the PBH test runs only when
-    doubling fails, to say why (:func:`fallback_gain`).
+    doubling fails, to say why; :func:`control.dlqr` is tried next.
     """
     with np.errstate(over="ignore", invalid="ignore"):   # (numpy path) a divergence is reported as failure
-        solved, K, radius = doubling_gain(*(np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R)),
-                                          DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
-    if solved and radius < 1.0:
-        return K, radius
-    return fallback_gain(A, B, Q, R)
-
-
-def fallback_gain(A, B, Q, R):
-    """``(K, radius)`` when doubling failed: say which mode cannot be stabilised, else try
-    :func:`control.dlqr`; raises :class:`ControlError` when no stabilising gain results."""
+        solved, K = _doubling_gain(*(np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R)),
+                                   DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
+    if solved:
+        radius = spectral_radius(A - B @ K)
+        if radius < 1.0:
+            return K, radius
     stuck = unstabilisable_modes(A, B)
     if stuck:
         modes = ", ".join(f"{z:.4g}" for z in stuck)
@@ -150,8 +146,8 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
 
     and H_k -> X. Returns None when it has not converged to ``tolerance`` (relative) within
     ``max_iterations`` doublings or a W_k is singular, so that the caller can fall back.
-    Compiled with numba when it is available (:mod:`flightid.compiled`), about 15 us for the
-    lateral 4 x 2 problem against about 200 us as numpy calls.
+    Compiled with numba when it is available (:mod:`flightid.compiled`): about 6 us for the
+    lateral 4 x 2 problem, against about 200 us for the same iteration as numpy calls.
     """
     arrays = (np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R))
     with np.errstate(over="ignore", invalid="ignore"):
@@ -161,46 +157,87 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
 
 @jit
 def _doubling(A, B, Q, R, tolerance, max_iterations):
-    """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`."""
+    """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`.
+
+    Written on preallocated n x n buffers with an in-place elimination (:func:`flightid.compiled.solve_in_place`):
+    for the lateral 4 x 4 problem the iteration's cost is the allocation and dispatch of small
+    numpy operations, not arithmetic (about 5 against 17 us, both compiled).
+    """
     n = A.shape[0]
-    A_k, G_k, H_k = A.copy(), B @ np.linalg.solve(R, B.T), Q.copy()
-    identity = np.eye(n)
-    stacked = np.empty((n, 2 * n))
+    R_inv_Bt = np.ascontiguousarray(B.T)
+    if not solve_in_place(R.copy(), R_inv_Bt):
+        return False, Q.copy()
+    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()       # G_0 = B R^-1 B^T
+    W, solved = np.empty((n, n)), np.empty((n, 2 * n))
+    H_W_A, W_G_At, H_next, row = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n)
     for _ in range(max_iterations):
-        stacked[:, :n] = A_k
-        stacked[:, n:] = G_k
-        try:
-            solved = np.linalg.solve(identity + G_k @ H_k, stacked)           # W^-1 [A G]
-        except Exception:   # singular W (numba raises a plain exception for LinAlgError)
+        for i in range(n):                                 # W = I + G H,  [W^-1 A, W^-1 G]
+            for j in range(n):
+                total = 1.0 if i == j else 0.0
+                for l in range(n):
+                    total += G_k[i, l] * H_k[l, j]
+                W[i, j] = total
+                solved[i, j] = A_k[i, j]
+                solved[i, n + j] = G_k[i, j]
+        if not solve_in_place(W, solved):
             return False, H_k
-        W_inv_A, W_inv_G = np.ascontiguousarray(solved[:, :n]), np.ascontiguousarray(solved[:, n:])
-        H_next = H_k + A_k.T @ H_k @ W_inv_A
-        G_k = G_k + A_k @ W_inv_G @ A_k.T
-        A_k = A_k @ W_inv_A
-        if not math.isfinite(H_next.sum() + G_k.sum() + A_k.sum()):
+        for i in range(n):                                 # H W^-1 A,  W^-1 G A^T
+            for j in range(n):
+                h = 0.0
+                g = 0.0
+                for l in range(n):
+                    h += H_k[i, l] * solved[l, j]
+                    g += solved[i, n + l] * A_k[j, l]
+                H_W_A[i, j] = h
+                W_G_At[i, j] = g
+        change, largest, finite = 0.0, 1.0, True
+        for i in range(n):                                 # H+ = H + A^T H W^-1 A
+            for j in range(n):
+                total = H_k[i, j]
+                for l in range(n):
+                    total += A_k[l, i] * H_W_A[l, j]
+                H_next[i, j] = total
+        for i in range(n):                                 # G+ = G + A W^-1 G A^T
+            for j in range(n):
+                total = G_k[i, j]
+                for l in range(n):
+                    total += A_k[i, l] * W_G_At[l, j]
+                G_k[i, j] = total                          # (reads G_k[i, j] only: in place)
+                finite = finite and math.isfinite(total)
+        for i in range(n):                                 # A+ = A W^-1 A, row by row in place
+            row[:] = 0.0
+            for j in range(n):
+                for l in range(n):
+                    row[j] += A_k[i, l] * solved[l, j]
+            for j in range(n):
+                A_k[i, j] = row[j]
+                finite = finite and math.isfinite(row[j])
+        for i in range(n):
+            for j in range(n):
+                value = 0.5 * (H_next[i, j] + H_next[j, i])
+                finite = finite and math.isfinite(value)
+                change = max(change, abs(H_next[i, j] - H_k[i, j]))
+                largest = max(largest, abs(H_next[i, j]))
+        if not finite:
             return False, H_k
-        converged = np.max(np.abs(H_next - H_k)) <= tolerance * max(1.0, np.max(np.abs(H_next)))
-        H_k = 0.5 * (H_next + H_next.T)
-        if converged:
+        for i in range(n):
+            for j in range(n):
+                H_k[i, j] = 0.5 * (H_next[i, j] + H_next[j, i])
+        if change <= tolerance * largest:
             return True, H_k
     return False, H_k
 
 
 @jit
-def doubling_gain(A, B, Q, R, tolerance, max_iterations):
-    """(solved, K, spectral radius of A - B K) from the doubling solution X, in one compiled call.
-
-    ``K = (R + B^T X B)^-1 B^T X A``; the radius from the eigenvalues of the complex copy (numba
-    computes real-input eigenvalues only when they are all real).
-    """
+def _doubling_gain(A, B, Q, R, tolerance, max_iterations):
+    """(solved, K) with ``K = (R + B^T X B)^-1 B^T X A`` from the doubling solution X, in one
+    compiled call (no LAPACK: the small eliminations are :func:`flightid.compiled.solve_in_place`)."""
     converged, X = _doubling(A, B, Q, R, tolerance, max_iterations)
-    K = np.zeros((B.shape[1], A.shape[0]))
     if not converged:
-        return False, K, np.inf
-    BtX = B.T @ X
-    K = np.linalg.solve(R + BtX @ B, BtX @ A)
-    closed = (A - B @ K).astype(np.complex128)
-    return True, K, float(np.max(np.abs(np.linalg.eigvals(closed))))
+        return False, np.zeros((B.shape[1], A.shape[0]))
+    BtX = product(np.ascontiguousarray(B.T), X)
+    K = product(BtX, A)
+    return solve_in_place(R + product(BtX, B), K), K
 
 
 def check_weight(W, *, name, definite):

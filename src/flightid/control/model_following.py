@@ -22,8 +22,7 @@ import numpy as np
 from flightid.arrays import as_array, frozen, read_only
 from flightid.control.errors import ControlError
 from flightid.compiled import jit
-from flightid.control.lqr import (DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, check_weight, doubling_gain,
-                                  fallback_gain)
+from flightid.control.lqr import check_weight, stabilising_gain
 from flightid.control.reference import ReferenceModel
 from flightid.errors import InputError
 
@@ -94,6 +93,9 @@ class ControlCommand:
         ``u_1 = F_x x_m + F_u u_m``.
     u_feedback : ndarray, shape (m,)
         ``u_2 = K (x_m - x_p)``.
+
+    :meth:`ModelFollowingController.command` makes each array read-only (one is made every
+    sample, so it is not copied again here).
     """
 
     u: np.ndarray
@@ -101,11 +103,6 @@ class ControlCommand:
     saturated: np.ndarray
     u_feedforward: np.ndarray
     u_feedback: np.ndarray
-
-    def __post_init__(self):
-        for field in ("u", "u_unsaturated", "u_feedforward", "u_feedback"):
-            object.__setattr__(self, field, frozen(getattr(self, field)))
-        object.__setattr__(self, "saturated", frozen(self.saturated, dtype=bool))
 
 
 class ModelFollowingController:
@@ -212,19 +209,21 @@ class ModelFollowingController:
         return gains
 
     def _design(self, A_p, B_p):
-        outcome, condition, F_x, F_u, K, radius = _design_kernel(
-            np.ascontiguousarray(A_p), np.ascontiguousarray(B_p), self.reference.A, self.reference.B,
-            self.state_weight, self.input_weight, self.condition_limit, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
-        if outcome == NOT_FINITE:
+        if not (np.isfinite(A_p).all() and np.isfinite(B_p).all()):
             raise ControlError("plant estimate has non-finite entries.")
-        if outcome == ILL_CONDITIONED:
+        # One SVD B_p = U diag(s) V^T gives the conditioning (a finite limit implies full rank)
+        # and the least-squares feedforward V diag(1/s) U^T [A_m - A_p, B_m], as lstsq computes it.
+        U, singular_values, Vt = np.linalg.svd(B_p, full_matrices=False)
+        condition = float((singular_values[0] / singular_values[-1]) ** 2) if singular_values[-1] > 0 else math.inf
+        if not condition <= self.condition_limit:
             raise ControlError(
                 f"B_hat^T B_hat is ill-conditioned: condition number {condition:.3g} > "
                 f"limit {self.condition_limit:.3g}."
             )
-        if outcome == DOUBLING_FAILED:
-            K, radius = fallback_gain(A_p, B_p, self.state_weight, self.input_weight)
-        F_x, F_u, K = read_only(F_x, F_u, K)
+        n = A_p.shape[0]
+        solution = Vt.T @ ((U.T @ np.hstack([self.reference.A - A_p, self.reference.B])) / singular_values[:, None])
+        K, radius = stabilising_gain(A_p, B_p, self.state_weight, self.input_weight)   # weights checked in __init__
+        F_x, F_u, K = read_only(solution[:, :n].copy(), solution[:, n:].copy(), K)
         return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p,
                                closed_loop_spectral_radius=radius)
 
@@ -262,38 +261,24 @@ class ModelFollowingController:
         return ControlCommand(u=clipped, u_unsaturated=u, saturated=saturated, u_feedforward=u_1, u_feedback=u_2)
 
 
-#: Outcomes of :func:`_design_kernel`.
-DESIGNED, NOT_FINITE, ILL_CONDITIONED, DOUBLING_FAILED = 0, 1, 2, 3
-
-
-@jit
-def _design_kernel(A_p, B_p, A_m, B_m, Q, R, condition_limit, tolerance, max_iterations):
-    """(outcome, cond(B_p^T B_p), F_x, F_u, K, radius) of one design, in one call (compiled when
-    numba is available: about 25 us against about 300 us as numpy and scipy calls)."""
-    n, m = B_p.shape
-    F_x, F_u, K = np.zeros((m, n)), np.zeros((m, m)), np.zeros((m, n))
-    if not (np.isfinite(A_p).all() and np.isfinite(B_p).all()):
-        return NOT_FINITE, math.nan, F_x, F_u, K, math.inf
-    # One SVD B_p = U diag(s) V^T gives the conditioning (a finite limit implies full rank)
-    # and the least-squares feedforward V diag(1/s) U^T [A_m - A_p, B_m], as lstsq computes it.
-    U, singular_values, Vt = np.linalg.svd(B_p, full_matrices=False)
-    smallest = singular_values[m - 1]
-    condition = (singular_values[0] / smallest) ** 2 if smallest > 0.0 else math.inf
-    if not condition <= condition_limit:
-        return ILL_CONDITIONED, condition, F_x, F_u, K, math.inf
-    solution = Vt.T @ ((U.T @ np.hstack((A_m - A_p, B_m))) / singular_values.reshape(m, 1))
-    F_x, F_u = np.ascontiguousarray(solution[:, :n]), np.ascontiguousarray(solution[:, n:])
-    solved, K, radius = doubling_gain(A_p, B_p, Q, R, tolerance, max_iterations)
-    if not (solved and radius < 1.0):
-        return DOUBLING_FAILED, condition, F_x, F_u, K, radius
-    return DESIGNED, condition, F_x, F_u, K, radius
-
-
 @jit
 def _control_law(F_x, F_u, K, x_p, x_m, u_m, limits):
-    """(u_1, u_2, u_1 + u_2, that clipped to +-limits, which were clipped) of the law (module docstring)."""
-    u_1 = F_x @ x_m + F_u @ u_m
-    u_2 = K @ (x_m - x_p)
-    u = u_1 + u_2
-    clipped = np.minimum(np.maximum(u, -limits), limits)
-    return u_1, u_2, u, clipped, clipped != u
+    """(u_1, u_2, u_1 + u_2, that clipped to +-limits, which were clipped) of the law (module
+    docstring), as loops: it runs every sample, where small BLAS calls cost more than the sums."""
+    m, n = K.shape
+    u_1, u_2, u, clipped = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    saturated = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        feedforward = 0.0                                     # u_1 = F_x x_m + F_u u_m
+        feedback = 0.0                                        # u_2 = K (x_m - x_p)
+        for j in range(n):
+            feedforward += F_x[i, j] * x_m[j]
+            feedback += K[i, j] * (x_m[j] - x_p[j])
+        for j in range(m):
+            feedforward += F_u[i, j] * u_m[j]
+        u_1[i], u_2[i] = feedforward, feedback
+        u[i] = feedforward + feedback
+        # (Written so that a NaN stays NaN, as np.clip keeps it: the run must not hide it.)
+        clipped[i] = math.copysign(limits[i], u[i]) if abs(u[i]) > limits[i] else u[i]
+        saturated[i] = clipped[i] != u[i]
+    return u_1, u_2, u, clipped, saturated

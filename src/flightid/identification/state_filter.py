@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import jit
+from flightid.compiled import jit, product
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
+from flightid.identification.kernels import _cholesky_inverse
 from flightid.identification.structure import as_array, check_shape
 
 __all__ = ["StateFilter", "StateEstimate"]
@@ -88,8 +89,8 @@ class StateFilter:
 
         ``gate``: reject y(k) (predict only, ``rejected`` + 1) when its normalised innovation
         squared exceeds it; None accepts every finite measurement. ``check_inputs=False`` skips
-        the shape and finiteness checks, for callers whose float arrays are right by construction
-        (the closed loop, every sample).
+        the shape and finiteness checks, for callers whose contiguous float arrays are right by
+        construction (the closed loop, every sample).
         """
         n = self.n
         if check_inputs:
@@ -97,8 +98,9 @@ class StateFilter:
             B = as_array(B, "B", (n, "m"), finite=True)
             u_previous = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
             y = as_array(y, "y", (n,))
-        outcome, x, P = _filter_step(state.x, state.P, np.ascontiguousarray(A), np.ascontiguousarray(B), u_previous, y,
-                                     self.Q, self.R, math.inf if gate is None else float(gate))
+            A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+        outcome, x, P = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
+                                     math.inf if gate is None else float(gate))
         updates, skipped, rejected = state.updates, state.skipped, state.rejected
         if outcome == UPDATED:
             return StateEstimate(x, P, updates + 1, skipped, rejected)
@@ -117,22 +119,25 @@ UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE = 0, 1, 2, 3
 
 @jit
 def _filter_step(x, P, A, B, u, y, Q, R, gate):
-    """(outcome, x, P) of one step of eq. (24); compiled when numba is available (about 3 us
-    against about 25 us as numpy calls, every sample of the closed loop)."""
-    x_pred = A @ x + B @ u                                    # xh- = Ah xh + Bh u(k-1)
-    P_pred = A @ P @ A.T + Q                                  # P- = Ah P Ah^T + Q
+    """(outcome, x, P) of one step of eq. (24), compiled when numba is available.
+
+    Its products are :func:`flightid.compiled.product` loops: the closed loop calls it every
+    sample, right after JSBSim's steps have left the caches cold, where numba's small BLAS and
+    LAPACK calls cost several times their arithmetic.
+    """
+    n = x.shape[0]
+    x_pred = product(A, x.reshape(n, 1))[:, 0] + product(B, u.reshape(u.shape[0], 1))[:, 0]   # Ah xh + Bh u(k-1)
+    P_pred = product(product(A, P), A.T) + Q                              # P- = Ah P Ah^T + Q
     P_pred = 0.5 * (P_pred + P_pred.T)
-    if not math.isfinite(y.sum()):                            # NaN/Inf: predict only
+    if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only
         return SKIPPED, x_pred, P_pred
-    try:
-        L_inv = np.linalg.inv(np.linalg.cholesky(P_pred + R))  # S = P- + R = L L^T
-    except Exception:   # not positive definite (numba raises a plain exception for LinAlgError)
+    S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    if not _cholesky_inverse(P_pred + R, n, L, L_inv, S_inv):            # (P- + R)^-1
         return NOT_POSITIVE_DEFINITE, x_pred, P_pred
-    S_inv = L_inv.T @ L_inv
-    innovation = y - x_pred
-    if innovation @ S_inv @ innovation > gate:                # normalised innovation squared
+    innovation = (y - x_pred).reshape(n, 1)
+    if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
         return REJECTED, x_pred, P_pred
-    K = P_pred @ S_inv                                        # Ks = P- (P- + R)^-1
-    I_K = np.eye(x.shape[0]) - K
-    P_new = I_K @ P_pred @ I_K.T + K @ R @ K.T                # Joseph form
-    return UPDATED, x_pred + K @ innovation, 0.5 * (P_new + P_new.T)   # (24)
+    K = product(P_pred, S_inv)                                            # Ks = P- (P- + R)^-1
+    I_K = np.eye(n) - K
+    P_new = product(product(I_K, P_pred), I_K.T) + product(product(K, R), K.T)   # Joseph form
+    return UPDATED, x_pred + product(K, innovation)[:, 0], 0.5 * (P_new + P_new.T)   # (24)

@@ -36,6 +36,8 @@ from flightid.testbed.scenario import Scenario
 MAX_ESTIMATOR_RESETS = 10
 #: On a detected change, each parameter's standard deviation grows by this fraction of its value.
 CHANGE_INFLATION = 0.2
+#: Identifications over which the mean normalised innovation squared is watched for divergence.
+NIS_WINDOW = 25
 #: Roll-rate tracking is scored after this time (the paper: "reasonable after 15 s").
 TRACKING_START_S = 15.0
 
@@ -213,7 +215,7 @@ class ClosedLoop:
         onsets = sorted(self.faults.faults.events())     # told to observers when they happen
         self._recent_rejections: collections.deque[bool] = collections.deque(maxlen=10)
         self._gate_suspended_until = 0
-        self._recent_nis: list[float] = []
+        self._recent_nis: collections.deque[float] = collections.deque(maxlen=NIS_WINDOW)
         self._divergence_warned = False
         self.gains = self.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=None)
         self.counts["adaptations"] += 1
@@ -313,14 +315,14 @@ class ClosedLoop:
         if fault:
             self.counts["estimator_resets"] += 1
             if self.counts["estimator_resets"] > MAX_ESTIMATOR_RESETS:
-                raise EstimatorError(f"{MAX_ESTIMATOR_RESETS} estimator faults, the last: {fault}")
+                raise EstimatorError(f"more than {MAX_ESTIMATOR_RESETS} estimator faults, the last: {fault}")
             self.estimate = dataclasses.replace(good, P=good.P * 10.0)
             self._event(k, f"estimator fault ({fault}): reset to the last good estimate")
         nis = self.estimate.diagnostics.get("nis") if self.estimate.updates > good.updates else None
         if nis is not None and math.isfinite(nis):
-            self._recent_nis = (self._recent_nis + [float(nis)])[-25:]
+            self._recent_nis.append(nis)
             mean_nis = sum(self._recent_nis) / len(self._recent_nis)
-            if len(self._recent_nis) == 25 and mean_nis > self.divergence_nis and not self._divergence_warned:
+            if len(self._recent_nis) == NIS_WINDOW and mean_nis > self.divergence_nis and not self._divergence_warned:
                 self._divergence_warned = True
                 self.counts["divergence_warnings"] += 1
                 self._event(k, f"estimator innovations {mean_nis / self.n_states:.1f} x their predicted size: "
