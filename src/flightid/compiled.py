@@ -66,3 +66,76 @@ def solve_in_place(W, rhs):
                 total -= W[i, l] * rhs[l, j]
             rhs[i, j] = total / W[i, i]
     return True
+
+
+@jit
+def cholesky_inverse(S, n, L, Linv, out):
+    """out = S^-1 for a symmetric positive definite n x n S (Cholesky, S = L L^T); False if not SPD."""
+    for i in range(n):
+        for j in range(i + 1):
+            total = S[i, j]
+            for k in range(j):
+                total -= L[i, k] * L[j, k]
+            if i == j:
+                if not total > 0.0:
+                    return False
+                L[i, i] = np.sqrt(total)
+            else:
+                L[i, j] = total / L[j, j]
+    # L^-1 (lower triangular), then S^-1 = L^-T L^-1.
+    for i in range(n):
+        Linv[i, i] = 1.0 / L[i, i]
+        for j in range(i):
+            total = 0.0
+            for k in range(j, i):
+                total -= L[i, k] * Linv[k, j]
+            Linv[i, j] = total / L[i, i]
+    for i in range(n):
+        for j in range(i + 1):
+            total = 0.0
+            for k in range(i, n):
+                total += Linv[k, i] * Linv[k, j]
+            out[i, j] = total
+            out[j, i] = total
+    return True
+
+
+@jit
+def thin_svd(a):
+    """(U, s, V) with ``a = U diag(s) V^T`` for a tall n x m ``a`` (n >= m), by one-sided Jacobi
+    rotations of its columns (Hestenes): a few sweeps for the m = 2 inputs here. ``s`` is not
+    sorted; a zero column gives a zero singular value and a zero column of U."""
+    n, m = a.shape
+    U, V = a.copy(), np.eye(m)
+    for _ in range(60):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                alpha = beta = gamma = 0.0
+                for i in range(n):
+                    alpha += U[i, p] * U[i, p]
+                    beta += U[i, q] * U[i, q]
+                    gamma += U[i, p] * U[i, q]
+                if abs(gamma) <= 1e-15 * np.sqrt(alpha * beta) or gamma == 0.0:
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(n):
+                    U[i, p], U[i, q] = c * U[i, p] - s * U[i, q], s * U[i, p] + c * U[i, q]
+                for i in range(m):
+                    V[i, p], V[i, q] = c * V[i, p] - s * V[i, q], s * V[i, p] + c * V[i, q]
+        if not rotated:
+            break
+    singular_values = np.zeros(m)
+    for j in range(m):
+        norm = 0.0
+        for i in range(n):
+            norm += U[i, j] * U[i, j]
+        singular_values[j] = np.sqrt(norm)
+        if singular_values[j] > 0.0:
+            for i in range(n):
+                U[i, j] /= singular_values[j]
+    return U, singular_values, V

@@ -77,3 +77,31 @@ def test_doubling_reports_non_convergence_instead_of_a_wrong_answer():
 
     # Unstable and unreachable by B: no stabilising solution exists.
     assert solve_dare_doubling(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)) is None
+
+
+def test_schur_stability_test_agrees_with_the_eigenvalues():
+    from flightid.control.lqr import is_schur_stable
+
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        n = int(rng.integers(1, 6))
+        M = rng.normal(size=(n, n))
+        M *= rng.uniform(0.5, 1.5) / np.max(np.abs(np.linalg.eigvals(M)))
+        radius = np.max(np.abs(np.linalg.eigvals(M)))
+        if abs(radius - 1.0) > 1e-6:      # (a draw within 1e-6 of the circle is a tie to round-off)
+            assert is_schur_stable(M) == (radius < 1.0)
+
+
+def test_thin_svd_reconstructs_and_matches_lapack():
+    from flightid.compiled import thin_svd
+
+    rng = np.random.default_rng(6)
+    for _ in range(300):
+        n = int(rng.integers(2, 7))
+        m = int(rng.integers(1, n + 1))
+        a = rng.normal(size=(n, m)) * 10.0 ** rng.uniform(-3, 3, size=m)
+        U, s, V = thin_svd(a)
+        reference = np.linalg.svd(a, compute_uv=False)
+        np.testing.assert_allclose(np.sort(s)[::-1], reference, rtol=1e-12, atol=1e-14 * reference[0])
+        np.testing.assert_allclose((U * s) @ V.T, a, atol=1e-13 * reference[0])
+        np.testing.assert_allclose(V.T @ V, np.eye(m), atol=1e-13)

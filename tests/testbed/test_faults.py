@@ -71,20 +71,22 @@ def test_stuck_rudder_is_survived(truth):
 
 
 def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monkeypatch):
-    # Noise-free measurements make MV's covariances singular: each failure is reset to the last
-    # good estimate (with an opened covariance); the run flies on, or ends with its reason.
-    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0}, noise={"scale": 0.0})
+    # Ungated spikes of 1e150 sigma overflow MV's arithmetic (a certain fault, not round-off's
+    # luck): each failure is reset to the last good estimate; the run flies on until its reason.
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0},
+                                  faults={"outlier_rate": 0.02, "outlier_size": 1e150}, monitor={"gate_probability": 0.0})
     degenerate = run_scenario(scenario, truth=truth)
     assert degenerate.counts["estimator_resets"] >= 1
-    assert any("estimator fault" in text for _, text in degenerate.events)
-    assert degenerate.completed or "estimator faults" in degenerate.end_reason
+    first_fault = next(t for t, text in degenerate.events if "estimator fault" in text)
+    assert degenerate.completed or degenerate.summary()["duration_s"] > first_fault
     assert len(degenerate.history) == degenerate.counts["samples"] > 0
     import flightid.testbed.loop as loop
 
-    # How many faults round-off brings varies; with no reset allowed the first one ends the run.
+    # With no reset allowed the first fault ends the run, with its reason.
     monkeypatch.setattr(loop, "MAX_ESTIMATOR_RESETS", 0)
     ended = run_scenario(scenario, truth=truth)
     assert not ended.completed and "more than 0 estimator faults" in ended.end_reason
+    assert f"at t = {first_fault:.1f} s" in ended.end_reason
     assert len(ended.history) == ended.counts["samples"] > 0
 
 

@@ -6,7 +6,7 @@ import control
 import numpy as np
 
 from flightid.arrays import as_array
-from flightid.compiled import jit, product, solve_in_place
+from flightid.compiled import cholesky_inverse, jit, product, solve_in_place
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -94,28 +94,32 @@ def lqr_gain(A, B, *, Q, R):
     R = as_array(R, name="R", shape=(m, m), finite=True)
     check_weight(Q, name="Q", definite=False)
     check_weight(R, name="R", definite=True)
-    return stabilising_gain(A, B, Q, R)[0]
+    return stabilising_gain(A, B, Q, R)
 
 
 def stabilising_gain(A, B, Q, R):
-    """``(K, spectral radius of A - B K)`` for checked arrays and weights (see :func:`lqr_gain`).
+    """The gain ``K`` of :func:`lqr_gain` for checked arrays and weights, ``A - B K`` stable.
 
-    A stabilising Riccati solution proves (A, B) stabilisable, so the PBH test runs only when
-    doubling fails, to say why; :func:`control.dlqr` is tried next.
+    Doubling, then the stability test :func:`is_schur_stable`, compiled; :func:`fallback_gain`
+    when either fails.
     """
     with np.errstate(over="ignore", invalid="ignore"):   # (numpy path) a divergence is reported as failure
-        solved, K = _doubling_gain(*(np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R)),
-                                   DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
-    if solved:
-        radius = spectral_radius(A - B @ K)
-        if radius < 1.0:
-            return K, radius
+        solved, K = doubling_gain(*(np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R)),
+                                  DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
+    return K if solved else fallback_gain(A, B, Q, R)
+
+
+def fallback_gain(A, B, Q, R):
+    """``K`` when doubling failed. A stabilising Riccati solution proves (A, B) stabilisable, so
+    the PBH test runs only now, to say why; :func:`control.dlqr` is tried next. Raises
+    :class:`ControlError` when no stabilising gain results."""
     stuck = unstabilisable_modes(A, B)
     if stuck:
         modes = ", ".join(f"{z:.4g}" for z in stuck)
         raise ControlError(f"(A, B) is not stabilisable: B cannot move the eigenvalue(s) {modes}.")
     try:
-        K, _, _ = control.dlqr(A, B, Q, R)
+        with np.errstate(over="ignore", invalid="ignore"):   # a non-finite result is reported below
+            K, _, _ = control.dlqr(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ControlError(f"discrete Riccati equation failed: {exc}") from None
     K = np.asarray(K, dtype=float)
@@ -124,7 +128,7 @@ def stabilising_gain(A, B, Q, R):
     radius = spectral_radius(A - B @ K)
     if radius >= 1.0:
         raise ControlError(f"LQR gain does not stabilise: spectral radius of A - B K is {radius:.6g}.")
-    return K, radius
+    return K
 
 
 #: Relative convergence tolerance and iteration limit of the doubling algorithm.
@@ -229,15 +233,39 @@ def _doubling(A, B, Q, R, tolerance, max_iterations):
 
 
 @jit
-def _doubling_gain(A, B, Q, R, tolerance, max_iterations):
-    """(solved, K) with ``K = (R + B^T X B)^-1 B^T X A`` from the doubling solution X, in one
-    compiled call (no LAPACK: the small eliminations are :func:`flightid.compiled.solve_in_place`)."""
+def doubling_gain(A, B, Q, R, tolerance, max_iterations):
+    """(solved, K): ``K = (R + B^T X B)^-1 B^T X A`` from the doubling solution X, and solved
+    only when ``A - B K`` passes :func:`is_schur_stable`; one compiled call without LAPACK."""
     converged, X = _doubling(A, B, Q, R, tolerance, max_iterations)
     if not converged:
         return False, np.zeros((B.shape[1], A.shape[0]))
     BtX = product(np.ascontiguousarray(B.T), X)
     K = product(BtX, A)
-    return solve_in_place(R + product(BtX, B), K), K
+    solved = solve_in_place(R + product(BtX, B), K)
+    return solved and is_schur_stable(A - product(B, K)), K
+
+
+@jit
+def is_schur_stable(M):
+    """True when every eigenvalue of M lies inside the unit circle.
+
+    Lyapunov: exactly then ``X - M^T X M = I`` has a positive definite solution. Solved as the
+    n^2 x n^2 system ``(I - M^T kron M^T) vec X = vec I`` (16 x 16 here), which needs no
+    eigenvalues (whose LAPACK call, cold after JSBSim's steps, cost more than the whole design).
+    """
+    n = M.shape[0]
+    system, vec_identity = np.empty((n * n, n * n)), np.zeros((n * n, 1))
+    for i in range(n):
+        vec_identity[i * n + i, 0] = 1.0
+        for j in range(n):
+            for k in range(n):
+                for l in range(n):
+                    system[i * n + j, k * n + l] = (1.0 if (i == k and j == l) else 0.0) - M[k, i] * M[l, j]
+    if not solve_in_place(system, vec_identity):
+        return False
+    X = vec_identity.reshape(n, n)
+    L, L_inv, X_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    return cholesky_inverse(0.5 * (X + X.T), n, L, L_inv, X_inv)
 
 
 def check_weight(W, *, name, definite):

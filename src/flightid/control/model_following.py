@@ -15,14 +15,16 @@ recomputes the gains from them and keeps the last good gains when it cannot trus
 """
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
 
 from flightid.arrays import as_array, frozen, read_only
 from flightid.control.errors import ControlError
-from flightid.compiled import jit
-from flightid.control.lqr import check_weight, stabilising_gain
+from flightid.compiled import jit, product, thin_svd
+from flightid.control.lqr import (DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, check_weight, doubling_gain,
+                                  fallback_gain, spectral_radius)
 from flightid.control.reference import ReferenceModel
 from flightid.errors import InputError
 
@@ -55,8 +57,6 @@ class ControllerGains:
         The plant estimate the gains were designed from.
     B_p : ndarray, shape (n, m)
         The plant estimate the gains were designed from.
-    closed_loop_spectral_radius : float
-        Spectral radius of ``A_p - B_p K`` (below one).
     kept_previous : bool
         True when the latest estimate was refused and these are the earlier gains.
     reason : str or None
@@ -68,13 +68,18 @@ class ControllerGains:
     feedback: np.ndarray
     A_p: np.ndarray
     B_p: np.ndarray
-    closed_loop_spectral_radius: float
     kept_previous: bool = False
     reason: str | None = None
 
     def __post_init__(self):
         for field in ("feedforward_state", "feedforward_input", "feedback", "A_p", "B_p"):
             object.__setattr__(self, field, frozen(getattr(self, field)))
+
+    @functools.cached_property
+    def closed_loop_spectral_radius(self) -> float:
+        """Spectral radius of ``A_p - B_p K``, below one (the design checks stability without
+        eigenvalues; they are computed here when asked)."""
+        return spectral_radius(self.A_p - self.B_p @ self.feedback)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -209,23 +214,20 @@ class ModelFollowingController:
         return gains
 
     def _design(self, A_p, B_p):
-        if not (np.isfinite(A_p).all() and np.isfinite(B_p).all()):
+        outcome, condition, F_x, F_u, K = _design_kernel(
+            np.ascontiguousarray(A_p), np.ascontiguousarray(B_p), self.reference.A, self.reference.B,
+            self.state_weight, self.input_weight, self.condition_limit, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
+        if outcome == NOT_FINITE:
             raise ControlError("plant estimate has non-finite entries.")
-        # One SVD B_p = U diag(s) V^T gives the conditioning (a finite limit implies full rank)
-        # and the least-squares feedforward V diag(1/s) U^T [A_m - A_p, B_m], as lstsq computes it.
-        U, singular_values, Vt = np.linalg.svd(B_p, full_matrices=False)
-        condition = float((singular_values[0] / singular_values[-1]) ** 2) if singular_values[-1] > 0 else math.inf
-        if not condition <= self.condition_limit:
+        if outcome == ILL_CONDITIONED:
             raise ControlError(
                 f"B_hat^T B_hat is ill-conditioned: condition number {condition:.3g} > "
                 f"limit {self.condition_limit:.3g}."
             )
-        n = A_p.shape[0]
-        solution = Vt.T @ ((U.T @ np.hstack([self.reference.A - A_p, self.reference.B])) / singular_values[:, None])
-        K, radius = stabilising_gain(A_p, B_p, self.state_weight, self.input_weight)   # weights checked in __init__
-        F_x, F_u, K = read_only(solution[:, :n].copy(), solution[:, n:].copy(), K)
-        return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p,
-                               closed_loop_spectral_radius=radius)
+        if outcome == DOUBLING_FAILED:
+            K = fallback_gain(A_p, B_p, self.state_weight, self.input_weight)
+        F_x, F_u, K = read_only(F_x, F_u, K)
+        return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p)
 
     def command(self, gains, *, x_plant, x_model, u_model, check_inputs=True):
         """Control ``u_p = F_x x_m + F_u u_m + K (x_m - x_p)``, clipped to the limits.
@@ -282,3 +284,31 @@ def _control_law(F_x, F_u, K, x_p, x_m, u_m, limits):
         clipped[i] = math.copysign(limits[i], u[i]) if abs(u[i]) > limits[i] else u[i]
         saturated[i] = clipped[i] != u[i]
     return u_1, u_2, u, clipped, saturated
+
+
+#: Outcomes of :func:`_design_kernel`.
+DESIGNED, NOT_FINITE, ILL_CONDITIONED, DOUBLING_FAILED = 0, 1, 2, 3
+
+
+@jit
+def _design_kernel(A_p, B_p, A_m, B_m, Q, R, condition_limit, tolerance, max_iterations):
+    """(outcome, cond(B_p^T B_p), F_x, F_u, K) of one design in one compiled call, without LAPACK
+    (its small calls, cold after JSBSim's steps, cost more than this whole design)."""
+    n, m = B_p.shape
+    F_x, F_u, K = np.zeros((m, n)), np.zeros((m, m)), np.zeros((m, n))
+    if not (np.isfinite(A_p).all() and np.isfinite(B_p).all()):
+        return NOT_FINITE, math.nan, F_x, F_u, K
+    # One SVD B_p = U diag(s) V^T gives the conditioning (a finite limit implies full rank)
+    # and the least-squares feedforward V diag(1/s) U^T [A_m - A_p, B_m], as lstsq computes it.
+    U, singular_values, V = thin_svd(B_p)
+    smallest, largest = singular_values.min(), singular_values.max()
+    condition = (largest / smallest) ** 2 if smallest > 0.0 else math.inf
+    if not condition <= condition_limit:
+        return ILL_CONDITIONED, condition, F_x, F_u, K
+    projected = product(np.ascontiguousarray(U.T), np.hstack((A_m - A_p, B_m)))
+    for i in range(m):
+        projected[i, :] /= singular_values[i]
+    solution = product(V, projected)
+    F_x, F_u = np.ascontiguousarray(solution[:, :n]), np.ascontiguousarray(solution[:, n:])
+    solved, K = doubling_gain(A_p, B_p, Q, R, tolerance, max_iterations)
+    return (DESIGNED if solved else DOUBLING_FAILED), condition, F_x, F_u, K

@@ -23,41 +23,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightid.compiled import AVAILABLE, jit
+from flightid.compiled import AVAILABLE, cholesky_inverse as _cholesky_inverse, jit
 
 __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa"]
-
-
-@jit
-def _cholesky_inverse(S, n, L, Linv, out):
-    """out = S^-1 for a symmetric positive definite n x n S (Cholesky, S = L L^T); False if not SPD."""
-    for i in range(n):
-        for j in range(i + 1):
-            total = S[i, j]
-            for k in range(j):
-                total -= L[i, k] * L[j, k]
-            if i == j:
-                if not total > 0.0:
-                    return False
-                L[i, i] = np.sqrt(total)
-            else:
-                L[i, j] = total / L[j, j]
-    # L^-1 (lower triangular), then S^-1 = L^-T L^-1.
-    for i in range(n):
-        Linv[i, i] = 1.0 / L[i, i]
-        for j in range(i):
-            total = 0.0
-            for k in range(j, i):
-                total -= L[i, k] * Linv[k, j]
-            Linv[i, j] = total / L[i, i]
-    for i in range(n):
-        for j in range(i + 1):
-            total = 0.0
-            for k in range(i, n):
-                total += Linv[k, i] * Linv[k, j]
-            out[i, j] = total
-            out[j, i] = total
-    return True
 
 
 @jit

@@ -19,10 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import jit, product
+from flightid.compiled import cholesky_inverse, jit, product
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
-from flightid.identification.kernels import _cholesky_inverse
 from flightid.identification.structure import as_array, check_shape
 
 __all__ = ["StateFilter", "StateEstimate"]
@@ -132,7 +131,7 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate):
     if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only
         return SKIPPED, x_pred, P_pred
     S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    if not _cholesky_inverse(P_pred + R, n, L, L_inv, S_inv):            # (P- + R)^-1
+    if not cholesky_inverse(P_pred + R, n, L, L_inv, S_inv):            # (P- + R)^-1
         return NOT_POSITIVE_DEFINITE, x_pred, P_pred
     innovation = (y - x_pred).reshape(n, 1)
     if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
