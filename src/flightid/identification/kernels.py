@@ -406,8 +406,27 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
                     P_out[a, b, r] = P[a, b, r]
 
 
+#: Runs per kernel call. Each scalar step of the update streams its (p, p, R) temporaries once;
+#: for 10 000 runs one is 11 MB, beyond the core's cache, so larger batches go in blocks of
+#: contiguous copies (measured: 0.36e6 -> 0.99e6 run-updates/s at 10 000 runs).
+RUNS_PER_BLOCK = 256
+
+
 def mv_step_soa(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
     """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis."""
+    runs = q.shape[1]
+    if runs <= RUNS_PER_BLOCK:
+        return _mv_block(structure, q, P, phi, y_next, noise_var, Q, bias_reduction)
+    q_out, P_out, status = np.empty_like(q), np.empty_like(P), np.empty(runs, dtype=np.int64)
+    for start in range(0, runs, RUNS_PER_BLOCK):
+        block = slice(start, start + RUNS_PER_BLOCK)
+        q_out[:, block], P_out[:, :, block], status[block] = _mv_block(
+            structure, np.ascontiguousarray(q[:, block]), np.ascontiguousarray(P[:, :, block]),
+            np.ascontiguousarray(phi[:, block]), np.ascontiguousarray(y_next[:, block]), noise_var, Q, bias_reduction)
+    return q_out, P_out, status
+
+
+def _mv_block(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
     q_out, P_out = np.empty_like(q), np.empty_like(P)
     status = np.empty(q.shape[1], dtype=np.int64)
     _mv_batch_soa(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, structure.n_states,

@@ -88,9 +88,12 @@ def _structure_and_data(n_states: int, n_inputs: int, *, all_rows: bool, samples
 
 
 def _single_run_rate(estimator, q0, y, u, updates: int, repeats: int = REPEATS) -> float:
-    """Updates per second of one estimator on one run."""
+    """Updates per second of one estimator on one run (the updates only: estimates are values,
+    so every repeat starts from the same initial one)."""
+    initial = estimator.initial(q0=q0)
+
     def run():
-        estimate = estimator.initial(q0=q0)
+        estimate = initial
         for k in range(updates):
             estimate = estimator.update(estimate, y=y[k], u=u[k], y_next=y[k + 1])
 
@@ -98,11 +101,13 @@ def _single_run_rate(estimator, q0, y, u, updates: int, repeats: int = REPEATS) 
 
 
 def _batched_rate(batch, q0, Y, U, steps: int) -> float:
-    """Run-updates per second of a batched estimator on stacked runs Y (R, N+1, n), U (R, N, m)."""
+    """Run-updates per second of a batched estimator on stacked runs Y (R, N+1, n), U (R, N, m)
+    (the updates only, from one initial estimate)."""
     runs = Y.shape[0]
+    initial = batch.initial(q0=np.repeat(q0[None], runs, 0))
 
     def run():
-        estimate = batch.initial(q0=np.repeat(q0[None], runs, 0))
+        estimate = initial
         for k in range(steps):
             estimate = batch.update(estimate, y=Y[:, k], u=U[:, k], y_next=Y[:, k + 1])
 
@@ -168,10 +173,10 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     def loop():
         ClosedLoop(scenario, truth=truth).run()
 
-    alone, hold, closed = interleaved_medians([jsbsim_alone, jsbsim_with_hold, loop], rounds=7)
+    alone, hold, closed = interleaved_medians([jsbsim_alone, jsbsim_with_hold, loop], rounds=15)
     return [
         ("JSBSim F-16 stepping alone (120 Hz)", steps / alone, 1.0),
-        ("JSBSim + altitude/Mach hold", steps / hold, alone / hold),
+        ("JSBSim + altitude/Mach hold (a JSBSim system)", steps / hold, alone / hold),
         ("closed loop: JSBSim + hold + MV + state filter + controller", steps / closed, alone / closed),
     ]
 
