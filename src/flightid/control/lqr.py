@@ -163,71 +163,27 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
 def _doubling(A, B, Q, R, tolerance, max_iterations):
     """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`.
 
-    Written on preallocated n x n buffers with an in-place elimination (:func:`flightid.compiled.solve_in_place`):
-    for the lateral 4 x 4 problem the iteration's cost is the allocation and dispatch of small
-    numpy operations, not arithmetic (about 5 against 17 us, both compiled).
+    Products and eliminations are :mod:`flightid.compiled` loops: at 4 x 4 numba's BLAS and
+    LAPACK calls cost more than their arithmetic (about 7 against 17 us, both compiled).
     """
     n = A.shape[0]
     R_inv_Bt = np.ascontiguousarray(B.T)
     if not solve_in_place(R.copy(), R_inv_Bt):
         return False, Q.copy()
-    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()       # G_0 = B R^-1 B^T
-    W, solved = np.empty((n, n)), np.empty((n, 2 * n))
-    H_W_A, W_G_At, H_next, row = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()        # G_0 = B R^-1 B^T
     for _ in range(max_iterations):
-        for i in range(n):                                 # W = I + G H,  [W^-1 A, W^-1 G]
-            for j in range(n):
-                total = 1.0 if i == j else 0.0
-                for l in range(n):
-                    total += G_k[i, l] * H_k[l, j]
-                W[i, j] = total
-                solved[i, j] = A_k[i, j]
-                solved[i, n + j] = G_k[i, j]
-        if not solve_in_place(W, solved):
+        solved = np.hstack((A_k, G_k))
+        if not solve_in_place(np.eye(n) + product(G_k, H_k), solved):   # W^-1 [A G], W = I + G H
             return False, H_k
-        for i in range(n):                                 # H W^-1 A,  W^-1 G A^T
-            for j in range(n):
-                h = 0.0
-                g = 0.0
-                for l in range(n):
-                    h += H_k[i, l] * solved[l, j]
-                    g += solved[i, n + l] * A_k[j, l]
-                H_W_A[i, j] = h
-                W_G_At[i, j] = g
-        change, largest, finite = 0.0, 1.0, True
-        for i in range(n):                                 # H+ = H + A^T H W^-1 A
-            for j in range(n):
-                total = H_k[i, j]
-                for l in range(n):
-                    total += A_k[l, i] * H_W_A[l, j]
-                H_next[i, j] = total
-        for i in range(n):                                 # G+ = G + A W^-1 G A^T
-            for j in range(n):
-                total = G_k[i, j]
-                for l in range(n):
-                    total += A_k[i, l] * W_G_At[l, j]
-                G_k[i, j] = total                          # (reads G_k[i, j] only: in place)
-                finite = finite and math.isfinite(total)
-        for i in range(n):                                 # A+ = A W^-1 A, row by row in place
-            row[:] = 0.0
-            for j in range(n):
-                for l in range(n):
-                    row[j] += A_k[i, l] * solved[l, j]
-            for j in range(n):
-                A_k[i, j] = row[j]
-                finite = finite and math.isfinite(row[j])
-        for i in range(n):
-            for j in range(n):
-                value = 0.5 * (H_next[i, j] + H_next[j, i])
-                finite = finite and math.isfinite(value)
-                change = max(change, abs(H_next[i, j] - H_k[i, j]))
-                largest = max(largest, abs(H_next[i, j]))
-        if not finite:
+        W_inv_A, W_inv_G = solved[:, :n], solved[:, n:]
+        H_next = H_k + product(A_k.T, product(H_k, W_inv_A))
+        G_k = G_k + product(product(A_k, W_inv_G), A_k.T)
+        A_k = product(A_k, W_inv_A)
+        if not math.isfinite(H_next.sum() + G_k.sum() + A_k.sum()):
             return False, H_k
-        for i in range(n):
-            for j in range(n):
-                H_k[i, j] = 0.5 * (H_next[i, j] + H_next[j, i])
-        if change <= tolerance * largest:
+        converged = np.max(np.abs(H_next - H_k)) <= tolerance * max(1.0, np.max(np.abs(H_next)))
+        H_k = 0.5 * (H_next + H_next.T)
+        if converged:
             return True, H_k
     return False, H_k
 
