@@ -139,3 +139,36 @@ def thin_svd(a):
             for i in range(n):
                 U[i, j] /= singular_values[j]
     return U, singular_values, V
+
+
+@jit
+def is_positive_definite(S):
+    """True when the symmetric ``S`` (its lower triangle read) has a Cholesky factor."""
+    n = S.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            total = S[i, j]
+            for k in range(j):
+                total -= L[i, k] * L[j, k]
+            if i == j:
+                if not total > 0.0:
+                    return False
+                L[i, i] = np.sqrt(total)
+            else:
+                L[i, j] = total / L[j, j]
+    return True
+
+
+@jit
+def affine(A, x, B, u):
+    """``A x + B u`` for vectors x, u, as loops (every sample of the closed loop)."""
+    out = np.empty(A.shape[0])
+    for i in range(A.shape[0]):
+        total = 0.0
+        for j in range(A.shape[1]):
+            total += A[i, j] * x[j]
+        for j in range(B.shape[1]):
+            total += B[i, j] * u[j]
+        out[i] = total
+    return out

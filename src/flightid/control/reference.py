@@ -19,6 +19,7 @@ import scipy.linalg
 import scipy.signal
 
 from flightid.arrays import as_array, frozen
+from flightid.compiled import affine
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -331,7 +332,7 @@ class ReferenceModel:
         if check_inputs:
             x_model = as_array(x_model, name="x_model", shape=(self.n_states,), finite=True)
             u_model = as_array(u_model, name="u_model", shape=(self.n_inputs,), finite=True)
-        return self.A @ x_model + self.B @ u_model
+        return affine(self.A, x_model, self.B, u_model)
 
     def modes(self):
         """The model's roll, spiral and Dutch-roll modes against their level-1 targets.

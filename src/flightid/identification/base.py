@@ -165,11 +165,6 @@ def _all_finite(first: np.ndarray, second: np.ndarray) -> bool:
     return math.isfinite(first.sum() + second.sum()) or bool(np.isfinite(first).all() and np.isfinite(second).all())
 
 
-def is_positive_definite(S: np.ndarray) -> bool:
-    """True when the symmetric ``S`` (one lower triangle read) has a Cholesky factor."""
-    return _dpotrf(S, lower=1)[1] == 0
-
-
 def kalman_gain(M: np.ndarray, C: np.ndarray, R_w: np.ndarray):
     """Gain of eq. (14)/(27): K = M C^T [C M C^T + R_w]^-1, with R_w = omega + R_eq.
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import cholesky_inverse, jit, product
+from flightid.compiled import affine, cholesky_inverse, jit, product
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
 from flightid.identification.structure import as_array, check_shape
@@ -125,7 +125,7 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate):
     LAPACK calls cost several times their arithmetic.
     """
     n = x.shape[0]
-    x_pred = product(A, x.reshape(n, 1))[:, 0] + product(B, u.reshape(u.shape[0], 1))[:, 0]   # Ah xh + Bh u(k-1)
+    x_pred = affine(A, x, B, u)                                           # xh- = Ah xh + Bh u(k-1)
     P_pred = product(product(A, P), A.T) + Q                              # P- = Ah P Ah^T + Q
     P_pred = 0.5 * (P_pred + P_pred.T)
     if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only

@@ -23,10 +23,10 @@ import numpy as np
 import scipy.special
 
 from flightid.aircraft.truth_model import TruthModel, build_truth_model
+from flightid.compiled import is_positive_definite
 from flightid.control import HandlingQualities, ModelFollowingController, ReferenceModel
 from flightid.errors import EstimatorError, FlightIdError
 from flightid.identification import ParameterStructure, StateFilter, make_estimator
-from flightid.identification.base import is_positive_definite
 from flightid.testbed.faults import FaultInjector
 from flightid.testbed.pilot import pilot_inputs
 from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
