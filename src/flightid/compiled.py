@@ -9,6 +9,8 @@ calls, no Python objects. For the 4 x 4 matrices of the closed loop, :func:`prod
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 try:
@@ -172,3 +174,15 @@ def affine(A, x, B, u):
             total += B[i, j] * u[j]
         out[i] = total
     return out
+
+
+@jit
+def all_finite(first, second):
+    """Every entry of both arrays finite (one compiled pass, no temporaries, no overflow)."""
+    for value in first.ravel():
+        if not math.isfinite(value):
+            return False
+    for value in second.ravel():
+        if not math.isfinite(value):
+            return False
+    return True

@@ -31,8 +31,9 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtri as _dtrtri
 
+from flightid.compiled import all_finite
 from flightid.errors import EstimatorError, InputError
-from flightid.identification.structure import ParameterStructure, as_array, check_shape, theta_from
+from flightid.identification.structure import ParameterStructure, as_array, check_shape, theta_blocks
 
 __all__ = [
     "ParameterEstimate",
@@ -98,21 +99,30 @@ class ParameterEstimate:
     diagnostics: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
     state: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
 
-    # Cached: an estimate is a value (q read-only), and the closed loop reads A and B every sample.
-    @functools.cached_property
+    @property
     def theta(self) -> np.ndarray:
         """Full [A B] (n, n+m): the known entries with q in the unknown ones (read-only)."""
-        return _frozen(theta_from(self.structure, self.q))
+        return self._blocks()[0]
 
-    @functools.cached_property
+    @property
     def A(self) -> np.ndarray:
         """Ah (n, n), contiguous and read-only."""
-        return _frozen(np.ascontiguousarray(self.theta[:, : self.structure.n_states]))
+        return self._blocks()[1]
 
-    @functools.cached_property
+    @property
     def B(self) -> np.ndarray:
         """Bh (n, m), contiguous and read-only."""
-        return _frozen(np.ascontiguousarray(self.theta[:, self.structure.n_states:]))
+        return self._blocks()[2]
+
+    def _blocks(self):
+        # Computed once per estimate (a value: q is read-only); the closed loop reads A and B
+        # every sample. Kept in the instance dict, past the frozen dataclass's __setattr__.
+        blocks = self.__dict__.get("_theta_blocks")
+        if blocks is None:
+            s = self.structure
+            blocks = self.__dict__["_theta_blocks"] = tuple(
+                _frozen(block) for block in theta_blocks(s.theta_known, s.rows, s.cols, self.q, s.n_states))
+        return blocks
 
     @property
     def std(self) -> np.ndarray:
@@ -157,12 +167,6 @@ def spd_inverse(S: np.ndarray, what: str = "innovation covariance") -> np.ndarra
         raise InnovationCovarianceError(f"The {what} has a non-finite inverse (diagonal "
                                         f"{np.diagonal(S, axis1=-2, axis2=-1).tolist()}).")
     return S_inv
-
-
-def _all_finite(first: np.ndarray, second: np.ndarray) -> bool:
-    """Every entry of both finite: one sum (NaN and Inf propagate), the exact test only when the
-    sum is not finite (it may have overflowed on finite entries)."""
-    return math.isfinite(first.sum() + second.sum()) or bool(np.isfinite(first).all() and np.isfinite(second).all())
 
 
 def kalman_gain(M: np.ndarray, C: np.ndarray, R_w: np.ndarray):
@@ -319,13 +323,12 @@ class RecursiveEstimator:
         one except ``skipped`` + 1 (nothing is absorbed).
         """
         phi, y_next = self._check_pair(y, u, y_next)
+        if not all_finite(phi, y_next):                          # NaN/Inf anywhere
+            return replace(estimate, skipped=estimate.skipped + 1)
         # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
         with np.errstate(over="ignore", invalid="ignore"):
-            if not _all_finite(phi, y_next):                      # NaN/Inf anywhere
-                return replace(estimate, skipped=estimate.skipped + 1)
             new = self._step(estimate, phi, y_next)
-            finite = _all_finite(new.q, new.P)
-        if not finite:
+        if not all_finite(new.q, new.P):
             raise NonFiniteEstimateError(
                 f"The {self.method} update gave a non-finite estimate: the sample (largest magnitude "
                 f"{max(np.max(np.abs(phi)), np.max(np.abs(y_next))):.3g}) is out of range for the filter's arithmetic.")

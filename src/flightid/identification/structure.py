@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightid.arrays import as_array, check_shape
+from flightid.compiled import jit
 from flightid.errors import InputError
 
 __all__ = ["ParameterStructure", "check_shape", "as_array"]
@@ -195,6 +196,15 @@ def theta_from(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
         theta = np.broadcast_to(structure.theta_known, q.shape[:-1] + structure.mask.shape).copy()
     theta[..., structure.rows, structure.cols] = q
     return theta
+
+
+@jit
+def theta_blocks(theta_known, rows, cols, q, n_states):
+    """(theta, A, B) for one q (p,), as fresh contiguous arrays in one compiled call."""
+    theta = theta_known.copy()
+    for k in range(q.shape[0]):
+        theta[rows[k], cols[k]] = q[k]
+    return theta, np.ascontiguousarray(theta[:, :n_states]), np.ascontiguousarray(theta[:, n_states:])
 
 
 def state_matrix(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:

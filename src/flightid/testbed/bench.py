@@ -6,7 +6,8 @@
    stepping alone, the same number of 120 Hz steps.
 3. How the cost grows with the number of unknowns (12, 24, 48, 96) and with the number of runs.
 
-The machines are shared and noisy: each figure is the median of several repeats.
+The machines are shared and noisy: each figure is the median of several repeats; the closed
+loop's ratio is the median of 15 rounds' ratios, each round running the three workloads in turn.
 """
 
 from __future__ import annotations
@@ -33,9 +34,9 @@ def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float
     return statistics.median(times)
 
 
-def interleaved_medians(works: list[Callable[[], None]], *, rounds: int = REPEATS) -> list[float]:
-    """Median wall time of each work, run in turn round after round, so that a change of load on
-    a shared machine falls on all of them alike (their ratios are what the tables report)."""
+def interleaved_times(works: list[Callable[[], None]], *, rounds: int = REPEATS) -> list[list[float]]:
+    """Wall times of each work (one list per work, one entry per round), run in turn round after
+    round, so that a change of load on a shared machine falls on all of them alike."""
     for work in works:
         work()
     times = [[] for _ in works]
@@ -44,7 +45,8 @@ def interleaved_medians(works: list[Callable[[], None]], *, rounds: int = REPEAT
             started = time.perf_counter()
             work()
             bucket.append(time.perf_counter() - started)
-    return [statistics.median(bucket) for bucket in times]
+    return times
+
 
 
 def machine_info() -> str:
@@ -173,11 +175,15 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     def loop():
         ClosedLoop(scenario, truth=truth).run()
 
-    alone, hold, closed = interleaved_medians([jsbsim_alone, jsbsim_with_hold, loop], rounds=15)
+    alone, hold, closed = interleaved_times([jsbsim_alone, jsbsim_with_hold, loop], rounds=15)
+
+    def ratio(times):   # the median of the rounds' ratios: a round's load falls on both alike
+        return statistics.median(a / t for a, t in zip(alone, times))
+
     return [
-        ("JSBSim F-16 stepping alone (120 Hz)", steps / alone, 1.0),
-        ("JSBSim + altitude/Mach hold (a JSBSim system)", steps / hold, alone / hold),
-        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / closed, alone / closed),
+        ("JSBSim F-16 stepping alone (120 Hz)", steps / statistics.median(alone), 1.0),
+        ("JSBSim + altitude/Mach hold (a JSBSim system)", steps / statistics.median(hold), ratio(hold)),
+        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / statistics.median(closed), ratio(closed)),
     ]
 
 
