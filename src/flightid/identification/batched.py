@@ -95,7 +95,8 @@ class BatchedEstimator:
         s, R = self.structure, estimate.runs
         n, m = s.n_states, s.n_inputs
         for name, value, width in (("y", y, n), ("u", u, m), ("y_next", y_next, n)):
-            check_shape(np.asarray(value), name, (R, width))
+            if np.shape(value) != (R, width):
+                check_shape(np.asarray(value), name, (R, width))
         phi = np.concatenate((y, u), axis=1)
         if getattr(self.estimator, "compiled", False):
             # The kernel keeps runs on the last axis (SIMD over runs); the estimate's q and P are
@@ -104,7 +105,7 @@ class BatchedEstimator:
             q_new, P_new, status = kernels.mv_step_soa(
                 s, np.ascontiguousarray(estimate.q.T), np.ascontiguousarray(estimate.P.transpose(1, 2, 0)),
                 np.ascontiguousarray(phi.T), np.ascontiguousarray(np.asarray(y_next, dtype=float).T),
-                mv.noise_var, mv.Q, mv.bias_reduction and bool(mv._unknown_var.any()))
+                mv.noise_var, mv.Q, mv.kernel_bias_reduction)
             if np.any(status == 0):
                 raise InnovationCovarianceError(
                     f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "

@@ -166,9 +166,9 @@ class MinimumVariance(RecursiveEstimator):
                              "second_moment='conditional', estimate_noise=False).")
         self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
         # g = 0 when no regressor is noisy (as in the numpy path of _step).
+        self.kernel_bias_reduction = self.bias_reduction and bool(self._unknown_var.any())
         self._kernel_arguments = kernels.fixed_arguments(
-            structure, self.noise_var, self.Q, self.bias_reduction and bool(self._unknown_var.any())
-        ) if self.compiled else None
+            structure, self.noise_var, self.Q, self.kernel_bias_reduction) if self.compiled else None
 
     @property
     def options(self) -> dict[str, Any]:
