@@ -3,8 +3,8 @@
 A function passed to :func:`jit` is compiled (``numba.njit(cache=True)``) when numba imports and
 runs as plain Python on numpy otherwise, so each kernel is written once and the package keeps
 working without numba. Kernels are written in the subset numba compiles: arrays, loops, numpy
-calls, no Python objects. For the 4 x 4 matrices of the closed loop, :func:`product` and
-:func:`solve_in_place` as loops beat numba's BLAS and LAPACK paths, which also compile slowly.
+calls, no Python objects. For the 4 x 4 matrices of the closed loop, these helpers as loops
+beat numba's BLAS and LAPACK paths and its array expressions, which also compile slowly.
 """
 
 from __future__ import annotations
@@ -35,6 +35,27 @@ def product(a, b):
         for l in range(a.shape[1]):
             for j in range(b.shape[1]):
                 out[i, j] += a[i, l] * b[l, j]
+    return out
+
+
+@jit
+def plus(a, b, scale):
+    """a + scale * b for matrices, as loops (numba's array expressions compile their broadcasting
+    and its error messages, seconds per kernel on the first run)."""
+    out = np.empty(a.shape)
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = a[i, j] + scale * b[i, j]
+    return out
+
+
+@jit
+def symmetric_part(M):
+    """(M + M^T) / 2, as loops."""
+    out = np.empty(M.shape)
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            out[i, j] = 0.5 * (M[i, j] + M[j, i])
     return out
 
 

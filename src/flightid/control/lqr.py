@@ -6,7 +6,7 @@ import control
 import numpy as np
 
 from flightid.arrays import as_array
-from flightid.compiled import cholesky_inverse, jit, product, solve_in_place
+from flightid.compiled import is_positive_definite, jit, plus, product, solve_in_place
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -163,27 +163,72 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
 def _doubling(A, B, Q, R, tolerance, max_iterations):
     """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`.
 
-    Products and eliminations are :mod:`flightid.compiled` loops: at 4 x 4 numba's BLAS and
-    LAPACK calls cost more than their arithmetic (about 7 against 17 us, both compiled).
+    Written as loops on preallocated n x n buffers with an in-place elimination
+    (:func:`flightid.compiled.solve_in_place`): for the lateral 4 x 4 problem the cost of array
+    expressions is their allocation and dispatch, not arithmetic (5 against 17 us), and numba
+    compiles them slowly (7 against 2 s on the first run).
     """
     n = A.shape[0]
     R_inv_Bt = np.ascontiguousarray(B.T)
     if not solve_in_place(R.copy(), R_inv_Bt):
         return False, Q.copy()
-    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()        # G_0 = B R^-1 B^T
+    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()       # G_0 = B R^-1 B^T
+    W, solved = np.empty((n, n)), np.empty((n, 2 * n))
+    H_W_A, W_G_At, H_next, row = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n)
     for _ in range(max_iterations):
-        solved = np.hstack((A_k, G_k))
-        if not solve_in_place(np.eye(n) + product(G_k, H_k), solved):   # W^-1 [A G], W = I + G H
+        for i in range(n):                                 # W = I + G H,  [W^-1 A, W^-1 G]
+            for j in range(n):
+                total = 1.0 if i == j else 0.0
+                for l in range(n):
+                    total += G_k[i, l] * H_k[l, j]
+                W[i, j] = total
+                solved[i, j] = A_k[i, j]
+                solved[i, n + j] = G_k[i, j]
+        if not solve_in_place(W, solved):
             return False, H_k
-        W_inv_A, W_inv_G = solved[:, :n], solved[:, n:]
-        H_next = H_k + product(A_k.T, product(H_k, W_inv_A))
-        G_k = G_k + product(product(A_k, W_inv_G), A_k.T)
-        A_k = product(A_k, W_inv_A)
-        if not math.isfinite(H_next.sum() + G_k.sum() + A_k.sum()):
+        for i in range(n):                                 # H W^-1 A,  W^-1 G A^T
+            for j in range(n):
+                h = 0.0
+                g = 0.0
+                for l in range(n):
+                    h += H_k[i, l] * solved[l, j]
+                    g += solved[i, n + l] * A_k[j, l]
+                H_W_A[i, j] = h
+                W_G_At[i, j] = g
+        change, largest, finite = 0.0, 1.0, True
+        for i in range(n):                                 # H+ = H + A^T H W^-1 A
+            for j in range(n):
+                total = H_k[i, j]
+                for l in range(n):
+                    total += A_k[l, i] * H_W_A[l, j]
+                H_next[i, j] = total
+        for i in range(n):                                 # G+ = G + A W^-1 G A^T
+            for j in range(n):
+                total = G_k[i, j]
+                for l in range(n):
+                    total += A_k[i, l] * W_G_At[l, j]
+                G_k[i, j] = total                          # (reads G_k[i, j] only: in place)
+                finite = finite and math.isfinite(total)
+        for i in range(n):                                 # A+ = A W^-1 A, row by row in place
+            row[:] = 0.0
+            for j in range(n):
+                for l in range(n):
+                    row[j] += A_k[i, l] * solved[l, j]
+            for j in range(n):
+                A_k[i, j] = row[j]
+                finite = finite and math.isfinite(row[j])
+        for i in range(n):
+            for j in range(n):
+                value = 0.5 * (H_next[i, j] + H_next[j, i])
+                finite = finite and math.isfinite(value)
+                change = max(change, abs(H_next[i, j] - H_k[i, j]))
+                largest = max(largest, abs(H_next[i, j]))
+        if not finite:
             return False, H_k
-        converged = np.max(np.abs(H_next - H_k)) <= tolerance * max(1.0, np.max(np.abs(H_next)))
-        H_k = 0.5 * (H_next + H_next.T)
-        if converged:
+        for i in range(n):
+            for j in range(n):
+                H_k[i, j] = 0.5 * (H_next[i, j] + H_next[j, i])
+        if change <= tolerance * largest:
             return True, H_k
     return False, H_k
 
@@ -195,10 +240,10 @@ def doubling_gain(A, B, Q, R, tolerance, max_iterations):
     converged, X = _doubling(A, B, Q, R, tolerance, max_iterations)
     if not converged:
         return False, np.zeros((B.shape[1], A.shape[0]))
-    BtX = product(np.ascontiguousarray(B.T), X)
+    BtX = product(B.T, X)
     K = product(BtX, A)
-    solved = solve_in_place(R + product(BtX, B), K)
-    return solved and is_schur_stable(A - product(B, K)), K
+    solved = solve_in_place(plus(R, product(BtX, B), 1.0), K)
+    return solved and is_schur_stable(plus(A, product(B, K), -1.0)), K
 
 
 @jit
@@ -219,9 +264,8 @@ def is_schur_stable(M):
                     system[i * n + j, k * n + l] = (1.0 if (i == k and j == l) else 0.0) - M[k, i] * M[l, j]
     if not solve_in_place(system, vec_identity):
         return False
-    X = vec_identity.reshape(n, n)
-    L, L_inv, X_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    return cholesky_inverse(0.5 * (X + X.T), n, L, L_inv, X_inv)
+    # X is symmetric up to round-off; the factorisation reads its lower triangle.
+    return is_positive_definite(vec_identity.reshape(n, n))
 
 
 def check_weight(W, *, name, definite):

@@ -22,7 +22,7 @@ import numpy as np
 
 from flightid.arrays import as_array, frozen, read_only
 from flightid.control.errors import ControlError
-from flightid.compiled import jit, product, thin_svd
+from flightid.compiled import all_finite, jit, plus, product, thin_svd
 from flightid.control.lqr import (DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, check_weight, doubling_gain,
                                   fallback_gain, spectral_radius)
 from flightid.control.reference import ReferenceModel
@@ -295,20 +295,23 @@ def _design_kernel(A_p, B_p, A_m, B_m, Q, R, condition_limit, tolerance, max_ite
     """(outcome, cond(B_p^T B_p), F_x, F_u, K) of one design in one compiled call, without LAPACK
     (its small calls, cold after JSBSim's steps, cost more than this whole design)."""
     n, m = B_p.shape
-    F_x, F_u, K = np.zeros((m, n)), np.zeros((m, m)), np.zeros((m, n))
-    if not (np.isfinite(A_p).all() and np.isfinite(B_p).all()):
-        return NOT_FINITE, math.nan, F_x, F_u, K
+    F_x, F_u = np.zeros((m, n)), np.zeros((m, m))
+    if not all_finite(A_p, B_p):
+        return NOT_FINITE, math.nan, F_x, F_u, np.zeros((m, n))
     # One SVD B_p = U diag(s) V^T gives the conditioning (a finite limit implies full rank)
     # and the least-squares feedforward V diag(1/s) U^T [A_m - A_p, B_m], as lstsq computes it.
     U, singular_values, V = thin_svd(B_p)
     smallest, largest = singular_values.min(), singular_values.max()
     condition = (largest / smallest) ** 2 if smallest > 0.0 else math.inf
     if not condition <= condition_limit:
-        return ILL_CONDITIONED, condition, F_x, F_u, K
-    projected = product(np.ascontiguousarray(U.T), np.hstack((A_m - A_p, B_m)))
+        return ILL_CONDITIONED, condition, F_x, F_u, np.zeros((m, n))
+    pseudo_inverse = np.empty((m, n))                                   # V diag(1/s) U^T
     for i in range(m):
-        projected[i, :] /= singular_values[i]
-    solution = product(V, projected)
-    F_x, F_u = np.ascontiguousarray(solution[:, :n]), np.ascontiguousarray(solution[:, n:])
+        for l in range(n):
+            total = 0.0
+            for j in range(m):
+                total += V[i, j] * U[l, j] / singular_values[j]
+            pseudo_inverse[i, l] = total
+    F_x, F_u = product(pseudo_inverse, plus(A_m, A_p, -1.0)), product(pseudo_inverse, B_m)
     solved, K = doubling_gain(A_p, B_p, Q, R, tolerance, max_iterations)
     return (DESIGNED if solved else DOUBLING_FAILED), condition, F_x, F_u, K

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import affine, cholesky_inverse, jit, product
+from flightid.compiled import affine, cholesky_inverse, jit, plus, product, symmetric_part
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
 from flightid.identification.structure import as_array, check_shape
@@ -126,17 +126,21 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate):
     """
     n = x.shape[0]
     x_pred = affine(A, x, B, u)                                           # xh- = Ah xh + Bh u(k-1)
-    P_pred = product(product(A, P), A.T) + Q                              # P- = Ah P Ah^T + Q
-    P_pred = 0.5 * (P_pred + P_pred.T)
+    P_pred = symmetric_part(plus(product(product(A, P), A.T), Q, 1.0))    # P- = Ah P Ah^T + Q
     if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only
         return SKIPPED, x_pred, P_pred
     S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    if not cholesky_inverse(P_pred + R, n, L, L_inv, S_inv):            # (P- + R)^-1
+    if not cholesky_inverse(plus(P_pred, R, 1.0), n, L, L_inv, S_inv):   # (P- + R)^-1
         return NOT_POSITIVE_DEFINITE, x_pred, P_pred
-    innovation = (y - x_pred).reshape(n, 1)
+    innovation = np.empty((n, 1))
+    for i in range(n):
+        innovation[i, 0] = y[i] - x_pred[i]
     if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
         return REJECTED, x_pred, P_pred
     K = product(P_pred, S_inv)                                            # Ks = P- (P- + R)^-1
-    I_K = np.eye(n) - K
-    P_new = product(product(I_K, P_pred), I_K.T) + product(product(K, R), K.T)   # Joseph form
-    return UPDATED, x_pred + product(K, innovation)[:, 0], 0.5 * (P_new + P_new.T)   # (24)
+    I_K = plus(np.eye(n), K, -1.0)
+    P_new = plus(product(product(I_K, P_pred), I_K.T), product(product(K, R), K.T), 1.0)   # Joseph form
+    correction = product(K, innovation)
+    for i in range(n):
+        x_pred[i] += correction[i, 0]                                     # (24)
+    return UPDATED, x_pred, symmetric_part(P_new)
