@@ -168,19 +168,7 @@ def thin_svd(a):
 def is_positive_definite(S):
     """True when the symmetric ``S`` (its lower triangle read) has a Cholesky factor."""
     n = S.shape[0]
-    L = np.zeros((n, n))
-    for i in range(n):
-        for j in range(i + 1):
-            total = S[i, j]
-            for k in range(j):
-                total -= L[i, k] * L[j, k]
-            if i == j:
-                if not total > 0.0:
-                    return False
-                L[i, i] = np.sqrt(total)
-            else:
-                L[i, j] = total / L[j, j]
-    return True
+    return cholesky_inverse(S, n, np.empty((n, n)), np.empty((n, n)), np.empty((n, n)))
 
 
 @jit

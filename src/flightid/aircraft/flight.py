@@ -137,15 +137,11 @@ class JSBSimFlight:
         aileron_rad, rudder_rad = float(surfaces_rad[0]), float(surfaces_rad[1])
         fdm["fcs/aileron-cmd-norm"] = min(max(aileron_rad / self.spec.aileron_limit_rad, -1.0), 1.0)
         fdm["fcs/rudder-cmd-norm"] = min(max(rudder_rad / self.spec.rudder_limit_rad, -1.0), 1.0)
-        run, steps = fdm.run, int(round(duration_s / self.dt))
-        if on_substep is None:
-            for _ in range(steps):
-                run()
-            self.steps += steps
-        else:
-            for _ in range(steps):
-                run()
-                self.steps += 1
+        run = fdm.run
+        for _ in range(int(round(duration_s / self.dt))):
+            run()
+            self.steps += 1
+            if on_substep is not None:
                 on_substep(self)
         return math.isfinite(fdm["attitude/phi-rad"]) and math.isfinite(fdm["position/h-sl-meters"])
 

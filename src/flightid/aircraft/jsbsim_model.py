@@ -4,7 +4,9 @@
 the pilot's commands directly. The shipped ``f16.xml`` routes a roll-rate PID into the aileron
 and a yaw-rate/lateral-load PID into the rudder; the bare variant is built at run time, from the
 installed file, in a temporary JSBSim root with those two loops removed. ``augmented`` is the
-aircraft as shipped. No JSBSim file is copied into this repository.
+aircraft as shipped. Both carry flightid's longitudinal hold as a JSBSim system
+(:data:`HOLD_SYSTEM`), idle until a flight engages it. No JSBSim file is copied into this
+repository.
 """
 
 from __future__ import annotations
