@@ -214,9 +214,11 @@ class ModelFollowingController:
         return gains
 
     def _design(self, A_p, B_p):
-        outcome, condition, F_x, F_u, K = _design_kernel(
-            np.ascontiguousarray(A_p), np.ascontiguousarray(B_p), self.reference.A, self.reference.B,
-            self.state_weight, self.input_weight, self.condition_limit, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
+        with np.errstate(over="ignore", invalid="ignore"):   # (numpy path) a divergence is reported as failure
+            outcome, condition, F_x, F_u, K = _design_kernel(
+                np.ascontiguousarray(A_p), np.ascontiguousarray(B_p), self.reference.A, self.reference.B,
+                self.state_weight, self.input_weight, self.condition_limit, DOUBLING_TOLERANCE,
+                DOUBLING_MAX_ITERATIONS)
         if outcome == NOT_FINITE:
             raise ControlError("plant estimate has non-finite entries.")
         if outcome == ILL_CONDITIONED:

@@ -1,0 +1,51 @@
+"""The compiled kernels run as plain Python too (flightid's path without numba): same results."""
+
+import numpy as np
+import pytest
+
+from flightid import compiled
+from flightid.aircraft import build_truth_model
+from flightid.control.lqr import DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, doubling_gain
+from flightid.control.model_following import DEFAULT_INPUT_WEIGHT, DEFAULT_STATE_WEIGHT, _control_law, _design_kernel
+from flightid.control.reference import ReferenceModel
+from flightid.identification.state_filter import _filter_step
+
+pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="without numba the kernels are Python already")
+
+
+def both(kernel, *args):
+    """The kernel's compiled result and its Python source's result on the same arguments."""
+    return kernel(*args), kernel.py_func(*args)
+
+
+def assert_same(first, second):
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+
+
+def test_design_and_control_law_kernels_as_python():
+    truth = build_truth_model()
+    A, B = np.ascontiguousarray(truth.A), np.ascontiguousarray(truth.B)
+    reference = ReferenceModel.from_plant(A_continuous=truth.A_continuous, B_continuous=truth.B_continuous, dt=truth.dt)
+    Q, R = np.array(DEFAULT_STATE_WEIGHT), np.array(DEFAULT_INPUT_WEIGHT)
+    assert_same(*both(doubling_gain, A, B, Q, R, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS))
+    design = both(_design_kernel, 0.5 * A, B, reference.A, reference.B, Q, R, 1e8, DOUBLING_TOLERANCE,
+                  DOUBLING_MAX_ITERATIONS)
+    assert design[0][0] == design[1][0] == 0
+    assert_same(*design)
+    _, _, F_x, F_u, K = design[0]
+    rng = np.random.default_rng(0)
+    assert_same(*both(_control_law, F_x, F_u, K, rng.normal(size=4), rng.normal(size=4), rng.normal(size=2),
+                      np.array([0.1, 0.2])))
+
+
+def test_filter_and_dense_helpers_as_python():
+    rng = np.random.default_rng(1)
+    A, B, P = 0.3 * rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), np.eye(4)
+    for gate in (np.inf, 0.0):                       # accepted, then rejected
+        assert_same(*both(_filter_step, rng.normal(size=4), P, A, B, rng.normal(size=2), rng.normal(size=4),
+                          0.01 * np.eye(4), 0.1 * np.eye(4), gate))
+    a = rng.normal(size=(5, 3))
+    assert_same(*both(compiled.thin_svd, a))
+    assert both(compiled.is_positive_definite, P) == (True, True)
+    assert both(compiled.all_finite, a, np.array([np.nan])) == (False, False)
