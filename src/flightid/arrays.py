@@ -47,12 +47,7 @@ def check_shape(array: np.ndarray, name: str, shape: tuple) -> None:
 
 
 def frozen(array, dtype=float) -> np.ndarray:
-    """Return a read-only copy of ``array``, so values held by frozen dataclasses stay values.
-
-    An array that is read-only already (of ``dtype``) is taken as a value and returned as it is.
-    """
-    if isinstance(array, np.ndarray) and not array.flags.writeable and array.dtype == dtype:
-        return array
+    """Return a read-only copy of ``array``, so values held by frozen dataclasses stay values."""
     array = np.array(array, dtype=dtype)
     array.setflags(write=False)
     return array

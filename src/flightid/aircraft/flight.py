@@ -26,7 +26,7 @@ class LongitudinalHold:
 
     Elevator command (normalised, JSBSim's is positive nose-down) about its trim value::
 
-        de = -(k_altitude e_h + k_integral int e_h - k_climb hdot + k_bank (1/cos(phi) - 1) - k_pitch_rate q)
+        de = -(k_altitude e_h + k_integral int e_h - k_climb hdot + k_bank (1/max(cos(phi), 0.3) - 1) - k_pitch_rate q)
 
     with ``e_h = h_ref - h`` in metres; throttle about trim::
 

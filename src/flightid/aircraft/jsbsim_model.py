@@ -109,6 +109,11 @@ def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
 #:
 #:     de = trim - (k_h e_h + k_i int e_h - k_hdot hdot + k_bank (1/max(cos phi, 0.3) - 1) - k_q q)
 #:     dt = trim + k_M e_M + k_Mi int e_M
+#:
+#: Against the Python hold it replaces: JSBSim's integrator is trapezoidal (the first step adds
+#: half of e dt), the channel runs on the fourth frame of each four, and it reads the Mach number
+#: of the previous frame (JSBSim computes Mach after the systems). 20 s of the paper's aileron
+#: square wave differ by at most 0.013 m of altitude and 5e-6 of Mach.
 HOLD_SYSTEM = """
 <system name="flightid-longitudinal-hold">
   <property value="0">flightid/hold/engaged</property>
@@ -201,10 +206,8 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
                 for pid in channel.findall("pid"):
                     if pid.get("name") == loop:
                         channel.remove(pid)
-    # After the flight control: the hold's command enters the FCS on the next frame.
-    hold = ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT))
-    children = list(tree.getroot())
-    tree.getroot().insert(children.index(fcs) + 1, hold)
+    # (JSBSim runs systems before the flight control, wherever they stand in the file.)
+    tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")
     return str(root)
 

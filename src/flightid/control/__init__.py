@@ -1,6 +1,7 @@
 """flightid.control: reference model, discrete LQR and the Alag–Kaufman model-following law.
 
-Paper section 8.1 and SPEC section 8. Depends only on numpy, scipy and python-control.
+Paper section 8.1 and SPEC section 8. Depends on numpy, scipy and python-control, and on the
+small compiled kernels of :mod:`flightid.compiled`.
 """
 
 from flightid.control.errors import ControlError

@@ -150,8 +150,8 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
 
     and H_k -> X. Returns None when it has not converged to ``tolerance`` (relative) within
     ``max_iterations`` doublings or a W_k is singular, so that the caller can fall back.
-    Compiled with numba when it is available (:mod:`flightid.compiled`): about 6 us for the
-    lateral 4 x 2 problem, against about 200 us for the same iteration as numpy calls.
+    Compiled with numba when it is available (:mod:`flightid.compiled`), an order of magnitude
+    faster than the same iteration as numpy calls for the lateral 4 x 2 problem.
     """
     arrays = (np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R))
     with np.errstate(over="ignore", invalid="ignore"):
@@ -165,11 +165,11 @@ def _doubling(A, B, Q, R, tolerance, max_iterations):
 
     Written as loops on preallocated n x n buffers with an in-place elimination
     (:func:`flightid.compiled.solve_in_place`): for the lateral 4 x 4 problem the cost of array
-    expressions is their allocation and dispatch, not arithmetic (5 against 17 us), and numba
-    compiles them slowly (7 against 2 s on the first run).
+    expressions is their allocation and dispatch, not arithmetic, and numba compiles them
+    slowly (seconds on the first run).
     """
     n = A.shape[0]
-    R_inv_Bt = np.ascontiguousarray(B.T)
+    R_inv_Bt = B.T.copy()                       # (a copy: solve_in_place overwrites it)
     if not solve_in_place(R.copy(), R_inv_Bt):
         return False, Q.copy()
     A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()       # G_0 = B R^-1 B^T

@@ -99,6 +99,14 @@ class ParameterEstimate:
     diagnostics: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
     state: Mapping[str, Any] = field(default_factory=lambda: _EMPTY)
 
+    def __post_init__(self):
+        # A value: q and P are read-only (the estimators make them so; a hand-built one is copied),
+        # which is what lets theta, A and B be computed once.
+        for name in ("q", "P"):
+            value = getattr(self, name)
+            if not (isinstance(value, np.ndarray) and not value.flags.writeable and value.dtype == float):
+                object.__setattr__(self, name, _frozen(np.array(value, dtype=float)))
+
     @property
     def theta(self) -> np.ndarray:
         """Full [A B] (n, n+m): the known entries with q in the unknown ones (read-only)."""

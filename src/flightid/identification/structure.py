@@ -191,9 +191,8 @@ class ParameterStructure:
 def theta_from(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
     """Full [A B]: known entries plus q in the unknown ones (q may be (..., p))."""
     if q.ndim == 1:
-        theta = structure.theta_known.copy()
-    else:
-        theta = np.broadcast_to(structure.theta_known, q.shape[:-1] + structure.mask.shape).copy()
+        return theta_blocks(structure.theta_known, structure.rows, structure.cols, q, structure.n_states)[0]
+    theta = np.broadcast_to(structure.theta_known, q.shape[:-1] + structure.mask.shape).copy()
     theta[..., structure.rows, structure.cols] = q
     return theta
 

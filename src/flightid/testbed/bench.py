@@ -48,7 +48,6 @@ def interleaved_times(works: list[Callable[[], None]], *, rounds: int = REPEATS)
     return times
 
 
-
 def machine_info() -> str:
     import jsbsim
     import scipy

@@ -103,7 +103,7 @@ class FaultInjector:
         self._actuator_faults = math.isfinite(faults.aileron_loss_time_s) or math.isfinite(faults.rudder_stuck_time_s)
 
     def measure(self, y: np.ndarray, k: int) -> np.ndarray:
-        """The measurement the loop receives at sample k."""
+        """The measurement the loop receives at sample k (``y`` itself when no sensor fault acts)."""
         f, t = self.faults, k * self.dt
         if self._spiking:
             y = y + self.spikes[k]
