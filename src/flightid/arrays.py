@@ -53,8 +53,7 @@ def frozen(array, dtype=float) -> np.ndarray:
     return array
 
 
-def read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Mark freshly computed arrays read-only in place (no copy) and return them."""
-    for array in arrays:
-        array.flags.writeable = False
-    return arrays
+def read_only(array: np.ndarray) -> np.ndarray:
+    """Mark a freshly computed array read-only in place (no copy) and return it."""
+    array.flags.writeable = False
+    return array

@@ -228,7 +228,7 @@ class ModelFollowingController:
             )
         if outcome == DOUBLING_FAILED:
             K = fallback_gain(A_p, B_p, self.state_weight, self.input_weight)
-        F_x, F_u, K = read_only(F_x, F_u, K)
+        F_x, F_u, K = map(read_only, (F_x, F_u, K))
         return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p)
 
     def command(self, gains, *, x_plant, x_model, u_model, check_inputs=True):
@@ -259,9 +259,9 @@ class ModelFollowingController:
             x_plant = as_array(x_plant, name="x_plant", shape=(n,), finite=True)
             x_model = as_array(x_model, name="x_model", shape=(n,), finite=True)
             u_model = as_array(u_model, name="u_model", shape=(m,), finite=True)
-        u_1, u_2, u, clipped, saturated = read_only(
-            *_control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model, u_model,
-                          self._limits))
+        law = _control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model,
+                           u_model, self._limits)
+        u_1, u_2, u, clipped, saturated = map(read_only, law)
         return ControlCommand(u=clipped, u_unsaturated=u, saturated=saturated, u_feedforward=u_1, u_feedback=u_2)
 
 

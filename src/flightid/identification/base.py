@@ -31,6 +31,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtri as _dtrtri
 
+from flightid.arrays import read_only
 from flightid.compiled import all_finite
 from flightid.errors import EstimatorError, InputError
 from flightid.identification.structure import ParameterStructure, as_array, check_shape, theta_blocks
@@ -58,11 +59,6 @@ class InnovationCovarianceError(EstimatorError):
     """The innovation covariance (or R_omega) is not symmetric positive definite: its Cholesky
     factorisation failed. This means lost excitation, a zero noise model on a row without
     unknowns, or bad input; it is reported rather than hidden by a pseudo-inverse."""
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array.flags.writeable = False
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +101,7 @@ class ParameterEstimate:
         for name in ("q", "P"):
             value = getattr(self, name)
             if not (isinstance(value, np.ndarray) and not value.flags.writeable and value.dtype == float):
-                object.__setattr__(self, name, _frozen(np.array(value, dtype=float)))
+                object.__setattr__(self, name, read_only(np.array(value, dtype=float)))
 
     @property
     def theta(self) -> np.ndarray:
@@ -129,7 +125,7 @@ class ParameterEstimate:
         if blocks is None:
             s = self.structure
             blocks = self.__dict__["_theta_blocks"] = tuple(
-                _frozen(block) for block in theta_blocks(s.theta_known, s.rows, s.cols, self.q, s.n_states))
+                read_only(block) for block in theta_blocks(s.theta_known, s.rows, s.cols, self.q, s.n_states))
         return blocks
 
     @property
@@ -271,9 +267,9 @@ class RecursiveEstimator:
         check_shape(sigma, "noise_std", (n,))
         if not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
             raise InputError(f"`noise_std` must be finite and >= 0, got {sigma.tolist()}.")
-        self.noise_std = _frozen(sigma)
-        self.noise_var = _frozen(sigma**2)
-        self.R = _frozen(np.diag(self.noise_var))
+        self.noise_std = read_only(sigma)
+        self.noise_var = read_only(sigma**2)
+        self.R = read_only(np.diag(self.noise_var))
         ell = self.default_ell if ell is None else ell
         if int(ell) != ell or ell < 1:
             raise InputError(f"`ell` must be an integer >= 1, got {ell!r}.")
@@ -321,7 +317,7 @@ class RecursiveEstimator:
             np.linalg.cholesky(P)
         except np.linalg.LinAlgError:
             raise InputError("`P0` must be symmetric positive definite.") from None
-        return ParameterEstimate(q=_frozen(q), P=_frozen(P), structure=s,
+        return ParameterEstimate(q=read_only(q), P=read_only(P), structure=s,
                                  state=MappingProxyType(self._initial_state(q, P)))
 
     def update(self, estimate: ParameterEstimate, *, y, u, y_next) -> ParameterEstimate:
@@ -362,7 +358,7 @@ class RecursiveEstimator:
     def _new(self, estimate: ParameterEstimate, q, P, diagnostics, state=None) -> ParameterEstimate:
         """The next estimate value (one more update)."""
         return ParameterEstimate(
-            q=_frozen(q), P=_frozen(P), structure=estimate.structure,
+            q=read_only(q), P=read_only(P), structure=estimate.structure,
             updates=estimate.updates + 1, skipped=estimate.skipped,
             diagnostics=MappingProxyType(diagnostics),
             state=estimate.state if state is None else MappingProxyType(state),
@@ -378,4 +374,4 @@ class RecursiveEstimator:
 
 def innovation_diagnostics(nu: np.ndarray, S_inv: np.ndarray) -> dict[str, Any]:
     """``innovation`` nu and ``nis`` = nu^T S^-1 nu of one update."""
-    return {"innovation": _frozen(nu), "nis": float(nu @ S_inv @ nu)}
+    return {"innovation": read_only(nu), "nis": float(nu @ S_inv @ nu)}

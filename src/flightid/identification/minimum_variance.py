@@ -45,12 +45,12 @@ from typing import Any
 
 import numpy as np
 
+from flightid.arrays import read_only
 from flightid.errors import InputError
 from flightid.identification import kernels
 from flightid.identification.base import (
     InnovationCovarianceError,
     RecursiveEstimator,
-    _frozen,
     innovation_diagnostics,
     regression_step,
     spd_inverse,
@@ -201,7 +201,7 @@ class MinimumVariance(RecursiveEstimator):
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "
                     "excitation, a zero noise level on a row without unknowns, or bad input.")
             q_new, P_new, nu, nis = out
-            return self._new(estimate, q_new, P_new, {"innovation": _frozen(nu), "nis": float(nis)})
+            return self._new(estimate, q_new, P_new, {"innovation": read_only(nu), "nis": float(nis)})
         s = self.structure
         st = estimate.state
         if self.estimate_noise:

@@ -23,20 +23,10 @@ import numpy as np
 REPEATS = 7
 
 
-def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float:
-    """Median wall time of ``work()`` over ``repeats`` calls (one warm-up call first)."""
-    work()
-    times = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        work()
-        times.append(time.perf_counter() - started)
-    return statistics.median(times)
-
-
 def interleaved_times(works: list[Callable[[], None]], *, rounds: int = REPEATS) -> list[list[float]]:
-    """Wall times of each work (one list per work, one entry per round), run in turn round after
-    round, so that a change of load on a shared machine falls on all of them alike."""
+    """Wall times of each work (one list per work, one entry per round, after one warm-up call
+    each), run in turn round after round, so that a change of load on a shared machine falls on
+    all of them alike."""
     for work in works:
         work()
     times = [[] for _ in works]
@@ -46,6 +36,11 @@ def interleaved_times(works: list[Callable[[], None]], *, rounds: int = REPEATS)
             work()
             bucket.append(time.perf_counter() - started)
     return times
+
+
+def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float:
+    """Median wall time of ``work()`` over ``repeats`` calls (one warm-up call first)."""
+    return statistics.median(interleaved_times([work], rounds=repeats)[0])
 
 
 def machine_info() -> str:
