@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from flightid.errors import FlightIdError, InputError
+from flightid.errors import EstimatorError, InputError
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -107,11 +107,13 @@ def test_estimators_skip_or_refuse_extreme_samples(method, y, u, y_next):
     structure = ParameterStructure.fc2(theta)
     estimator = make_estimator(method, structure=structure, noise_std=np.full(4, 0.01))
     estimate = estimator.initial(theta0=theta)
+    sample_finite = np.all(np.isfinite(np.concatenate([y, u, y_next])))
     try:
         after = estimator.update(estimate, y=y, u=u, y_next=y_next)
-    except FlightIdError:
-        return                                         # a named error (InputError / EstimatorError)
-    sample_finite = np.all(np.isfinite(np.concatenate([y, u, y_next])))
+    except EstimatorError:
+        # A named numerical failure, for an extreme finite sample only: a non-finite one is skipped.
+        assert sample_finite
+        return
     if not sample_finite:
         assert after.skipped == estimate.skipped + 1
         np.testing.assert_array_equal(after.q, estimate.q)

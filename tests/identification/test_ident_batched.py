@@ -5,8 +5,7 @@ import pytest
 
 from flightid.errors import InputError
 from flightid.identification import BatchedEstimator, MinimumVariance, WeightedLeastSquares
-
-from conftest import SIGMA, noisy
+from ident_model import SIGMA, noisy
 
 CONFIGS = [
     (MinimumVariance, {}),
@@ -19,10 +18,12 @@ CONFIGS = [
 ]
 
 
-NUMPY_PATH = [(MinimumVariance, {**o, "compiled": False}) for k, o in CONFIGS[:2] + CONFIGS[4:5] if k is MinimumVariance]
+NUMPY_PATH = [(MinimumVariance, {**o, "compiled": False}) for k, o in CONFIGS[:2] + CONFIGS[4:5]
+              if k is MinimumVariance]
 
 
-@pytest.mark.parametrize("kind, options", CONFIGS + NUMPY_PATH, ids=[f"{k.__name__}-{o}" for k, o in CONFIGS + NUMPY_PATH])
+@pytest.mark.parametrize("kind, options", CONFIGS + NUMPY_PATH,
+                         ids=[f"{k.__name__}-{o}" for k, o in CONFIGS + NUMPY_PATH])
 def test_batched_equals_single_run(kind, options, fc2, theta_true, flight):
     x, u = flight
     runs = 5

@@ -6,8 +6,7 @@ import pytest
 
 from flightid.identification import MinimumVariance, ParameterStructure, WeightedLeastSquares
 from flightid.identification.structure import pseudo_measurement, regressor
-
-from conftest import SIGMA, noisy
+from ident_model import SIGMA, noisy
 
 
 def test_wls_with_large_P0_equals_batch_weighted_lstsq(fc2, theta_true, flight):

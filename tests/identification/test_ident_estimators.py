@@ -7,8 +7,7 @@ import pytest
 
 from flightid.errors import InputError
 from flightid.identification import METHODS, ParameterEstimate, identify, make_estimator
-
-from conftest import SIGMA, noisy
+from ident_model import SIGMA, noisy
 
 
 @pytest.fixture(params=METHODS)

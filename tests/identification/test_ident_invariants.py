@@ -5,8 +5,7 @@ import pytest
 
 from flightid.errors import EstimatorError, InputError
 from flightid.identification import InnovationCovarianceError, MinimumVariance, WeightedLeastSquares
-
-from conftest import SIGMA, noisy, simulate
+from ident_model import SIGMA, noisy, simulate
 
 
 def test_P_stays_symmetric_positive_definite_over_1e5_updates(fc2, theta_true):

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from flightid.identification import identify
-
-from conftest import SIGMA, discrete_model, noisy, simulate
+from ident_model import SIGMA, discrete_model, noisy, simulate
 
 RUNS = 60
 N = 1500  # 300 s at T = 0.2 s
@@ -41,7 +40,7 @@ def _bias_and_se(err):
 
 def test_bias_reduced_mv_is_unbiased_where_wls_is_not(monte_carlo, fc2):
     bias, se = _bias_and_se(monte_carlo["mv"])
-    assert np.all(np.abs(bias) < 3 * se), dict(zip(fc2.names, np.round(bias / se, 1)))
+    assert np.all(np.abs(bias) < 3 * se), dict(zip(fc2.names, np.round(bias / se, 1), strict=True))
     wls_bias, wls_se = _bias_and_se(monte_carlo["wls"])
     # WLS: clearly biased (beyond 3 standard errors) on most parameters.
     assert np.sum(np.abs(wls_bias) > 3 * wls_se) >= 8

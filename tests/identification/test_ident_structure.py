@@ -44,5 +44,6 @@ def test_unknown_values_in_theta_are_ignored(theta_true):
     (lambda s: ParameterStructure(mask=np.ones((4, 6), bool), theta=np.zeros((3, 6))), "theta"),
 ])
 def test_shape_errors_name_the_argument(fc2, call, name):
-    with pytest.raises(InputError, match=rf"Dimensions of `{name}` \([0-9, ]+\) are inconsistent\. Expected \([0-9, ]+\)\."):
+    expected = rf"Dimensions of `{name}` \([0-9, ]+\) are inconsistent\. Expected \([0-9, ]+\)\."
+    with pytest.raises(InputError, match=expected):
         call(fc2)

@@ -5,36 +5,39 @@ import pytest
 
 from flightid.errors import InputError
 from flightid.identification import StateFilter
+from ident_model import SIGMA, noisy
 
 A = np.array([[0.9, 0.1], [0.0, 0.8]])
 B = np.array([[0.0], [0.5]])
 
 
-def test_filter_beats_raw_measurements_on_the_true_model():
-    rng = np.random.default_rng(1)
-    sigma = np.array([0.2, 0.2])
-    filt = StateFilter(noise_std=sigma, process_noise_std=[1e-3, 1e-3])
-    x = np.zeros(2)
-    state = filt.initial(x0=x + rng.normal(0, sigma))
-    errors_filtered, errors_raw = [], []
-    for k in range(2000):
-        u = np.array([np.sign(np.sin(0.1 * k))])
-        x = A @ x + B @ u
-        y = x + rng.normal(0, sigma)
-        state = filt.update(state, A=A, B=B, u_previous=u, y=y)
-        errors_filtered.append(state.x - x)
-        errors_raw.append(y - x)
-        assert np.allclose(state.P, state.P.T) and np.all(np.linalg.eigvalsh(state.P) > 0)
-    # The filtered error variance is well below the measurement's (2000 samples: a clear margin).
-    assert np.var(errors_filtered) < 0.5 * np.var(errors_raw)
+def test_state_filter_on_true_matrices_beats_raw_measurements(theta_true, flight):
+    x, u = flight
+    y = noisy(x, SIGMA, 1, seed=2)[0]
+    A4, B4 = theta_true[:, :4], theta_true[:, 4:]
+    filt = StateFilter(noise_std=SIGMA, process_noise_std=0.1 * SIGMA)
+    state = filt.initial(x0=y[0])
+    errors = []
+    for k in range(1, 301):
+        state = filt.update(state, A=A4, B=B4, u_previous=u[k - 1], y=y[k])
+        errors.append(state.x - x[k])
+        np.testing.assert_allclose(state.P, state.P.T, atol=1e-18)
+        assert np.all(np.linalg.eigvalsh(state.P) > 0)
+    errors = np.array(errors[50:])
+    # Filtered RMS error below the measurement noise on every state (bounded, Theorem 2).
+    assert np.all(np.sqrt((errors**2).mean(axis=0)) < SIGMA)
+    assert state.updates == 300
 
 
 def test_nan_measurement_is_skipped_and_counted():
     filt = StateFilter(noise_std=[0.1, 0.1], process_noise_std=[0.01, 0.01])
     state = filt.initial(x0=[1.0, 0.0])
     after = filt.update(state, A=A, B=B, u_previous=[0.0], y=[np.nan, 0.0])
-    np.testing.assert_allclose(after.x, A @ state.x)
-    assert after.skipped == 1 and np.all(np.isfinite(after.P))
+    np.testing.assert_allclose(after.x, A @ state.x)                 # predict only
+    assert after.skipped == 1 and after.updates == 0 and np.all(np.isfinite(after.P)) and np.trace(after.P) > 0
+    np.testing.assert_array_equal(after.gain, 0.0)                   # y(k) entered nothing
+    with pytest.raises(InputError, match=r"`A` \(2, 3\).*Expected \(2, 2\)"):
+        filt.update(state, A=np.zeros((2, 3)), B=B, u_previous=[0.0], y=[0.0, 0.0])
 
 
 def test_shape_errors_name_the_argument():
@@ -70,4 +73,6 @@ def test_compiled_step_is_the_textbook_kalman_step():
         x, P, outcome = textbook_step(x, P, u, y, Q, R, gate=9.0)
         np.testing.assert_allclose(state.x, x, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(state.P, P, rtol=1e-12, atol=1e-16)
+        if outcome == "updated":        # Ks = P(k|k) R^-1 for the optimal gain
+            np.testing.assert_allclose(state.gain, P @ np.linalg.inv(R), rtol=1e-9, atol=1e-12)
     assert state.rejected >= 2 and state.updates + state.rejected == 200

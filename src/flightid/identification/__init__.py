@@ -3,45 +3,24 @@
 The minimum-variance identifier of Kotob & Kaufman (:class:`MinimumVariance`) and its peers on one
 interface (:class:`RecursiveEstimator`): configured strategies whose ``update`` returns a new
 frozen :class:`ParameterEstimate`. :func:`identify` runs one on recorded data. Depends only on
-numpy and scipy.
+numpy, scipy and numba. Names are imported from their modules on first use
+(:mod:`flightid.exports`).
 """
 
-from flightid.identification.base import (
-    InnovationCovarianceError,
-    NonFiniteEstimateError,
-    ParameterEstimate,
-    RecursiveEstimator,
-)
-from flightid.identification.structure import ParameterStructure
-from flightid.identification.minimum_variance import MinimumVariance
-from flightid.identification.least_squares import WeightedLeastSquares
-from flightid.identification.kalman import ExtendedKalman
-from flightid.identification.stochastic_approximation import StochasticApproximation
-from flightid.identification.bias_compensated import BiasCompensatedLeastSquares, BiasCompensationError
-from flightid.identification.instrumental_variable import InstrumentalVariable
-from flightid.identification.state_filter import StateEstimate, StateFilter
+from flightid.exports import lazy_exports
 
-__all__ = [
-    "ParameterStructure",
-    "ParameterEstimate",
-    "RecursiveEstimator",
-    "InnovationCovarianceError",
-    "NonFiniteEstimateError",
-    "MinimumVariance",
-    "WeightedLeastSquares",
-    "ExtendedKalman",
-    "StochasticApproximation",
-    "BiasCompensatedLeastSquares",
-    "BiasCompensationError",
-    "InstrumentalVariable",
-    "StateFilter",
-    "StateEstimate",
-]
-
-from flightid.identification.identify import METHODS, IdentificationResult, identify, make_estimator  # noqa: E402
-
-__all__ += ["METHODS", "IdentificationResult", "identify", "make_estimator"]
-
-from flightid.identification.batched import BatchedEstimator, BatchEstimate  # noqa: E402
-
-__all__ += ["BatchedEstimator", "BatchEstimate"]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "base": ("InnovationCovarianceError", "NonFiniteEstimateError", "ParameterEstimate", "RecursiveEstimator",
+             "RegressionPair"),
+    "structure": ("ParameterStructure",),
+    "minimum_variance": ("MinimumVariance", "MinimumVarianceConfig"),
+    "least_squares": ("WeightedLeastSquares",),
+    "kalman": ("ExtendedKalman",),
+    "stochastic_approximation": ("StochasticApproximation",),
+    "bias_compensated": ("BiasCompensatedLeastSquares", "BiasCompensationError"),
+    "instrumental_variable": ("InstrumentalVariable",),
+    "state_filter": ("StateEstimate", "StateFilter"),
+    "registry": ("METHODS", "make_estimator"),
+    "recorded": ("IdentificationResult", "identify"),
+    "batched": ("BatchEstimate", "BatchedEstimator"),
+})

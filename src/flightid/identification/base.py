@@ -21,24 +21,32 @@ Numerical choices shared by all estimators:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from types import MappingProxyType
-from typing import Any, ClassVar, Mapping
-
 import functools
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtri as _dtrtri
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dtrtri as _dtrtri
 
 from flightid.arrays import read_only
 from flightid.compiled import all_finite
 from flightid.errors import EstimatorError, InputError
-from flightid.identification.structure import ParameterStructure, as_array, check_shape, theta_blocks
+from flightid.identification.structure import (
+    ParameterStructure,
+    as_array,
+    check_shape,
+    regression_terms,
+    theta_blocks,
+)
 
 __all__ = [
     "ParameterEstimate",
     "RecursiveEstimator",
+    "RegressionPair",
     "InnovationCovarianceError",
     "spd_inverse",
     "kalman_gain",
@@ -135,7 +143,12 @@ class ParameterEstimate:
 
     def as_dict(self) -> dict[str, float]:
         """``{name: value}`` of the unknowns."""
-        return dict(zip(self.structure.names, self.q.tolist()))
+        return dict(zip(self.structure.names, self.q.tolist(), strict=True))
+
+    def widened(self, *, relative_std: float, absolute_std: float) -> ParameterEstimate:
+        """The same estimate with P + diag((relative_std |q| + absolute_std)^2): each parameter
+        allowed to have moved by that much (after a detected change of the aircraft)."""
+        return replace(self, P=read_only(self.P + np.diag((relative_std * np.abs(self.q) + absolute_std) ** 2)))
 
 
 # ---------------------------------------------------------------------- shared kernels
@@ -236,11 +249,37 @@ def default_P0(q0: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- the template
+class RegressionPair(NamedTuple):
+    """One identification's data: the pair (y(k), u(k)) -> y(k+1) and its regression (SPEC 2).
+
+    Attributes
+    ----------
+    phi : ndarray (n+m,)
+        [y(k); u(k)].
+    y_next : ndarray (n,)
+        y(k+1).
+    C : ndarray (n, p)
+        The regressor C(y(k), u(k)) (eqs. 3, 8).
+    z : ndarray (n,)
+        The pseudo-measurement z(k) = y(k+1) - D(y(k), u(k)) s (eq. 7).
+    input_noise_cross_covariance : ndarray (m, n) or None
+        E{u(k) eta(k)^T}: how much of the measurement noise of y(k) a feedback carried into u(k);
+        None in open loop (docs/closed_loop_bias.md).
+    """
+
+    phi: np.ndarray
+    y_next: np.ndarray
+    C: np.ndarray
+    z: np.ndarray
+    input_noise_cross_covariance: np.ndarray | None = None
+
+
 class RecursiveEstimator:
     """Template of every recursive identifier on sample pairs (Stone Soup style strategy).
 
-    Subclasses set ``method`` and ``default_ell`` and implement ``_step(estimate, phi, y_next)``
-    which performs one identification on a finite pair; they may override ``_initial_state``.
+    Subclasses set ``method`` and ``default_ell`` and implement ``_step(estimate, pair)``, which
+    performs one identification on a finite :class:`RegressionPair` (its C and z built here,
+    once); they may override ``_initial_state``.
 
     Parameters
     ----------
@@ -255,6 +294,8 @@ class RecursiveEstimator:
 
     method: ClassVar[str] = ""
     default_ell: ClassVar[int] = 1
+    #: Whether ``_step`` runs numpy arithmetic that may warn on overflow (a compiled one does not).
+    _numpy_step: bool = True
 
     def __init__(self, *, structure: ParameterStructure, noise_std, ell: int | None = None):
         if not isinstance(structure, ParameterStructure):
@@ -274,7 +315,6 @@ class RecursiveEstimator:
         if int(ell) != ell or ell < 1:
             raise InputError(f"`ell` must be an integer >= 1, got {ell!r}.")
         self.ell = int(ell)
-        self._nm = structure.mask.shape[1]
 
     # ------------------------------------------------------------------ public interface
     @property
@@ -320,18 +360,30 @@ class RecursiveEstimator:
         return ParameterEstimate(q=read_only(q), P=read_only(P), structure=s,
                                  state=MappingProxyType(self._initial_state(q, P)))
 
-    def update(self, estimate: ParameterEstimate, *, y, u, y_next) -> ParameterEstimate:
+    def update(self, estimate: ParameterEstimate, *, y, u, y_next,
+               input_noise_cross_covariance=None) -> ParameterEstimate:
         """One identification on the pair (y(k), u(k)) -> y(k+1); returns a new estimate.
 
         A pair with any NaN or infinite value is skipped: the returned estimate equals the input
-        one except ``skipped`` + 1 (nothing is absorbed).
+        one except ``skipped`` + 1 (nothing is absorbed). ``input_noise_cross_covariance``
+        (m, n) is E{u(k) eta(k)^T} in a closed loop (see :class:`RegressionPair`); the
+        estimators that correct for it (MV) use it, the others ignore it.
         """
         phi, y_next = self._check_pair(y, u, y_next)
         if not all_finite(phi, y_next):                          # NaN/Inf anywhere
             return replace(estimate, skipped=estimate.skipped + 1)
-        # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
-        with np.errstate(over="ignore", invalid="ignore"):
-            new = self._step(estimate, phi, y_next)
+        if input_noise_cross_covariance is not None:
+            s = self.structure
+            input_noise_cross_covariance = as_array(input_noise_cross_covariance, "input_noise_cross_covariance",
+                                                    (s.n_inputs, s.n_states), finite=True)
+        pair = RegressionPair(phi, y_next, *regression_terms(self.structure, phi, y_next),
+                              input_noise_cross_covariance)
+        if self._numpy_step:
+            # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
+            with np.errstate(over="ignore", invalid="ignore"):
+                new = self._step(estimate, pair)
+        else:
+            new = self._step(estimate, pair)
         if not all_finite(new.q, new.P):
             raise NonFiniteEstimateError(
                 f"The {self.method} update gave a non-finite estimate: the sample (largest magnitude "
@@ -343,28 +395,32 @@ class RecursiveEstimator:
         return {}
 
     def _check_pair(self, y, u, y_next):
-        n = self.structure.n_states
+        s = self.structure
         y = np.asarray(y, dtype=float)
         u = np.asarray(u, dtype=float)
         y_next = np.asarray(y_next, dtype=float)
-        if y.shape != (n,):
-            check_shape(y, "y", (n,))
-        if u.shape != (self._nm - n,):
-            check_shape(u, "u", (self._nm - n,))
-        if y_next.shape != (n,):
-            check_shape(y_next, "y_next", (n,))
+        if y.shape != (s.n_states,):
+            check_shape(y, "y", (s.n_states,))
+        if u.shape != (s.n_inputs,):
+            check_shape(u, "u", (s.n_inputs,))
+        if y_next.shape != (s.n_states,):
+            check_shape(y_next, "y_next", (s.n_states,))
         return np.concatenate((y, u)), y_next
 
     def _new(self, estimate: ParameterEstimate, q, P, diagnostics, state=None) -> ParameterEstimate:
-        """The next estimate value (one more update)."""
-        return ParameterEstimate(
-            q=read_only(q), P=read_only(P), structure=estimate.structure,
-            updates=estimate.updates + 1, skipped=estimate.skipped,
-            diagnostics=MappingProxyType(diagnostics),
-            state=estimate.state if state is None else MappingProxyType(state),
-        )
+        """The next estimate value (one more update), from arrays this update made.
 
-    def _step(self, estimate: ParameterEstimate, phi: np.ndarray, y_next: np.ndarray) -> ParameterEstimate:
+        Every update builds one, so it is filled in directly: the fields are exactly those
+        ``ParameterEstimate(...)`` would hold (its ``__post_init__`` would copy nothing here).
+        """
+        new = object.__new__(ParameterEstimate)
+        new.__dict__.update(q=read_only(q), P=read_only(P), structure=estimate.structure,
+                            updates=estimate.updates + 1, skipped=estimate.skipped,
+                            diagnostics=MappingProxyType(diagnostics),
+                            state=estimate.state if state is None else MappingProxyType(state))
+        return new
+
+    def _step(self, estimate: ParameterEstimate, pair: RegressionPair) -> ParameterEstimate:
         raise NotImplementedError
 
     def __repr__(self) -> str:

@@ -20,11 +20,10 @@ import numpy as np
 
 from flightid.errors import InputError
 from flightid.identification import kernels
-from flightid.identification.base import InnovationCovarianceError, regression_step, spd_inverse
+from flightid.identification.base import InnovationCovarianceError, regression_step
 from flightid.identification.least_squares import WeightedLeastSquares
-from flightid.identification.minimum_variance import MinimumVariance, equation_error_covariance
-from flightid.identification.noise import bias_vector
-from flightid.identification.structure import check_shape, pseudo_measurement, regressor, state_matrix
+from flightid.identification.minimum_variance import MinimumVariance, mv_update
+from flightid.identification.structure import check_shape, regression_terms
 
 __all__ = ["BatchEstimate", "BatchedEstimator"]
 
@@ -51,7 +50,8 @@ class BatchedEstimator:
     Parameters
     ----------
     estimator : MinimumVariance or WeightedLeastSquares
-        A configured single-run estimator: its structure, noise and options are used as they are.
+        A configured single-run estimator: its structure, noise and options (for MV its public
+        :attr:`~MinimumVariance.config`) are used as they are.
 
     Examples
     --------
@@ -69,9 +69,11 @@ class BatchedEstimator:
     def __init__(self, estimator: MinimumVariance | WeightedLeastSquares) -> None:
         if isinstance(estimator, MinimumVariance):
             if estimator.estimate_noise:
-                raise InputError("BatchedEstimator: MV with estimate_noise=True is not batched; use the single-run estimator.")
+                raise InputError("BatchedEstimator: MV with estimate_noise=True is not batched; "
+                                 "use the single-run estimator.")
         elif not isinstance(estimator, WeightedLeastSquares):
-            raise InputError(f"BatchedEstimator batches MinimumVariance and WeightedLeastSquares, not {type(estimator).__name__}.")
+            raise InputError("BatchedEstimator batches MinimumVariance and WeightedLeastSquares, "
+                             f"not {type(estimator).__name__}.")
         self.estimator = estimator
         self.structure = estimator.structure
         self.ell = estimator.ell
@@ -85,70 +87,54 @@ class BatchedEstimator:
         check_shape(q0, "q0", (q0.shape[0], p))
         starts = [self.estimator.initial(q0=q, P0=None if P0 is None else P0[i]) for i, q in enumerate(q0)]
         P = np.array([s.P for s in starts])
-        T = None
-        if isinstance(self.estimator, MinimumVariance) and self.estimator.second_moment == "prior":
-            T = np.array([s.state["T"] for s in starts])
+        T = np.array([s.state["T"] for s in starts]) if "T" in starts[0].state else None
         return BatchEstimate(q=q0.copy(), P=P, updates=0, skipped=np.zeros(len(q0), dtype=int), T=T)
 
-    def update(self, estimate: BatchEstimate, *, y: np.ndarray, u: np.ndarray, y_next: np.ndarray) -> BatchEstimate:
-        """One identification on every run's pair (y(k), u(k)) -> y(k+1): arrays (R, n), (R, m), (R, n)."""
+    def update(self, estimate: BatchEstimate, *, y: np.ndarray, u: np.ndarray, y_next: np.ndarray,
+               input_noise_cross_covariance: np.ndarray | None = None) -> BatchEstimate:
+        """One identification on every run's pair (y(k), u(k)) -> y(k+1): arrays (R, n), (R, m), (R, n);
+        ``input_noise_cross_covariance`` (R, m, n) as for the single-run update."""
         s, R = self.structure, estimate.runs
         n, m = s.n_states, s.n_inputs
         for name, value, width in (("y", y, n), ("u", u, m), ("y_next", y_next, n)):
             if np.shape(value) != (R, width):
                 check_shape(np.asarray(value), name, (R, width))
+        cross = input_noise_cross_covariance
+        if cross is not None and np.shape(cross) != (R, m, n):
+            check_shape(np.asarray(cross), "input_noise_cross_covariance", (R, m, n))
         phi = np.concatenate((y, u), axis=1)
+        y_next = np.asarray(y_next, dtype=float)
+        good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
+        if not good.all():
+            phi = np.where(good[:, None], phi, 0.0)
+            y_next = np.where(good[:, None], y_next, 0.0)
+        C, z = regression_terms(s, phi, y_next)                   # (R, n, p), (R, n)   (3), (7)
+        q, P, T = estimate.q, estimate.P, estimate.T
         if getattr(self.estimator, "compiled", False):
             # The kernel keeps runs on the last axis (SIMD over runs); the estimate's q and P are
             # views of its output, so chained updates hand the arrays back without a copy.
-            mv = self.estimator
             q_new, P_new, status = kernels.mv_step_soa(
-                s, np.ascontiguousarray(estimate.q.T), np.ascontiguousarray(estimate.P.transpose(1, 2, 0)),
-                np.ascontiguousarray(phi.T), np.ascontiguousarray(np.asarray(y_next, dtype=float).T),
-                mv.noise_var, mv.Q, mv.kernel_bias_reduction)
+                self.estimator.config, np.ascontiguousarray(q.T), np.ascontiguousarray(P.transpose(1, 2, 0)),
+                np.ascontiguousarray(C[:, s.rows, np.arange(s.n_unknowns)].T), np.ascontiguousarray(z.T),
+                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good)
             if np.any(status == 0):
                 raise InnovationCovarianceError(
                     f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "
                     "positive definite (Cholesky failed).")
             return BatchEstimate(q=q_new.T, P=P_new.transpose(2, 0, 1), updates=estimate.updates + 1,
-                                 skipped=estimate.skipped + (status == 2), T=estimate.T)
-        good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
-        if not good.all():
-            phi = np.where(good[:, None], phi, 0.0)
-            y_next = np.where(good[:, None], y_next, 0.0)
-        C = regressor(s, phi)                                     # (R, n, p)
-        z = pseudo_measurement(s, phi, y_next)                    # (R, n)   (7)
-        q, P = estimate.q, estimate.P
-        T = estimate.T
+                                 skipped=estimate.skipped + (status == 2), T=T)
         if isinstance(self.estimator, WeightedLeastSquares):
             forgetting = self.estimator.forgetting
             M = P if forgetting == 1.0 else P / forgetting
             q_new, P_new, _, _ = regression_step(q, M, C, z, self.estimator.R)
+            T_new = None
         else:
-            q_new, P_new, T = self._mv_step(q, P, T, C, z)
+            q_new, P_new, _, _, T_new = mv_update(self.estimator.config, q, P, C, z, T=T,
+                                                  input_noise_cross_covariance=cross)
         if not good.all():
             q_new = np.where(good[:, None], q_new, q)
             P_new = np.where(good[:, None, None], P_new, P)
-            if T is not None:
-                T = np.where(good[:, None, None], T, estimate.T)
-        return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1, skipped=estimate.skipped + ~good, T=T)
-
-    def _mv_step(self, q, P, T, C, z):
-        """The body of :meth:`MinimumVariance._step`, on stacked runs (see its comments)."""
-        mv, s = self.estimator, self.structure
-        M = P if mv.Q is None else P + mv.Q                       # (26)
-        A_hat = state_matrix(s, q)                                # (R, n, n)
-        if mv.noise_model == "exact":
-            X = M if mv.second_moment == "conditional" else T - q[:, :, None] * q[:, None, :]
-            R_omega = equation_error_covariance(s, mv.R, mv.noise_var, mv._weights, A_hat, X)
-        else:
-            X = q[:, :, None] * q[:, None, :] + M if mv.second_moment == "conditional" else T
-            R_omega = equation_error_covariance(s, mv.R, mv.noise_var, mv._weights, mv._A_known, X)
-        q_new, P_new, _, _ = regression_step(q, M, C, z, R_omega)  # (9), (14), (15)
-        if mv.bias_reduction and mv._unknown_var.any():
-            W = spd_inverse(R_omega, "equation-error covariance R_omega")
-            A_bias = A_hat if mv.noise_model == "exact" else A_hat - mv._A_known
-            q_new = q_new + np.matvec(P_new, bias_vector(s, W, A_bias, mv._unknown_var))   # (21)
-        if T is not None and mv.Q is not None:
-            T = T + mv.Q                                          # (29)
-        return q_new, P_new, T
+            if T_new is not None:
+                T_new = np.where(good[:, None, None], T_new, T)
+        return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1, skipped=estimate.skipped + ~good,
+                             T=T_new)

@@ -30,7 +30,6 @@ from flightid.identification.base import (
     regression_step,
 )
 from flightid.identification.noise import bias_vector, column_noise_weights, noise_information, unknown_noise_variances
-from flightid.identification.structure import pseudo_measurement, regressor
 
 __all__ = ["BiasCompensatedLeastSquares", "BiasCompensationError"]
 
@@ -64,11 +63,9 @@ class BiasCompensatedLeastSquares(RecursiveEstimator):
     def _initial_state(self, q, P):
         return {"q_ls": q}
 
-    def _step(self, estimate, phi, y_next):
+    def _step(self, estimate, pair):
         s = self.structure
-        C = regressor(s, phi)
-        z = pseudo_measurement(s, phi, y_next)
-        q_ls, P, nu, S_inv = regression_step(estimate.state["q_ls"], estimate.P, C, z, self.R)
+        q_ls, P, nu, S_inv = regression_step(estimate.state["q_ls"], estimate.P, pair.C, pair.z, self.R)
         k = estimate.updates + 1
         lhs = np.eye(s.n_unknowns) - k * (P @ self.H)            # I - k P H
         rhs = q_ls + k * (P @ self.g)                             # q_ls + k P g_s

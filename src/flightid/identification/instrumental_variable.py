@@ -25,7 +25,7 @@ from flightid.identification.base import (
     information_weight,
     innovation_diagnostics,
 )
-from flightid.identification.structure import pseudo_measurement, regressor
+from flightid.identification.structure import regressor
 
 __all__ = ["InstrumentalVariable"]
 
@@ -51,12 +51,11 @@ class InstrumentalVariable(RecursiveEstimator):
     def _initial_state(self, q, P):
         return {"P_iv": P, "info_zz": np.linalg.inv(P), "y_delayed": None}
 
-    def _step(self, estimate, phi, y_next):
+    def _step(self, estimate, pair):
         s = self.structure
         n = s.n_states
         st = estimate.state
-        C = regressor(s, phi)
-        z = pseudo_measurement(s, phi, y_next)
+        phi, C, z = pair.phi, pair.C, pair.z
         Z = C if st["y_delayed"] is None else regressor(s, np.concatenate((st["y_delayed"], phi[n:])))
         P_iv = st["P_iv"]
         PZt = P_iv @ Z.T                                          # P Z^T        (p, n)

@@ -81,11 +81,11 @@ class ExtendedKalman(RecursiveEstimator):
     def _initial_state(self, q, P):
         return {"x": None, "P_joint": None, "y_last": None}
 
-    def _step(self, estimate, phi, y_next):
+    def _step(self, estimate, pair):
         s = self.structure
         n = s.n_states
         st = estimate.state
-        y, u = phi[:n], phi[n:]
+        y, u, y_next = pair.phi[:n], pair.phi[n:], pair.y_next
         q = estimate.q
         if st["x"] is None or not np.array_equal(st["y_last"], y):
             # (Re)start the state block from the measurement, uncorrelated with q.

@@ -1,8 +1,9 @@
-"""Compiled kernel of the minimum-variance update (numba), for the default form of the filter.
+"""Compiled kernels of the minimum-variance update (numba), for the default form of the filter.
 
-The same equations as :meth:`MinimumVariance._step` for ``noise_model="exact"`` and
-``second_moment="conditional"`` (with or without bias reduction, constant or random-walk
-parameters), written as loops over the structure's index arrays so that numba compiles them:
+The same equations as :func:`~flightid.identification.minimum_variance.mv_update` for
+``noise_model="exact"`` and ``second_moment="conditional"`` (with or without bias reduction,
+constant or random-walk parameters), written as loops over the structure's index arrays so that
+numba compiles them:
 
     M       = P + Q                                                     (26)
     R_omega = R + Ah R Ah^T + E{C_eta M C_eta^T}                        (16), exact form
@@ -10,52 +11,47 @@ parameters), written as loops over the structure's index arrays so that numba co
     q+      = q + K (z - C q) (+ P+ g)                                  (9), (21)
     P+      = (I - K C) M (I - K C)^T + K R_omega K^T                   (15), Joseph form
 
-The regressor C has one non-zero per column (unknown k lives in row r_k, multiplying
-phi[c_k]); the loops use that, which is where the speed comes from besides compilation.
-:func:`mv_step` serves one run (``MinimumVariance``); :func:`mv_step_soa` serves a batch with the
-run axis last, so that each scalar step becomes a SIMD loop over runs (``BatchedEstimator``).
-The two are one update in two memory layouts, kept apart because the runs-last one costs twice
-as much for a single run (12 against 6 us) and the single-run update has a 30 us budget. Tests
-check both against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
+with g_k = sigma_{c_k}^2 (R_omega^-1 Ah)_{r_k c_k} on state columns and, given a closed loop's
+Sigma_u = E{u(k) eta(k)^T}, g_k = (R_omega^-1 Ah Sigma_u^T)_{r_k, c_k - n} on input columns.
+
+The regressor C has one non-zero per column (unknown k lives in row r_k); the loops use that,
+which is where the speed comes from besides compilation. C and z come from the caller, built
+once by :func:`~flightid.identification.structure.regression_terms`. :func:`mv_step` serves one
+run (``MinimumVariance``); :func:`mv_step_soa` serves a batch with the run axis last, so that each
+scalar step becomes a SIMD loop over runs (``BatchedEstimator``). They are one update in two
+memory layouts, kept apart because the runs-last one costs about twice as much for a single run
+(``flightid bench`` measures both; the README quotes the figure). Tests check both against the
+numpy path to 1e-10. Without numba, flightid uses the numpy path.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from flightid.compiled import AVAILABLE, cholesky_inverse as _cholesky_inverse, jit
+from flightid.compiled import AVAILABLE, jit
+from flightid.compiled import cholesky_inverse as _cholesky_inverse
 
 __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa"]
 
 
 @jit
-def _workspace(p, n):
-    """Scratch arrays of one update."""
-    return (np.empty((p, p)), np.empty(p), np.empty(n), np.empty((n, n)), np.empty((n, n)), np.empty((p, n)),
-            np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((p, n)),
-            np.empty((n, p)), np.empty((p, p)), np.empty((p, n)), np.empty((p, n)), np.empty((n, n)), np.empty(p))
-
-
-@jit
-def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-             q_out, P_out, nu_out, work):
-    """One MV update into q_out, P_out, nu_out; returns (ok, nis). ok False: S or R_omega not SPD."""
-    M, c, z, A, Rw, U, S, L, Linv, S_inv, K, CM, T, TC, KR, W, g = work
+def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction, use_cross):
+    """(ok, nis, q+, P+, nu) of one MV update; ok False: S or R_omega not SPD. (Scratch arrays are
+    made here: that is cheaper than handing a workspace tuple through numba's dispatcher.)"""
     p = q.shape[0]
-    width = phi.shape[0]
+    q_out, P_out, nu_out = np.empty(p), np.empty((p, p)), np.empty(n)
+    M, c, U, K, KR, TC = np.empty((p, p)), np.empty(p), np.empty((p, n)), np.empty((p, n)), np.empty((p, n)), \
+        np.empty((p, n))
+    A, Rw, S, L, Linv, S_inv = (np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
+                                np.empty((n, n)), np.empty((n, n)))
+    CM, T = np.empty((n, p)), np.empty((p, p))
     # M = P + Q  (26)
     for a in range(p):
         for b in range(p):
             M[a, b] = P[a, b] + Q[a, b] if use_Q else P[a, b]
-    # c_k = phi[c_k], the only non-zero of column k of C (in row r_k).
+    # c_k: the only non-zero of column k of C, in row r_k.
     for k in range(p):
-        c[k] = phi[cols[k]]
-    # z = y(k+1) - D s: subtract the known part of Theta phi  (7)
-    for i in range(n):
-        total = y_next[i]
-        for j in range(width):
-            total -= theta_known[i, j] * phi[j]
-        z[i] = total
+        c[k] = C[rows[k], k]
     # Ah: the known A with the state-column unknowns filled in.
     for i in range(n):
         for j in range(n):
@@ -88,7 +84,7 @@ def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q,
         for i in range(n):
             S[rows[k], i] += c[k] * U[k, i]
     if not _cholesky_inverse(S, n, L, Linv, S_inv):
-        return False, 0.0
+        return False, 0.0, q_out, P_out, nu_out
     # K = M C^T S^-1 (p, n)
     for a in range(p):
         for i in range(n):
@@ -145,41 +141,52 @@ def _mv_step(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q,
             P_out[a, b] = value
             P_out[b, a] = value
     if bias_reduction:
-        # (21), exact form: q+ += P+ g, g_k = sigma_{c_k}^2 (R_omega^-1 Ah)_{r_k c_k}
+        # (21), exact form: q+ += P+ g with g from W A, W = R_omega^-1
+        W, WA, g = np.empty((n, n)), np.empty((n, n)), np.empty(p)
         if not _cholesky_inverse(Rw, n, L, Linv, W):
-            return False, nis
+            return False, nis, q_out, P_out, nu_out
+        for i in range(n):
+            for j in range(n):
+                total = 0.0
+                for l in range(n):
+                    total += W[i, l] * A[l, j]
+                WA[i, j] = total
         for k in range(p):
             g[k] = 0.0
             if cols[k] < n:
-                total = 0.0
-                for l in range(n):
-                    total += W[rows[k], l] * A[l, cols[k]]
-                g[k] = noise_var[cols[k]] * total
+                g[k] = noise_var[cols[k]] * WA[rows[k], cols[k]]
+            elif use_cross:
+                for j in range(n):
+                    g[k] += WA[rows[k], j] * cross[cols[k] - n, j]
         for a in range(p):
             total = 0.0
             for b in range(p):
                 total += P_out[a, b] * g[b]
             q_out[a] += total
-    return True, nis
+    return True, nis, q_out, P_out, nu_out
 
 
-def fixed_arguments(structure, noise_var, Q, bias_reduction):
+def fixed_arguments(config):
     """The arguments of :func:`mv_step` that stay the same from update to update (the structure's
-    index arrays, the noise, the options and a reusable workspace), made once per estimator."""
-    return (structure.theta_known, structure.rows, structure.cols, structure.n_states, noise_var,
-            Q if Q is not None else _NO_Q, Q is not None, bias_reduction,
-            _workspace(structure.n_unknowns, structure.n_states))
+    index arrays, the noise and the options), made once per estimator from its
+    :class:`~flightid.identification.minimum_variance.MinimumVarianceConfig`."""
+    s, Q = config.structure, config.process_noise
+    return (s.theta_known, s.rows, s.cols, s.n_states, config.noise_var, Q if Q is not None else _NO_Q,
+            Q is not None, config.corrects, config.closed_loop_correction)
 
 
-def mv_step(q, P, phi, y_next, fixed):
-    """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite."""
-    q_out, P_out, nu = np.empty(q.shape[0]), np.empty(P.shape), np.empty(y_next.shape[0])
-    *arguments, work = fixed
-    ok, nis = _mv_step(q, P, phi, y_next, *arguments, q_out, P_out, nu, work)
+def mv_step(q, P, C, z, cross, fixed):
+    """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite.
+    ``cross`` is E{u eta^T} (m, n) of a closed loop, or None."""
+    theta_known, rows, cols, n, noise_var, Q, use_Q, corrects, closed_loop = fixed
+    use_cross = closed_loop and cross is not None
+    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, theta_known, rows, cols, n,
+                                         noise_var, Q, use_Q, corrects, use_cross)
     return (q_out, P_out, nu, nis) if ok else None
 
 
 _NO_Q = np.zeros((1, 1))
+_NO_CROSS = np.zeros((1, 1))
 
 
 # ---------------------------------------------------------------------- runs as the inner axis
@@ -229,35 +236,12 @@ def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
 
 
 @jit
-def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-                  q_out, P_out, status):
-    """MV update of R runs at once: q (p, R), P (p, p, R), phi (n+m, R), y_next (n, R).
-
-    status[r]: 1 updated, 2 skipped (non-finite pair: q, P kept), 0 failed (S or R_omega not SPD).
-    """
+def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
+                  use_cross, q_out, P_out, status):
+    """MV update of R runs at once: q (p, R), P (p, p, R), c (p, R) the non-zeros of C, z (n, R),
+    cross (m, n, R) E{u eta^T}; good[r] False for a run whose pair is not finite (its c and z
+    zero). status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S or R_omega not SPD)."""
     p, R = q.shape
-    width = phi.shape[0]
-    finite = np.ones(R, dtype=np.bool_)
-    x = np.empty((width, R))
-    yn = np.empty((n, R))
-    for j in range(width):
-        for r in range(R):
-            value = phi[j, r]
-            if not np.isfinite(value):
-                finite[r] = False
-            x[j, r] = value
-    for i in range(n):
-        for r in range(R):
-            value = y_next[i, r]
-            if not np.isfinite(value):
-                finite[r] = False
-            yn[i, r] = value
-    for r in range(R):
-        if not finite[r]:
-            for j in range(width):
-                x[j, r] = 0.0
-            for i in range(n):
-                yn[i, r] = 0.0
     M = P_out          # M = P + Q (26) is built in P_out, turned into T below and into P+ last
     for a in range(p):
         for b in range(p):
@@ -267,18 +251,6 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
             else:
                 for r in range(R):
                     M[a, b, r] = P[a, b, r]
-    c = np.empty((p, R))
-    for k in range(p):
-        for r in range(R):
-            c[k, r] = x[cols[k], r]
-    z = np.empty((n, R))
-    for i in range(n):
-        for r in range(R):
-            z[i, r] = yn[i, r]
-        for j in range(width):
-            t = theta_known[i, j]
-            for r in range(R):
-                z[i, r] -= t * x[j, r]
     A = np.empty((n, n, R))
     for i in range(n):
         for j in range(n):
@@ -384,21 +356,28 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
     if bias_reduction:
         W = np.empty((n, n, R))
         _cholesky_inverse_soa(Rw, n, R, L, Linv, W, ok)
+        WA = np.zeros((n, n, R))
+        for i in range(n):
+            for j in range(n):
+                for l in range(n):
+                    for r in range(R):
+                        WA[i, j, r] += W[i, l, r] * A[l, j, r]
         g = np.zeros((p, R))
         for k in range(p):
             if cols[k] < n:
                 v = noise_var[cols[k]]
-                for l in range(n):
-                    for r in range(R):
-                        g[k, r] += W[rows[k], l, r] * A[l, cols[k], r]
                 for r in range(R):
-                    g[k, r] *= v
+                    g[k, r] = v * WA[rows[k], cols[k], r]
+            elif use_cross:
+                for j in range(n):
+                    for r in range(R):
+                        g[k, r] += WA[rows[k], j, r] * cross[cols[k] - n, j, r]
         for a in range(p):
             for b in range(p):
                 for r in range(R):
                     q_out[a, r] += P_out[a, b, r] * g[b, r]
     for r in range(R):
-        status[r] = 2 if not finite[r] else (1 if ok[r] else 0)
+        status[r] = 2 if not good[r] else (1 if ok[r] else 0)
         if status[r] != 1:
             for a in range(p):
                 q_out[a, r] = q[a, r]
@@ -412,23 +391,30 @@ def _mv_batch_soa(q, P, phi, y_next, theta_known, rows, cols, n, noise_var, Q, u
 RUNS_PER_BLOCK = 256
 
 
-def mv_step_soa(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
-    """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis."""
+def mv_step_soa(config, q, P, c, z, cross, good):
+    """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis: c (p, R) the non-zeros
+    of C, z (n, R), cross (m, n, R) or None, good (R,) the runs whose pair is finite."""
     runs = q.shape[1]
     if runs <= RUNS_PER_BLOCK:
-        return _mv_block(structure, q, P, phi, y_next, noise_var, Q, bias_reduction)
+        return _mv_block(config, q, P, c, z, cross, good)
     q_out, P_out, status = np.empty_like(q), np.empty_like(P), np.empty(runs, dtype=np.int64)
     for start in range(0, runs, RUNS_PER_BLOCK):
         block = slice(start, start + RUNS_PER_BLOCK)
         q_out[:, block], P_out[:, :, block], status[block] = _mv_block(
-            structure, np.ascontiguousarray(q[:, block]), np.ascontiguousarray(P[:, :, block]),
-            np.ascontiguousarray(phi[:, block]), np.ascontiguousarray(y_next[:, block]), noise_var, Q, bias_reduction)
+            config, *(None if a is None else np.ascontiguousarray(a[..., block]) for a in (q, P, c, z, cross)),
+            good[block])
     return q_out, P_out, status
 
 
-def _mv_block(structure, q, P, phi, y_next, noise_var, Q, bias_reduction):
+def _mv_block(config, q, P, c, z, cross, good):
+    s, Q = config.structure, config.process_noise
     q_out, P_out = np.empty_like(q), np.empty_like(P)
     status = np.empty(q.shape[1], dtype=np.int64)
-    _mv_batch_soa(q, P, phi, y_next, structure.theta_known, structure.rows, structure.cols, structure.n_states,
-                  noise_var, Q if Q is not None else _NO_Q, Q is not None, bias_reduction, q_out, P_out, status)
+    use_cross = config.closed_loop_correction and cross is not None
+    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, good, s.theta_known, s.rows, s.cols,
+                  s.n_states, config.noise_var, Q if Q is not None else _NO_Q, Q is not None, config.corrects,
+                  use_cross, q_out, P_out, status)
     return q_out, P_out, status
+
+
+_NO_CROSS_SOA = np.zeros((1, 1, 1))

@@ -19,7 +19,6 @@ from typing import Any
 
 from flightid.errors import InputError
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
-from flightid.identification.structure import pseudo_measurement, regressor
 
 __all__ = ["WeightedLeastSquares"]
 
@@ -51,10 +50,7 @@ class WeightedLeastSquares(RecursiveEstimator):
     def options(self) -> dict[str, Any]:
         return {**super().options, "forgetting": self.forgetting}
 
-    def _step(self, estimate, phi, y_next):
-        s = self.structure
-        C = regressor(s, phi)
-        z = pseudo_measurement(s, phi, y_next)
+    def _step(self, estimate, pair):
         M = estimate.P if self.forgetting == 1.0 else estimate.P / self.forgetting
-        q_new, P_new, nu, S_inv = regression_step(estimate.q, M, C, z, self.R)
+        q_new, P_new, nu, S_inv = regression_step(estimate.q, M, pair.C, pair.z, self.R)
         return self._new(estimate, q_new, P_new, innovation_diagnostics(nu, S_inv))

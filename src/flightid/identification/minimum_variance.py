@@ -22,6 +22,11 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     E{q q^T} = qh qh^T + M (conditional on the data).
 ``second_moment="prior"``
     The paper's T(k) = T(k-1) + Q, T(0) = q0 q0^T + P0 (29), (30).
+``closed_loop_correction=True`` (default; beyond the paper)
+    Given the closed loop's E{u(k) eta(k)^T}, g covers the input columns too: the feedback
+    makes u(k) from the measured state, so the input regressors are correlated with the
+    equation error (derived and measured in docs/closed_loop_bias.md). Without that
+    cross-covariance (open loop) the correction is the paper's.
 ``estimate_noise=True``
     R is estimated on-line (beyond the paper): the equation error of row i has variance
     sigma_i^2 + sum_j a_ij^2 sigma_j^2, linear in sigma^2. The running mean of
@@ -41,7 +46,8 @@ are correlated with the identified rows and carry information.
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -62,9 +68,9 @@ from flightid.identification.noise import (
     unknown_noise_variances,
     weighted_noise_covariance,
 )
-from flightid.identification.structure import check_shape, pseudo_measurement, regressor, state_matrix, theta_from
+from flightid.identification.structure import ParameterStructure, check_shape, state_matrix, theta_from
 
-__all__ = ["MinimumVariance", "equation_error_covariance"]
+__all__ = ["MinimumVariance", "MinimumVarianceConfig", "equation_error_covariance", "mv_update"]
 
 SECOND_MOMENTS = ("conditional", "prior")
 NOISE_MODELS = ("exact", "literal")
@@ -78,6 +84,107 @@ def equation_error_covariance(structure, R, noise_var, weights, A_part, X):
     """
     ARA = (A_part * noise_var) @ A_part.mT     # A R A^T with R diagonal (batches over leading axes)
     return R + ARA + weighted_noise_covariance(structure, X, weights)
+
+
+@dataclass(frozen=True, eq=False)
+class MinimumVarianceConfig:
+    """The equations of one MV update: the structure, the noise and the paper's choices (a value).
+
+    :class:`MinimumVariance` and :class:`~flightid.identification.batched.BatchedEstimator`
+    apply it through :func:`mv_update` (numpy, any leading run axes) or the compiled kernels
+    (the default form). Derived read-only arrays: ``R`` = diag(sigma^2), ``column_weights``
+    (:func:`~flightid.identification.noise.column_noise_weights`), ``unknown_noise_var``
+    sigma_{c_k}^2 (0 on input columns), ``known_state_matrix`` A_s, and ``corrects``: whether
+    eq. (21) applies (bias reduction on, and some identified regressor noisy).
+    """
+
+    structure: ParameterStructure
+    noise_var: np.ndarray
+    bias_reduction: bool = True
+    noise_model: str = "exact"
+    second_moment: str = "conditional"
+    process_noise: np.ndarray | None = None
+    closed_loop_correction: bool = True
+
+    def __post_init__(self):
+        if self.second_moment not in SECOND_MOMENTS:
+            raise InputError(f"`second_moment` is {self.second_moment!r}. Expected one of {SECOND_MOMENTS}.")
+        if self.noise_model not in NOISE_MODELS:
+            raise InputError(f"`noise_model` is {self.noise_model!r}. Expected one of {NOISE_MODELS}.")
+        s, var = self.structure, read_only(np.array(self.noise_var, dtype=float))
+        unknown_var = read_only(unknown_noise_variances(s, var))
+        derived = {"noise_var": var, "R": read_only(np.diag(var)),
+                   "column_weights": read_only(column_noise_weights(s, var)), "unknown_noise_var": unknown_var,
+                   "known_state_matrix": read_only(s.theta_known[:, :s.n_states].copy()),
+                   # (21) is zero when no identified regressor is noisy (sigma = 0 on their columns)
+                   "corrects": bool(self.bias_reduction and unknown_var.any())}
+        for name, value in derived.items():
+            object.__setattr__(self, name, value)
+
+    @property
+    def default_form(self) -> bool:
+        """Exact R_omega and the conditional second moment: the form the compiled kernels run."""
+        return self.noise_model == "exact" and self.second_moment == "conditional"
+
+
+class MVStep(NamedTuple):
+    """What :func:`mv_update` returns (each with the caller's leading run axes)."""
+
+    q: np.ndarray
+    P: np.ndarray
+    innovation: np.ndarray
+    S_inv: np.ndarray
+    T: np.ndarray | None
+
+
+def mv_update(config: MinimumVarianceConfig, q, P, C, z, *, T=None, noise_var=None,
+              input_noise_cross_covariance=None) -> MVStep:
+    """One MV identification, eqs. (9), (14)-(16), (21), (26), (29), on any leading run axes.
+
+    Parameters
+    ----------
+    config : MinimumVarianceConfig
+    q, P : ndarray (..., p), (..., p, p)
+        The estimate before the update.
+    C, z : ndarray (..., n, p), (..., n)
+        The regression of the pair (:func:`~flightid.identification.structure.regression_terms`).
+    T : ndarray (..., p, p), optional
+        The prior-form second moment T(k-1) (29); needed when ``config.second_moment == "prior"``.
+    noise_var : ndarray (n,), optional
+        sigma^2 to use instead of the configured one (on-line noise estimation).
+    input_noise_cross_covariance : ndarray (..., m, n), optional
+        E{u(k) eta(k)^T} of a closed loop; the correction (21) then covers the input columns
+        (when ``config.closed_loop_correction``).
+    """
+    s = config.structure
+    if noise_var is None:
+        var, R, weights, unknown_var, corrects = (config.noise_var, config.R, config.column_weights,
+                                                  config.unknown_noise_var, config.corrects)
+    else:
+        var, R, weights = noise_var, np.diag(noise_var), column_noise_weights(s, noise_var)
+        unknown_var = unknown_noise_variances(s, noise_var)
+        corrects = config.bias_reduction and bool(unknown_var.any())
+    Q = config.process_noise
+    M = P if Q is None else P + Q                             # M(k) = P(k-1) + Q  (26)
+    A_hat = state_matrix(s, q)                                # current full A (known + qh)
+    qq = q[..., :, None] * q[..., None, :]
+    # Second moment of q in omega (13b): conditional qh qh^T + M, or the prior T (29, 30).
+    if config.noise_model == "exact":
+        X = M if config.second_moment == "conditional" else T - qq
+        R_omega = equation_error_covariance(s, R, var, weights, A_hat, X)
+    else:
+        X = qq + M if config.second_moment == "conditional" else T
+        R_omega = equation_error_covariance(s, R, var, weights, config.known_state_matrix, X)
+    q_new, P_new, nu, S_inv = regression_step(q, M, C, z, R_omega)   # (9), (14), (15)
+    if corrects:
+        W = spd_inverse(R_omega, "equation-error covariance R_omega")
+        # (21): qh(k) += P(k) g; literal g = H qh(k-1) (unknown part of A), exact g uses all of Ah.
+        A_bias = A_hat if config.noise_model == "exact" else A_hat - config.known_state_matrix
+        cross = input_noise_cross_covariance if config.closed_loop_correction else None
+        q_new = q_new + np.matvec(P_new, bias_vector(s, W, A_bias, unknown_var, cross))
+    if T is not None and Q is not None:
+        T = T + Q                                             # T(k) = T(k-1) + Q   (29)
+    return MVStep(q_new, P_new, nu, S_inv, T)
 
 
 class MinimumVariance(RecursiveEstimator):
@@ -97,6 +204,10 @@ class MinimumVariance(RecursiveEstimator):
         Q of the random walk q(k) = q(k-1) + v (26)-(30); None or zeros: constant parameters.
     second_moment : {"conditional", "prior"}
     noise_model : {"exact", "literal"}
+    closed_loop_correction : bool, default True
+        Extend the correction (21) to the input columns when an update is given the closed
+        loop's ``input_noise_cross_covariance`` (docs/closed_loop_bias.md); False is the paper's
+        form, which assumes the inputs independent of the measurement noise.
     estimate_noise : bool, default False
     noise_prior_weight : float, default 1.0
     noise_floor : float, default 1e-12
@@ -108,6 +219,11 @@ class MinimumVariance(RecursiveEstimator):
         (exact R_omega, conditional second moment, known noise). Default: whenever numba is
         installed and the form is the default one; ``False`` forces the numpy path. Both give the
         same estimates to rounding (tested to 1e-10).
+
+    Attributes
+    ----------
+    config : MinimumVarianceConfig
+        The equations every update applies.
 
     Examples
     --------
@@ -126,15 +242,12 @@ class MinimumVariance(RecursiveEstimator):
 
     def __init__(self, *, structure, noise_std, bias_reduction: bool = True, ell: int | None = None,
                  process_noise=None, second_moment: str = "conditional", noise_model: str = "exact",
-                 estimate_noise: bool = False, noise_prior_weight: float = 1.0, noise_floor: float = 1e-12,
-                 noise_window: float = 300.0, compiled: bool | None = None):
+                 closed_loop_correction: bool = True, estimate_noise: bool = False,
+                 noise_prior_weight: float = 1.0, noise_floor: float = 1e-12, noise_window: float = 300.0,
+                 compiled: bool | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
-        if second_moment not in SECOND_MOMENTS:
-            raise InputError(f"`second_moment` is {second_moment!r}. Expected one of {SECOND_MOMENTS}.")
-        if noise_model not in NOISE_MODELS:
-            raise InputError(f"`noise_model` is {noise_model!r}. Expected one of {NOISE_MODELS}.")
         p = structure.n_unknowns
-        self.Q = None
+        Q = None
         if process_noise is not None:
             Q = np.asarray(process_noise, dtype=float)
             if Q.ndim == 1:
@@ -143,47 +256,43 @@ class MinimumVariance(RecursiveEstimator):
             check_shape(Q, "process_noise", (p, p))
             if not np.all(np.isfinite(Q)) or np.any(np.linalg.eigvalsh(0.5 * (Q + Q.T)) < -1e-12):
                 raise InputError("`process_noise` must be a finite symmetric positive semidefinite matrix.")
-            self.Q = 0.5 * (Q + Q.T)                   # kept even if zero: the random-walk path
-            self.Q.flags.writeable = False
+            Q = read_only(0.5 * (Q + Q.T))                 # kept even if zero: the random-walk path
         if not noise_prior_weight > 0:
             raise InputError(f"`noise_prior_weight` must be > 0, got {noise_prior_weight!r}.")
-        self.bias_reduction = bool(bias_reduction)
-        self.second_moment = second_moment
-        self.noise_model = noise_model
+        if not noise_window >= 1:
+            raise InputError(f"`noise_window` must be >= 1, got {noise_window!r}.")
+        self.config = MinimumVarianceConfig(
+            structure=structure, noise_var=self.noise_var, bias_reduction=bool(bias_reduction),
+            noise_model=noise_model, second_moment=second_moment, process_noise=Q,
+            closed_loop_correction=bool(closed_loop_correction))
         self.estimate_noise = bool(estimate_noise)
         self.noise_prior_weight = float(noise_prior_weight)
         self.noise_floor = float(noise_floor)
-        if not noise_window >= 1:
-            raise InputError(f"`noise_window` must be >= 1, got {noise_window!r}.")
         self.noise_window = float(noise_window)
-        self._weights = column_noise_weights(structure, self.noise_var)
-        self._unknown_var = unknown_noise_variances(structure, self.noise_var)
-        n = structure.n_states
-        self._A_known = structure.theta_known[:, :n]
-        default_form = noise_model == "exact" and second_moment == "conditional" and not self.estimate_noise
+        default_form = self.config.default_form and not self.estimate_noise
         if compiled and not (default_form and kernels.AVAILABLE):
             raise InputError("`compiled=True` needs numba and the default form (noise_model='exact', "
                              "second_moment='conditional', estimate_noise=False).")
         self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
-        # g = 0 when no regressor is noisy (as in the numpy path of _step).
-        self.kernel_bias_reduction = self.bias_reduction and bool(self._unknown_var.any())
-        self._kernel_arguments = kernels.fixed_arguments(
-            structure, self.noise_var, self.Q, self.kernel_bias_reduction) if self.compiled else None
+        self._numpy_step = not self.compiled
+        self._kernel_arguments = kernels.fixed_arguments(self.config) if self.compiled else None
 
     @property
     def options(self) -> dict[str, Any]:
+        c = self.config
         return {
             **super().options,
-            "bias_reduction": self.bias_reduction,
-            "second_moment": self.second_moment,
-            "noise_model": self.noise_model,
-            "random_walk": self.Q is not None,
+            "bias_reduction": c.bias_reduction,
+            "second_moment": c.second_moment,
+            "noise_model": c.noise_model,
+            "random_walk": c.process_noise is not None,
+            "closed_loop_correction": c.closed_loop_correction,
             "estimate_noise": self.estimate_noise,
         }
 
     def _initial_state(self, q, P):
         state = {}
-        if self.second_moment == "prior":
+        if self.config.second_moment == "prior":
             state["T"] = np.outer(q, q) + P                       # T(0) = E{q(0) q(0)^T}
         if self.estimate_noise:
             n = self.structure.n_states
@@ -193,51 +302,31 @@ class MinimumVariance(RecursiveEstimator):
                          noise_moment=design @ self.noise_var, noise_weight=self.noise_prior_weight)
         return state
 
-    def _step(self, estimate, phi, y_next):
+    def _step(self, estimate, pair):
         if self.compiled:
-            out = kernels.mv_step(estimate.q, estimate.P, phi, y_next, self._kernel_arguments)
+            out = kernels.mv_step(estimate.q, estimate.P, pair.C, pair.z, pair.input_noise_cross_covariance,
+                                  self._kernel_arguments)
             if out is None:
                 raise InnovationCovarianceError(
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "
                     "excitation, a zero noise level on a row without unknowns, or bad input.")
             q_new, P_new, nu, nis = out
             return self._new(estimate, q_new, P_new, {"innovation": read_only(nu), "nis": float(nis)})
-        s = self.structure
         st = estimate.state
-        if self.estimate_noise:
-            var = st["noise_var"]
-            R, weights, unknown_var = np.diag(var), column_noise_weights(s, var), unknown_noise_variances(s, var)
-        else:
-            var, R, weights, unknown_var = self.noise_var, self.R, self._weights, self._unknown_var
-        q, P = estimate.q, estimate.P
-        C = regressor(s, phi)                                     # C(y(k), u(k))
-        z = pseudo_measurement(s, phi, y_next)                    # z = y(k+1) - D s   (7)
-        M = P if self.Q is None else P + self.Q                   # M(k) = P(k-1) + Q  (26)
-        A_hat = state_matrix(s, q)                                # current full A (known + qh)
-        # Second moment of q in omega (13b): conditional qh qh^T + M, or the prior T (29, 30).
-        if self.noise_model == "exact":
-            X = M if self.second_moment == "conditional" else st["T"] - np.outer(q, q)
-            R_omega = equation_error_covariance(s, R, var, weights, A_hat, X)
-        else:
-            X = np.outer(q, q) + M if self.second_moment == "conditional" else st["T"]
-            R_omega = equation_error_covariance(s, R, var, weights, self._A_known, X)
-        q_new, P_new, nu, S_inv = regression_step(q, M, C, z, R_omega)   # (9), (14), (15)
-        diagnostics = innovation_diagnostics(nu, S_inv)
-        # g = 0 when no regressor is noisy (sigma = 0 on every state column holding an unknown).
-        if self.bias_reduction and unknown_var.any():
-            W = spd_inverse(R_omega, "equation-error covariance R_omega")
-            # (21): qh(k) += P(k) g; literal g = H qh(k-1) (unknown part of A), exact g uses all of Ah.
-            A_bias = A_hat if self.noise_model == "exact" else A_hat - self._A_known
-            q_new = q_new + P_new @ bias_vector(s, W, A_bias, unknown_var)
+        step = mv_update(self.config, estimate.q, estimate.P, pair.C, pair.z, T=st.get("T"),
+                         noise_var=st["noise_var"] if self.estimate_noise else None,
+                         input_noise_cross_covariance=pair.input_noise_cross_covariance)
+        diagnostics = innovation_diagnostics(step.innovation, step.S_inv)
         state = None
-        if self.second_moment == "prior" or self.estimate_noise:
+        if self.config.second_moment == "prior" or self.estimate_noise:
             state = dict(st)
-            if self.second_moment == "prior" and self.Q is not None:
-                state["T"] = st["T"] + self.Q                     # T(k) = T(k-1) + Q   (29)
+            if step.T is not None:
+                state["T"] = step.T
             if self.estimate_noise:
-                state.update(self._noise_step(st, z - C @ q_new, C, P_new, A_hat))
+                state.update(self._noise_step(st, pair.z - pair.C @ step.q, pair.C, step.P,
+                                              state_matrix(self.structure, estimate.q)))
                 diagnostics["noise_std"] = np.sqrt(state["noise_var"])
-        return self._new(estimate, q_new, P_new, diagnostics, state)
+        return self._new(estimate, step.q, step.P, diagnostics, state)
 
     def _noise_step(self, st, residual, C, P, A_hat):
         """Running means of the residual moment and design; solve for sigma^2 (module docstring)."""

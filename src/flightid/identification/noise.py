@@ -13,7 +13,9 @@ The bias terms of section 4 need only
 
 ``bias_vector``: with A the unknown part of A it is H q of eq. (21), H = E{C_eta^T W C_eta};
 with the full A it is the exact-R_omega correction of SPEC section 4; with the known part of A
-it is the cross term E{C_eta^T W D_eta s} that bias-compensated least squares adds back.
+it is the cross term E{C_eta^T W D_eta s} that bias-compensated least squares adds back. In a
+closed loop the input regressors carry the noise too, through the feedback; ``bias_vector``
+takes that cross-covariance and extends g to the input columns (docs/closed_loop_bias.md).
 All kernels broadcast over leading (batch) axes.
 """
 
@@ -57,12 +59,26 @@ def unknown_noise_variances(structure: ParameterStructure, noise_var: np.ndarray
     return np.where(s.is_state_col, noise_var[..., np.minimum(s.cols, s.n_states - 1)], 0.0)
 
 
-def bias_vector(structure: ParameterStructure, W: np.ndarray, A: np.ndarray, unknown_var: np.ndarray) -> np.ndarray:
-    """g_k = sigma_{c_k}^2 (W A)_{r_k c_k} (p,); ``unknown_var`` from :func:`unknown_noise_variances`
-    (zero for input columns, which carry no noise)."""
+def bias_vector(structure: ParameterStructure, W: np.ndarray, A: np.ndarray, unknown_var: np.ndarray,
+                input_cross_covariance: np.ndarray | None = None) -> np.ndarray:
+    """g (p,): g_k = sigma_{c_k}^2 (W A)_{r_k c_k} on state columns; ``unknown_var`` from
+    :func:`unknown_noise_variances`.
+
+    On input columns g_k = (W A Sigma_u^T)_{r_k, c_k - n} with ``input_cross_covariance``
+    Sigma_u = E{u(k) eta(k)^T} (..., m, n): in a closed loop the command is made from the
+    measured state, so u(k) carries eta(k) and the input regressors are correlated with the
+    equation error (docs/closed_loop_bias.md); None (open loop) means zero there.
+    """
     n = structure.n_states
     WA = W @ A                                 # (n, n)
-    return unknown_var * np.take(WA.reshape(WA.shape[:-2] + (n * n,)), structure.own_flat, axis=-1)
+    g = unknown_var * np.take(WA.reshape(WA.shape[:-2] + (n * n,)), structure.own_flat, axis=-1)
+    if input_cross_covariance is None:
+        return g
+    WAS = WA @ np.swapaxes(input_cross_covariance, -1, -2)          # W A Sigma_u^T   (n, m)
+    m = WAS.shape[-1]
+    inputs = ~structure.is_state_col
+    flat = structure.rows * m + np.maximum(structure.cols - n, 0)
+    return g + np.where(inputs, np.take(WAS.reshape(WAS.shape[:-2] + (n * m,)), flat, axis=-1), 0.0)
 
 
 def estimate_noise_variances(design: np.ndarray, moment: np.ndarray, floor: np.ndarray) -> np.ndarray:

@@ -30,13 +30,18 @@ __all__ = ["StateFilter", "StateEstimate"]
 @dataclass(frozen=True, eq=False)
 class StateEstimate:
     """x(k|k) (n,) and its covariance P (n, n); ``updates`` measurement updates, ``skipped``
-    predict-only steps (missing measurements), ``rejected`` measurements the gate refused."""
+    predict-only steps (missing measurements), ``rejected`` measurements the gate refused.
+
+    ``gain`` is the Ks(k) of the last step (n, n), zero when it only predicted: how much of the
+    measurement noise of y(k) entered x(k|k) (a closed loop passes it on to its commands).
+    """
 
     x: np.ndarray
     P: np.ndarray
     updates: int = 0
     skipped: int = 0
     rejected: int = 0
+    gain: np.ndarray | None = None
 
 
 class StateFilter:
@@ -98,15 +103,15 @@ class StateFilter:
             u_previous = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
             y = as_array(y, "y", (n,))
             A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
-        outcome, x, P = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
-                                     math.inf if gate is None else float(gate))
+        outcome, x, P, K = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
+                                        math.inf if gate is None else float(gate))
         updates, skipped, rejected = state.updates, state.skipped, state.rejected
         if outcome == UPDATED:
-            return StateEstimate(x, P, updates + 1, skipped, rejected)
+            return StateEstimate(x, P, updates + 1, skipped, rejected, K)
         if outcome == SKIPPED:
-            return StateEstimate(x, P, updates, skipped + 1, rejected)
+            return StateEstimate(x, P, updates, skipped + 1, rejected, K)
         if outcome == REJECTED:
-            return StateEstimate(x, P, updates, skipped, rejected + 1)
+            return StateEstimate(x, P, updates, skipped, rejected + 1, K)
         raise InnovationCovarianceError(
             f"The state filter's innovation covariance P- + R is not positive definite (Cholesky failed); "
             f"its diagonal is {np.diag(P + self.R).tolist()}.")
@@ -118,7 +123,8 @@ UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE = 0, 1, 2, 3
 
 @jit
 def _filter_step(x, P, A, B, u, y, Q, R, gate):
-    """(outcome, x, P) of one step of eq. (24), compiled when numba is available.
+    """(outcome, x, P, Ks) of one step of eq. (24), compiled when numba is available (Ks zero
+    when the step only predicted).
 
     Its products are :func:`flightid.compiled.product` loops: the closed loop calls it every
     sample, right after JSBSim's steps have left the caches cold, where numba's small BLAS and
@@ -127,20 +133,21 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate):
     n = x.shape[0]
     x_pred = affine(A, x, B, u)                                           # xh- = Ah xh + Bh u(k-1)
     P_pred = symmetric_part(plus(product(product(A, P), A.T), Q, 1.0))    # P- = Ah P Ah^T + Q
+    no_gain = np.zeros((n, n))
     if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only
-        return SKIPPED, x_pred, P_pred
+        return SKIPPED, x_pred, P_pred, no_gain
     S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
     if not cholesky_inverse(plus(P_pred, R, 1.0), n, L, L_inv, S_inv):   # (P- + R)^-1
-        return NOT_POSITIVE_DEFINITE, x_pred, P_pred
+        return NOT_POSITIVE_DEFINITE, x_pred, P_pred, no_gain
     innovation = np.empty((n, 1))
     for i in range(n):
         innovation[i, 0] = y[i] - x_pred[i]
     if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
-        return REJECTED, x_pred, P_pred
+        return REJECTED, x_pred, P_pred, no_gain
     K = product(P_pred, S_inv)                                            # Ks = P- (P- + R)^-1
     I_K = plus(np.eye(n), K, -1.0)
     P_new = plus(product(product(I_K, P_pred), I_K.T), product(product(K, R), K.T), 1.0)   # Joseph form
     correction = product(K, innovation)
     for i in range(n):
         x_pred[i] += correction[i, 0]                                     # (24)
-    return UPDATED, x_pred, symmetric_part(P_new)
+    return UPDATED, x_pred, symmetric_part(P_new), K

@@ -30,7 +30,6 @@ from flightid.identification.base import (
     innovation_diagnostics,
     joseph_update,
 )
-from flightid.identification.structure import pseudo_measurement, regressor
 
 __all__ = ["StochasticApproximation"]
 
@@ -66,10 +65,8 @@ class StochasticApproximation(RecursiveEstimator):
     def _initial_state(self, q, P):
         return {"info": 1.0 / np.diag(P)}                        # I_0 = diag(P0)^-1
 
-    def _step(self, estimate, phi, y_next):
-        s = self.structure
-        C = regressor(s, phi)
-        z = pseudo_measurement(s, phi, y_next)
+    def _step(self, estimate, pair):
+        C, z = pair.C, pair.z
         CtW = C.T @ self.W                                        # C^T W      (p, n)
         info = estimate.state["info"] + np.einsum("pi,ip->p", CtW, C)   # I_k = I_k-1 + diag(C^T W C)
         gamma = self._step_scale / info                           # Gamma_k ~ 1/k

@@ -131,7 +131,7 @@ class ParameterStructure:
         n = self.n_states
         return tuple(
             f"a{i + 1}{j + 1}" if j < n else f"b{i + 1}{j - n + 1}"
-            for i, j in zip(self.rows.tolist(), self.cols.tolist())
+            for i, j in zip(self.rows.tolist(), self.cols.tolist(), strict=True)
         )
 
     @property
@@ -159,7 +159,7 @@ class ParameterStructure:
     # ------------------------------------------------------------------ presets
     @classmethod
     def fc2(cls, theta, *, state_names=("p", "r", "beta", "phi"), input_names=("aileron", "rudder"),
-            unknown_rows=(0, 2)) -> "ParameterStructure":
+            unknown_rows=(0, 2)) -> ParameterStructure:
         """The paper's FC2 structure (section 8.2): rows p and beta of A and B unknown.
 
         The 12 unknowns are a11..a14, b11, b12, a31..a34, b31, b32; the r and phi rows are known
@@ -171,7 +171,7 @@ class ParameterStructure:
         return cls(mask=mask, theta=theta, state_names=state_names, input_names=input_names)
 
     @classmethod
-    def rows_unknown(cls, theta, rows, *, state_names=None, input_names=None) -> "ParameterStructure":
+    def rows_unknown(cls, theta, rows, *, state_names=None, input_names=None) -> ParameterStructure:
         """A structure in which the whole of each listed row (0-based) of [A B] is unknown."""
         theta = np.asarray(theta, dtype=float)
         if theta.ndim != 2:
@@ -215,6 +215,31 @@ def state_matrix(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
         A.flat[s.state_flat] = q[s.is_state_col]
         return A
     return theta_from(s, q)[..., :n]
+
+
+def regression_terms(structure: ParameterStructure, phi: np.ndarray, y_next: np.ndarray):
+    """(C, z) of the regression z = C q + e for one pair or a stack of pairs (SPEC section 2).
+
+    C(y(k), u(k)) (..., n, p) and z(k) = y(k+1) - D(y(k), u(k)) s (..., n), eqs. (3), (7), (8):
+    the one place the estimators' regression is built. A single pair takes one compiled call.
+    """
+    if phi.ndim == 1:
+        return _regression_terms(structure.theta_known, structure.rows, structure.cols, phi, y_next)
+    return regressor(structure, phi), pseudo_measurement(structure, phi, y_next)
+
+
+@jit
+def _regression_terms(theta_known, rows, cols, phi, y_next):
+    n, width = theta_known.shape
+    C, z = np.zeros((n, rows.shape[0])), np.empty(n)
+    for i in range(n):
+        total = y_next[i]
+        for j in range(width):
+            total -= theta_known[i, j] * phi[j]
+        z[i] = total
+    for k in range(rows.shape[0]):
+        C[rows[k], k] = phi[cols[k]]
+    return C, z
 
 
 def regressor(structure: ParameterStructure, phi: np.ndarray) -> np.ndarray:

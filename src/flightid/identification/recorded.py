@@ -1,58 +1,19 @@
-"""Identification of recorded data with one call: :func:`identify` (a public contract).
-
-Also the estimator registry: :data:`METHODS` and :func:`make_estimator`.
-"""
+"""Identification of recorded data with one call: :func:`identify` (a public contract)."""
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.identification.base import ParameterEstimate, RecursiveEstimator
+from flightid.identification.base import ParameterEstimate
+from flightid.identification.registry import make_estimator
 from flightid.identification.structure import ParameterStructure
 
-__all__ = ["METHODS", "make_estimator", "identify", "IdentificationResult", "estimator_class"]
-
-#: Method names accepted by :func:`make_estimator` and :func:`identify`.
-METHODS = ("mv", "wls", "ekf", "sa", "bcls", "iv")
-
-
-def estimator_class(method: str) -> type[RecursiveEstimator]:
-    """The estimator class of a method name (one of :data:`METHODS`)."""
-    try:
-        module, name = _CLASSES[method]
-    except (KeyError, TypeError):
-        raise InputError(f"Unknown method {method!r}. Expected one of {METHODS}.") from None
-    # Imported on demand so that each estimator module stays independent of the registry.
-    return getattr(importlib.import_module(f"flightid.identification.{module}"), name)
-
-
-_CLASSES = {
-    "mv": ("minimum_variance", "MinimumVariance"),
-    "wls": ("least_squares", "WeightedLeastSquares"),
-    "ekf": ("kalman", "ExtendedKalman"),
-    "sa": ("stochastic_approximation", "StochasticApproximation"),
-    "bcls": ("bias_compensated", "BiasCompensatedLeastSquares"),
-    "iv": ("instrumental_variable", "InstrumentalVariable"),
-}
-
-
-def make_estimator(method: str, *, structure: ParameterStructure, noise_std, **options) -> RecursiveEstimator:
-    """Build the estimator ``method`` (one of :data:`METHODS`) with its keyword ``options``.
-
-    Raises :class:`InputError` for an unknown method or an option the method does not take.
-    ``ell=None`` means the method's default period.
-    """
-    cls = estimator_class(method)
-    try:
-        return cls(structure=structure, noise_std=noise_std, **options)
-    except TypeError as error:
-        raise InputError(f"Method {method!r} does not take these options {sorted(options)}: {error}.") from None
-
+__all__ = ["IdentificationResult", "identify"]
 
 @dataclass(frozen=True, eq=False)
 class IdentificationResult:
