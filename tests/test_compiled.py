@@ -5,8 +5,8 @@ import pytest
 
 from flightid import compiled
 from flightid.aircraft import build_truth_model
-from flightid.control.lqr import DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, doubling_gain
-from flightid.control.model_following import DEFAULT_INPUT_WEIGHT, DEFAULT_STATE_WEIGHT, _control_law, _design_kernel
+from flightid.control.lqr import DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, bryson_input_weight, doubling_gain
+from flightid.control.model_following import DEFAULT_STATE_WEIGHT, _control_law, _design_kernel
 from flightid.control.reference import ReferenceModel
 from flightid.identification.state_filter import _filter_step
 
@@ -26,8 +26,9 @@ def assert_same(first, second):
 def test_design_and_control_law_kernels_as_python():
     truth = build_truth_model()
     A, B = np.ascontiguousarray(truth.A), np.ascontiguousarray(truth.B)
-    reference = ReferenceModel.from_plant(A_continuous=truth.A_continuous, B_continuous=truth.B_continuous, dt=truth.dt)
-    Q, R = np.array(DEFAULT_STATE_WEIGHT), np.array(DEFAULT_INPUT_WEIGHT)
+    reference = ReferenceModel.from_plant(A_continuous=truth.A_continuous, B_continuous=truth.B_continuous, dt=truth.dt,
+                                          input_limits_rad=truth.input_limits_rad)
+    Q, R = np.array(DEFAULT_STATE_WEIGHT), bryson_input_weight(truth.input_limits_rad, 2)
     assert_same(*both(doubling_gain, A, B, Q, R, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS))
     design = both(_design_kernel, 0.5 * A, B, reference.A, reference.B, Q, R, 1e8, DOUBLING_TOLERANCE,
                   DOUBLING_MAX_ITERATIONS)
@@ -55,7 +56,6 @@ def test_doubling_with_one_input_leaves_its_arguments_alone():
     # solve_in_place overwrites its right-hand side: with one input B^T is contiguous already and
     # was once overwritten in place on the Python path (found in review).
     import control
-
     from flightid.control.lqr import _doubling, lqr_gain
 
     A, B, Q, R = np.array([[1.1, 0.2], [0.0, 0.9]]), np.array([[1.0], [0.5]]), np.eye(2), np.array([[2.0]])

@@ -40,7 +40,7 @@ def check_shape(array: np.ndarray, name: str, shape: tuple) -> None:
     """Raise :class:`InputError` naming ``name``, its shape and ``shape`` when they differ
     (a str entry of ``shape`` matches any length)."""
     matches = array.ndim == len(shape) and all(
-        isinstance(want, str) or got == want for got, want in zip(array.shape, shape))
+        isinstance(want, str) or got == want for got, want in zip(array.shape, shape, strict=True))
     if not matches:
         expected = "(" + ", ".join(str(want) for want in shape) + ("," if len(shape) == 1 else "") + ")"
         raise InputError(f"Dimensions of `{name}` {tuple(array.shape)} are inconsistent. Expected {expected}.")

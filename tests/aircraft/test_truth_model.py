@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from flightid.aircraft import FC2, FlightCondition, TruthModel, build_truth_model, discretize, load_aircraft, trim
+from flightid.aircraft import FC2, FlightCondition, TruthModel, build_truth_model, discretize, load_aircraft
+from flightid.aircraft.trim import trim
 from flightid.errors import InputError, TrimError
 
 pytestmark = pytest.mark.jsbsim
@@ -40,7 +41,8 @@ def test_names_shapes_and_time_step_restored(truth):
 
 
 def test_bare_f16_lateral_physics_at_fc2(truth):
-    roll, spiral, dutch_roll = truth.modes()
+    modes = truth.modes()
+    roll, spiral, dutch_roll = modes["roll"], modes["spiral"], modes["dutch_roll"]
     # A lightly damped Dutch roll near 5 rad/s.
     assert 4.0 < dutch_roll.frequency_rad_s < 6.5
     assert 0.0 < dutch_roll.damping < 0.3

@@ -1,8 +1,8 @@
-import control
 import numpy as np
 import pytest
 import scipy.linalg
 
+import control
 from flightid.control import ControlError, lqr_gain
 from flightid.errors import FlightIdError, InputError
 

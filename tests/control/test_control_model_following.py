@@ -3,8 +3,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from control_constants import DT, LIMITS_RAD
 from flightid.control import (
-    DEFAULT_INPUT_WEIGHT,
     DEFAULT_STATE_WEIGHT,
     ControlError,
     ControllerGains,
@@ -14,9 +14,9 @@ from flightid.control import (
 )
 from flightid.errors import InputError
 
-from control_constants import DT
-
 STEPS = 60
+#: Bryson's rule on the F-16's surface travel, for the controllers built without limits.
+INPUT_WEIGHT = np.diag(1.0 / np.square(LIMITS_RAD))
 
 
 def _pilot(k):
@@ -45,7 +45,7 @@ def _fly(ctrl, gains, A_p, B_p, x_p, x_m):
 def test_perfect_following_of_a_reachable_model(lateral_discrete):
     A_p, B_p = lateral_discrete
     ref, F, G = _reachable_reference(A_p, B_p, np.random.default_rng(4))
-    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None)
+    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None, input_weight=INPUT_WEIGHT)
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
     np.testing.assert_allclose(gains.feedforward_state, F, rtol=0, atol=1e-12)
     np.testing.assert_allclose(gains.feedforward_input, G, rtol=0, atol=1e-12)
@@ -60,8 +60,8 @@ def test_perfect_following_of_a_reachable_model(lateral_discrete):
 def test_nominal_plant_follows_the_designed_reference_exactly(lateral_continuous, lateral_discrete):
     A, B = lateral_continuous
     A_p, B_p = lateral_discrete
-    ref = ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT)
-    ctrl = ModelFollowingController(reference=ref)
+    ref = ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT, input_limits_rad=LIMITS_RAD)
+    ctrl = ModelFollowingController(reference=ref, input_limits_rad=LIMITS_RAD)
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
     np.testing.assert_allclose(gains.feedforward_state, -ref.state_feedback, rtol=0, atol=1e-12)
     np.testing.assert_allclose(gains.feedforward_input, np.eye(2), rtol=0, atol=1e-12)
@@ -73,7 +73,7 @@ def test_nominal_plant_follows_the_designed_reference_exactly(lateral_continuous
 def test_error_decays_as_closed_loop_matrix_for_reachable_model(lateral_discrete):
     A_p, B_p = lateral_discrete
     ref, _, _ = _reachable_reference(A_p, B_p, np.random.default_rng(7))
-    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None)
+    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None, input_weight=INPUT_WEIGHT)
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
     closed = A_p - B_p @ gains.feedback
     assert gains.closed_loop_spectral_radius == pytest.approx(np.max(np.abs(np.linalg.eigvals(closed))))
@@ -95,7 +95,7 @@ def test_error_dynamics_on_the_reachable_part_of_an_unreachable_model(lateral_di
     A_m = A_p + 0.05 * rng.standard_normal((4, 4))
     B_m = B_p + 0.05 * rng.standard_normal((4, 2))
     ref = ReferenceModel(A=A_m, B=B_m, dt=DT)
-    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None)
+    ctrl = ModelFollowingController(reference=ref, input_limits_rad=None, input_weight=INPUT_WEIGHT)
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
     closed = A_p - B_p @ gains.feedback
     projector = np.eye(4) - B_p @ np.linalg.solve(B_p.T @ B_p, B_p.T)
@@ -119,7 +119,8 @@ def test_command_is_feedforward_plus_positive_feedback(lateral_discrete, lateral
     A, B = lateral_continuous
     A_p, B_p = lateral_discrete
     ctrl = ModelFollowingController(
-        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT)
+        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT, input_limits_rad=LIMITS_RAD),
+        input_limits_rad=LIMITS_RAD,
     )
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
     x_p, x_m, u_m = np.array([0.01, 0.0, 0.0, 0.02]), np.array([0.02, 0.01, 0.0, 0.0]), np.array([0.01, 0.0])
@@ -136,7 +137,8 @@ def test_saturation_clips_and_flags(lateral_continuous, lateral_discrete):
     A, B = lateral_continuous
     A_p, B_p = lateral_discrete
     ctrl = ModelFollowingController(
-        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT)
+        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT, input_limits_rad=LIMITS_RAD),
+        input_limits_rad=LIMITS_RAD,
     )
     assert ctrl.input_limits_rad == pytest.approx(np.deg2rad([21.5, 30.0]))
     gains = ctrl.adapt(A_hat=A_p, B_hat=B_p)
@@ -156,7 +158,8 @@ def controller_and_gains(lateral_continuous, lateral_discrete):
     A, B = lateral_continuous
     A_p, B_p = lateral_discrete
     ctrl = ModelFollowingController(
-        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT)
+        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT, input_limits_rad=LIMITS_RAD),
+        input_limits_rad=LIMITS_RAD,
     )
     return ctrl, ctrl.adapt(A_hat=A_p, B_hat=B_p)
 
@@ -223,10 +226,11 @@ def test_default_weights_are_brysons_rule(controller_and_gains, lateral_discrete
     np.testing.assert_allclose(
         np.diag(DEFAULT_STATE_WEIGHT), 1.0 / np.deg2rad([10.0, 5.0, 2.0, 10.0]) ** 2, rtol=1e-12
     )
-    np.testing.assert_allclose(np.diag(DEFAULT_INPUT_WEIGHT), 1.0 / np.deg2rad([21.5, 30.0]) ** 2, rtol=1e-12)
+    # The input weight comes from the surface limits the controller is given (the aircraft's).
+    np.testing.assert_allclose(np.diag(ctrl.input_weight), 1.0 / np.asarray(LIMITS_RAD) ** 2, rtol=1e-12)
     np.testing.assert_array_equal(ctrl.state_weight, DEFAULT_STATE_WEIGHT)
     A_p, B_p = lateral_discrete
-    K = lqr_gain(A_p, B_p, Q=DEFAULT_STATE_WEIGHT, R=DEFAULT_INPUT_WEIGHT)
+    K = lqr_gain(A_p, B_p, Q=DEFAULT_STATE_WEIGHT, R=INPUT_WEIGHT)
     np.testing.assert_allclose(gains.feedback, K, rtol=1e-12, atol=1e-14)
 
 
@@ -244,9 +248,11 @@ def test_shape_errors_name_argument_shape_and_expectation(controller_and_gains, 
     with pytest.raises(InputError, match=r"`u_model` \(3,\) are inconsistent. Expected \(2,\)"):
         ctrl.command(gains, x_plant=np.zeros(4), x_model=np.zeros(4), u_model=np.zeros(3))
     with pytest.raises(InputError, match=r"`state_weight` \(2, 2\) are inconsistent. Expected \(4, 4\)"):
-        ModelFollowingController(reference=ctrl.reference, state_weight=np.eye(2))
+        ModelFollowingController(reference=ctrl.reference, input_limits_rad=LIMITS_RAD, state_weight=np.eye(2))
     with pytest.raises(InputError, match=r"`input_limits_rad` \(3,\) are inconsistent. Expected \(2,\)"):
         ModelFollowingController(reference=ctrl.reference, input_limits_rad=(0.1, 0.2, 0.3))
+    with pytest.raises(InputError, match="input_weight"):
+        ModelFollowingController(reference=ctrl.reference, input_limits_rad=None)
 
 
 def test_a_nan_state_gives_a_nan_command_not_a_full_deflection(controller_and_gains):

@@ -1,14 +1,15 @@
-"""The aircraft: the JSBSim F-16, flight conditions, trim, linearisation and the truth model."""
+"""The aircraft: the JSBSim F-16, flight conditions, trim, linearisation and the truth model.
 
-from flightid.aircraft.condition import FC2, FlightCondition
-from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT, AircraftSpec, aircraft_spec, load_aircraft
-from flightid.aircraft.linearize import LATERAL_INPUTS, LATERAL_STATES, discretize, linearize_lateral
-from flightid.aircraft.modes import Mode, lateral_modes
-from flightid.aircraft.trim import TrimPoint, trim
-from flightid.aircraft.truth_model import TruthModel, build_truth_model
+Names are imported from their modules on first use (:mod:`flightid.exports`).
+"""
 
-__all__ = [
-    "AIRFRAMES", "FC2", "LATERAL_INPUTS", "LATERAL_STATES", "SUPPORTED_AIRCRAFT", "AircraftSpec",
-    "FlightCondition", "Mode", "TrimPoint", "TruthModel", "aircraft_spec", "build_truth_model",
-    "discretize", "lateral_modes", "linearize_lateral", "load_aircraft", "trim",
-]
+from flightid.exports import lazy_exports
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "condition": ("FC2", "FlightCondition"),
+    "jsbsim_model": ("AIRFRAMES", "SUPPORTED_AIRCRAFT", "AircraftSpec", "aircraft_spec", "load_aircraft"),
+    "linearize": ("LATERAL_INPUTS", "LATERAL_STATES", "discretize", "linearize_lateral"),
+    "modes": ("lateral_modes",),
+    "trim": ("TrimPoint",),
+    "truth_model": ("TruthModel", "build_truth_model"),
+})

@@ -51,7 +51,7 @@ class FlightCondition:
             raise InputError(f"flight condition: longitude {self.longitude_deg} deg; expected -180 to 180")
 
     @classmethod
-    def at(cls, *, mach: float, altitude_m: float, **position) -> "FlightCondition":
+    def at(cls, *, mach: float, altitude_m: float, **position) -> FlightCondition:
         """The condition at ``mach`` and ``altitude_m``, named "FC2" when it is the paper's FC2."""
         name = FC2.name if (mach, altitude_m) == (FC2.mach, FC2.altitude_m) else ""
         return cls(mach=mach, altitude_m=altitude_m, name=name, **position)
@@ -66,7 +66,7 @@ class FlightCondition:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "FlightCondition":
+    def from_dict(cls, data: dict) -> FlightCondition:
         return cls(**data)
 
 

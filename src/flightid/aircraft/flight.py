@@ -10,8 +10,8 @@ the trim the lateral model was linearised about.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -126,7 +126,7 @@ class JSBSimFlight:
         *,
         surfaces_rad: np.ndarray,
         duration_s: float,
-        on_substep: Callable[["JSBSimFlight"], None] | None = None,
+        on_substep: Callable[[JSBSimFlight], None] | None = None,
     ) -> bool:
         """Hold aileron and rudder at ``surfaces_rad`` for ``duration_s`` of JSBSim steps.
 

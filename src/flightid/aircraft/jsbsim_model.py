@@ -19,7 +19,7 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import jsbsim
@@ -89,7 +89,7 @@ def _surface_range(fcs: ET.Element, component: str) -> float:
     raise InputError(f"aircraft file has no aerosurface_scale {component!r}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
     """Surface ranges of ``aircraft``, read from the installed JSBSim file."""
     _check_aircraft(aircraft, "bare")
@@ -174,7 +174,7 @@ HOLD_SYSTEM = """
 """
 
 
-@lru_cache(maxsize=None)
+@cache
 def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     """A JSBSim root whose ``aircraft`` carries flightid's hold system and, for the bare
     airframe, has its lateral stability loops removed.

@@ -43,7 +43,8 @@ def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.nda
         states = [x_names.index(_JSBSIM_STATE_NAMES[s]) for s in LATERAL_STATES]
         inputs = [u_names.index(_JSBSIM_INPUT_NAMES[i]) for i in LATERAL_INPUTS]
     except ValueError as error:
-        raise InputError(f"JSBSim linearisation lacks a lateral state or input ({error}); got {x_names}, {u_names}")
+        raise InputError(f"JSBSim linearisation lacks a lateral state or input ({error}); "
+                         f"got {x_names}, {u_names}") from None
     travel = np.array([spec.aileron_limit_rad, spec.rudder_limit_rad])
     A_continuous = np.array(linearization.system_matrix)[np.ix_(states, states)]
     B_continuous = np.array(linearization.input_matrix)[np.ix_(states, inputs)] / travel

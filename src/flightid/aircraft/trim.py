@@ -53,7 +53,7 @@ class TrimPoint:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "TrimPoint":
+    def from_dict(cls, data: dict) -> TrimPoint:
         return cls(**data)
 
 

@@ -1,6 +1,6 @@
 """The FC2 truth model: the discrete lateral A, B that everything is measured against.
 
-File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 1``). Top-level keys:
+File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 2``). Top-level keys:
 
 =================  ==========================================================================
 ``A``, ``B``       discrete state and input matrices (lists of rows), zero-order hold at ``dt``
@@ -10,6 +10,7 @@ File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 1``). Top-
 ``states``         state names, in order: ``["p", "r", "beta", "phi"]``
 ``inputs``         input names: ``["aileron", "rudder"]``
 ``units``          ``{"states": [...], "inputs": [...]}``: rad/s, rad; surface deflection in rad
+``input_limits_rad`` each surface's travel, rad (version 1 files lack it: read from the aircraft)
 ``condition``      the flight condition (mach, altitude_m, heading_deg, latitude_deg, ...)
 ``trim``           the trim point (mach, altitude_m, alpha_rad, throttle, ...)
 ``aircraft``       JSBSim model name, ``airframe`` its variant (bare / augmented)
@@ -22,11 +23,14 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 
+import jsbsim
 import numpy as np
 
 from flightid.aircraft.condition import FC2, FlightCondition
+from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
 from flightid.aircraft.linearize import (
     LATERAL_INPUT_UNITS,
     LATERAL_INPUTS,
@@ -35,13 +39,15 @@ from flightid.aircraft.linearize import (
     discretize,
     linearize_lateral,
 )
-from flightid.aircraft.modes import Mode, lateral_modes
-from flightid.aircraft.trim import TrimPoint
+from flightid.aircraft.trim import TrimPoint, trim
+from flightid.arrays import frozen
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
+from flightid.lateral_modes import Mode, lateral_modes
 
 FORMAT_NAME = "flightid-truth-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READS_VERSIONS = (1, 2)
 DEFAULT_DT_S = 0.2
 
 
@@ -52,11 +58,13 @@ class TruthModel:
     Attributes
     ----------
     A, B : ndarray
-        Discrete ``x(k+1) = A x(k) + B u(k)`` (paper eq. 1) at sample time ``dt``.
+        Discrete ``x(k+1) = A x(k) + B u(k)`` (paper eq. 1) at sample time ``dt`` (read-only).
     A_continuous, B_continuous : ndarray
         The continuous model they were discretised from.
     dt : float
         Sample time, s.
+    input_limits_rad : tuple of float
+        Each surface's travel, rad (from the aircraft file): where the controller clips.
     state_names, input_names, state_units, input_units : tuple of str
     condition : FlightCondition
     trim : TrimPoint
@@ -70,6 +78,7 @@ class TruthModel:
     dt: float
     condition: FlightCondition
     trim: TrimPoint
+    input_limits_rad: tuple[float, ...]
     aircraft: str = "f16"
     airframe: str = "bare"
     jsbsim_version: str = ""
@@ -78,18 +87,23 @@ class TruthModel:
     state_units: tuple[str, ...] = LATERAL_STATE_UNITS
     input_units: tuple[str, ...] = LATERAL_INPUT_UNITS
 
+    def __post_init__(self):
+        for name in ("A", "B", "A_continuous", "B_continuous"):
+            object.__setattr__(self, name, frozen(getattr(self, name)))
+        object.__setattr__(self, "input_limits_rad", tuple(float(v) for v in self.input_limits_rad))
+
     @property
     def theta(self) -> np.ndarray:
         """``[A B]``, the paper's parameter matrix (n x (n+m))."""
         return np.hstack([self.A, self.B])
 
-    def modes(self) -> tuple[Mode, Mode, Mode]:
-        """Roll subsidence, spiral and Dutch roll of the continuous model."""
+    def modes(self) -> dict[str, Mode]:
+        """Roll subsidence, spiral and Dutch roll of the continuous model (by name)."""
         return lateral_modes(self.A_continuous)
 
     def to_statespace(self, continuous: bool = False):
         """The model as a ``control.StateSpace`` (discrete with ``dt`` unless ``continuous``)."""
-        import control
+        import control  # python-control takes about a second to import (matplotlib, scipy.signal)
 
         if continuous:
             return control.ss(self.A_continuous, self.B_continuous, np.eye(4), np.zeros((4, 2)),
@@ -97,7 +111,7 @@ class TruthModel:
         return control.ss(self.A, self.B, np.eye(4), np.zeros((4, 2)), self.dt,
                           states=list(self.state_names), inputs=list(self.input_names))
 
-    def with_dt(self, dt: float) -> "TruthModel":
+    def with_dt(self, dt: float) -> TruthModel:
         """The same continuous model discretised at another sample time."""
         A, B = discretize(self.A_continuous, self.B_continuous, dt)
         return replace(self, A=A, B=B, dt=float(dt))
@@ -115,6 +129,7 @@ class TruthModel:
             "states": list(self.state_names),
             "inputs": list(self.input_names),
             "units": {"states": list(self.state_units), "inputs": list(self.input_units)},
+            "input_limits_rad": list(self.input_limits_rad),
             "condition": self.condition.to_dict(),
             "trim": self.trim.to_dict(),
             "aircraft": self.aircraft,
@@ -127,7 +142,7 @@ class TruthModel:
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "truth model") -> "TruthModel":
+    def from_dict(cls, data: dict, source: str = "truth model") -> TruthModel:
         def need(key):
             if key not in data:
                 raise InputError(f"{source}: missing key {key!r}")
@@ -135,8 +150,9 @@ class TruthModel:
 
         if data.get("format") != FORMAT_NAME:
             raise InputError(f"{source}: key 'format' is {data.get('format')!r}; expected {FORMAT_NAME!r}")
-        if data.get("version") != FORMAT_VERSION:
-            raise InputError(f"{source}: key 'version' is {data.get('version')!r}; this flightid reads version {FORMAT_VERSION}")
+        if data.get("version") not in READS_VERSIONS:
+            raise InputError(f"{source}: key 'version' is {data.get('version')!r}; this flightid reads versions "
+                             f"{', '.join(map(str, READS_VERSIONS))}")
         def names(key):
             value = need(key)
             if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
@@ -176,6 +192,14 @@ class TruthModel:
             trim = TrimPoint.from_dict(table("trim"))
         except TypeError as error:
             raise InputError(f"{source}: key 'trim' is not a trim point ({error})") from None
+        aircraft = str(need("aircraft"))
+        if "input_limits_rad" in data:
+            limits = np.array(matrix("input_limits_rad", (m,)))
+            if np.any(limits <= 0):
+                raise InputError(f"{source}: key 'input_limits_rad' is {limits.tolist()}; expected travels > 0 (rad)")
+        else:
+            spec = aircraft_spec(aircraft)
+            limits = (spec.aileron_limit_rad, spec.rudder_limit_rad)
         return cls(
             A=matrix("A", (n, n)),
             B=matrix("B", (n, m)),
@@ -184,7 +208,8 @@ class TruthModel:
             dt=float(dt),
             condition=condition,
             trim=trim,
-            aircraft=str(need("aircraft")),
+            input_limits_rad=tuple(limits),
+            aircraft=aircraft,
             airframe=str(need("airframe")),
             jsbsim_version=str(data.get("jsbsim_version", "")),
             state_names=tuple(states),
@@ -194,19 +219,21 @@ class TruthModel:
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> "TruthModel":
+    def load(cls, path: str | Path) -> TruthModel:
         """Read a model written by :meth:`save` (or ``flightid linearize --json``)."""
         path = Path(path)
         text = read_text(path, what="truth model")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as error:
-            raise InputError(f"{path}: line {error.lineno}, column {error.colno}: not valid JSON ({error.msg})") from None
+            raise InputError(f"{path}: line {error.lineno}, column {error.colno}: not valid JSON "
+                             f"({error.msg})") from None
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a JSON object at the top level")
         return cls.from_dict(data, source=str(path))
 
 
+@lru_cache(maxsize=32)
 def build_truth_model(
     condition: FlightCondition = FC2,
     aircraft: str = "f16",
@@ -215,6 +242,9 @@ def build_truth_model(
 ) -> TruthModel:
     """Trim the JSBSim aircraft at ``condition``, linearise, keep the lateral block, discretise.
 
+    The one truth-model factory: every command builds its model here. A model is a value (its
+    arrays are read-only), so each (condition, aircraft, airframe, dt) is built once per process.
+
     Examples
     --------
     >>> from flightid.aircraft import build_truth_model
@@ -222,19 +252,15 @@ def build_truth_model(
     >>> truth.A.shape, truth.B.shape
     ((4, 4), (4, 2))
     """
-    import jsbsim
-
-    from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
-    from flightid.aircraft.trim import trim as trim_aircraft
-
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise InputError(f"sample time dt = {dt!r} s; expected a number > 0")
+    spec = aircraft_spec(aircraft)
     fdm = load_aircraft(aircraft, airframe)
-    point = trim_aircraft(fdm, condition)
-    A_continuous, B_continuous = linearize_lateral(fdm, aircraft_spec(aircraft))
+    point = trim(fdm, condition)
+    A_continuous, B_continuous = linearize_lateral(fdm, spec)
     A, B = discretize(A_continuous, B_continuous, dt)
     return TruthModel(
         A=A, B=B, A_continuous=A_continuous, B_continuous=B_continuous, dt=float(dt),
-        condition=condition, trim=point, aircraft=aircraft, airframe=airframe,
-        jsbsim_version=jsbsim.__version__,
+        condition=condition, trim=point, input_limits_rad=(spec.aileron_limit_rad, spec.rudder_limit_rad),
+        aircraft=aircraft, airframe=airframe, jsbsim_version=jsbsim.__version__,
     )

@@ -37,7 +37,8 @@ class ValidationCase:
     nrmse: np.ndarray
 
 
-def doublet(*, amplitude_rad: float, dt: float, duration_s: float, start_s: float = 1.0, half_width_s: float = 1.0) -> np.ndarray:
+def doublet(*, amplitude_rad: float, dt: float, duration_s: float, start_s: float = 1.0,
+            half_width_s: float = 1.0) -> np.ndarray:
     """+amplitude for ``half_width_s``, then -amplitude for as long, else zero: (N,) samples."""
     t = np.arange(int(round(duration_s / dt))) * dt
     return amplitude_rad * (
@@ -82,6 +83,7 @@ def validate_truth_model(
             scale = np.sqrt(np.mean(nonlinear**2, axis=0))
             nrmse = np.sqrt(np.mean((nonlinear - linear) ** 2, axis=0)) / np.where(scale > 0, scale, np.inf)
             cases.append(
-                ValidationCase(surface, amplitude, np.arange(len(nonlinear)) * truth.dt, inputs, nonlinear, linear, nrmse)
+                ValidationCase(surface, amplitude, np.arange(len(nonlinear)) * truth.dt, inputs, nonlinear, linear,
+                               nrmse)
             )
     return cases

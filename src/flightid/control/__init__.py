@@ -1,32 +1,15 @@
 """flightid.control: reference model, discrete LQR and the Alag–Kaufman model-following law.
 
 Paper section 8.1 and SPEC section 8. Depends on numpy, scipy and python-control, and on the
-small compiled kernels of :mod:`flightid.compiled`.
+small compiled kernels of :mod:`flightid.compiled`. Names are imported from their modules on
+first use (:mod:`flightid.exports`).
 """
 
-from flightid.control.errors import ControlError
-from flightid.control.lqr import lqr_gain
-from flightid.control.model_following import (
-    DEFAULT_INPUT_WEIGHT,
-    DEFAULT_STATE_WEIGHT,
-    F16_INPUT_LIMITS_RAD,
-    ControlCommand,
-    ControllerGains,
-    ModelFollowingController,
-)
-from flightid.control.reference import HandlingQualities, Mode, ReferenceModel, classify_lateral_eigenvalues
+from flightid.exports import lazy_exports
 
-__all__ = [
-    "ControlCommand",
-    "ControlError",
-    "ControllerGains",
-    "DEFAULT_INPUT_WEIGHT",
-    "DEFAULT_STATE_WEIGHT",
-    "F16_INPUT_LIMITS_RAD",
-    "HandlingQualities",
-    "Mode",
-    "ModelFollowingController",
-    "ReferenceModel",
-    "classify_lateral_eigenvalues",
-    "lqr_gain",
-]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "errors": ("ControlError",),
+    "lqr": ("lqr_gain",),
+    "model_following": ("DEFAULT_STATE_WEIGHT", "ControlCommand", "ControllerGains", "ModelFollowingController"),
+    "reference": ("HandlingQualities", "ReferenceModel"),
+})

@@ -2,7 +2,6 @@
 
 import math
 
-import control
 import numpy as np
 
 from flightid.arrays import as_array
@@ -117,6 +116,9 @@ def fallback_gain(A, B, Q, R):
     if stuck:
         modes = ", ".join(f"{z:.4g}" for z in stuck)
         raise ControlError(f"(A, B) is not stabilisable: B cannot move the eigenvalue(s) {modes}.")
+    # python-control imports matplotlib and scipy.signal (about a second): only this rare path needs it.
+    import control
+
     try:
         with np.errstate(over="ignore", invalid="ignore"):   # a non-finite result is reported below
             K, _, _ = control.dlqr(A, B, Q, R)
@@ -266,6 +268,14 @@ def is_schur_stable(M):
         return False
     # X is symmetric up to round-off; the factorisation reads its lower triangle.
     return is_positive_definite(vec_identity.reshape(n, n))
+
+
+def bryson_input_weight(input_limits_rad, m):
+    """Bryson's rule on the inputs, R = diag(1 / u_max^2), with u_max the ``m`` surface limits [rad]."""
+    limits = as_array(input_limits_rad, name="input_limits_rad", shape=(m,), finite=True)
+    if np.any(limits <= 0):
+        raise InputError(f"`input_limits_rad` {limits.tolist()} has entries <= 0. Expected > 0.")
+    return np.diag(1.0 / np.square(limits))
 
 
 def check_weight(W, *, name, definite):

@@ -21,24 +21,25 @@ import math
 import numpy as np
 
 from flightid.arrays import as_array, frozen, read_only
-from flightid.control.errors import ControlError
 from flightid.compiled import all_finite, jit, plus, product, thin_svd
-from flightid.control.lqr import (DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, check_weight, doubling_gain,
-                                  fallback_gain, spectral_radius)
+from flightid.control.errors import ControlError
+from flightid.control.lqr import (
+    DOUBLING_MAX_ITERATIONS,
+    DOUBLING_TOLERANCE,
+    bryson_input_weight,
+    check_weight,
+    doubling_gain,
+    fallback_gain,
+    spectral_radius,
+)
 from flightid.control.reference import ReferenceModel
 from flightid.errors import InputError
-
-# F-16 surface limits: aileron +-21.5 deg, rudder +-30 deg.
-F16_INPUT_LIMITS_RAD = (float(np.deg2rad(21.5)), float(np.deg2rad(30.0)))
 
 # Bryson's rule, Q = diag(1 / e_max^2), for the lateral state (p, r, beta, phi): the largest
 # following errors taken as acceptable are 10 deg/s, 5 deg/s, 2 deg, 10 deg.
 DEFAULT_ERROR_SCALE_RAD = tuple(float(v) for v in np.deg2rad([10.0, 5.0, 2.0, 10.0]))
 DEFAULT_STATE_WEIGHT = np.diag(1.0 / np.square(DEFAULT_ERROR_SCALE_RAD))
-# Bryson's rule, R = diag(1 / u_max^2), u_max the F-16 surface limits.
-DEFAULT_INPUT_WEIGHT = np.diag(1.0 / np.square(F16_INPUT_LIMITS_RAD))
 DEFAULT_STATE_WEIGHT.setflags(write=False)
-DEFAULT_INPUT_WEIGHT.setflags(write=False)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -121,12 +122,13 @@ class ModelFollowingController:
         LQR weight Q on the following error ``e = x_m - x_p``. Default (4-state lateral model
         only): Bryson's rule ``diag(1/e_max^2)`` with ``e_max`` = 10 deg/s, 5 deg/s, 2 deg, 10 deg
         on (p, r, beta, phi), i.e. about diag(32.8, 131, 821, 32.8).
-    input_weight : array_like, shape (m, m), optional
-        LQR weight R on ``u_2``. Default (2 inputs only): Bryson's rule ``diag(1/u_max^2)``
-        with the F-16 surface limits, about diag(7.10, 3.65).
     input_limits_rad : sequence of float, shape (m,), or None
-        Symmetric surface limits [rad]; the command is clipped to ``+-limit``. Default the F-16's
-        aileron 21.5 deg and rudder 30 deg. None: no limits.
+        Symmetric surface limits [rad], the aircraft's (:attr:`TruthModel.input_limits_rad`;
+        the F-16's aileron 21.5 deg and rudder 30 deg); the command is clipped to ``+-limit``.
+        None: no limits (then give ``input_weight``).
+    input_weight : array_like, shape (m, m), optional
+        LQR weight R on ``u_2``. Default: Bryson's rule ``diag(1/u_max^2)`` on the surface
+        limits (the F-16's: about diag(7.10, 3.65)).
     condition_limit : float
         Largest 2-norm condition number of ``B_hat^T B_hat`` accepted (default 1e8).
     """
@@ -135,9 +137,9 @@ class ModelFollowingController:
         self,
         *,
         reference,
+        input_limits_rad,
         state_weight=None,
         input_weight=None,
-        input_limits_rad=F16_INPUT_LIMITS_RAD,
         condition_limit=1e8,
     ):
         if not isinstance(reference, ReferenceModel):
@@ -148,9 +150,9 @@ class ModelFollowingController:
                 raise InputError(f"no default `state_weight` for {n} states: give one, shape ({n}, {n}).")
             state_weight = DEFAULT_STATE_WEIGHT
         if input_weight is None:
-            if m != DEFAULT_INPUT_WEIGHT.shape[0]:
-                raise InputError(f"no default `input_weight` for {m} inputs: give one, shape ({m}, {m}).")
-            input_weight = DEFAULT_INPUT_WEIGHT
+            if input_limits_rad is None:
+                raise InputError("no default `input_weight` without `input_limits_rad`: give one of them.")
+            input_weight = bryson_input_weight(input_limits_rad, m)
         self.reference = reference
         self.state_weight = frozen(as_array(state_weight, name="state_weight", shape=(n, n), finite=True))
         self.input_weight = frozen(as_array(input_weight, name="input_weight", shape=(m, m), finite=True))

@@ -21,30 +21,22 @@ import scipy.signal
 from flightid.arrays import as_array, frozen
 from flightid.compiled import affine
 from flightid.control.errors import ControlError
+from flightid.control.lqr import bryson_input_weight, lqr_gain
 from flightid.errors import InputError
+from flightid.lateral_modes import classify_lateral_eigenvalues, lateral_modes
 
 STATE_NAMES = ("p", "r", "beta", "phi")
 BANK = 3  # index of phi in the state
 
-# MIL-F-8785C level-1 limits for category A flight phases, class IV (fighter), as SPEC section 8
-# restates them.
-LEVEL1_ROLL_TIME_CONSTANT_MAX_S = 1.0  # MIL-F-8785C 3.3.1.2, roll mode
-LEVEL1_DUTCH_ROLL_DAMPING_MIN = 0.4  # MIL-F-8785C 3.3.1.1, Dutch roll
-LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S = 1.0  # MIL-F-8785C 3.3.1.1, Dutch roll
-LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S = 12.0  # MIL-F-8785C 3.3.1.3: stable, or doubles in >= 12 s
-
 FEEDBACK_KINDS = ("sampled", "coordinated", "continuous")
 
-# Weights of the "coordinated" reference-model design, states (p, r, beta, phi): sideslip and
-# yaw rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable
-# spiral). Inputs: Bryson's rule on the F-16 surface travel (aileron 21.5 deg, rudder 30 deg).
+# State weight of the "coordinated" reference-model design, (p, r, beta, phi): sideslip and yaw
+# rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable spiral).
+# Its input weight is Bryson's rule on the aircraft's surface travel, diag(1 / limit^2).
 COORDINATED_STATE_WEIGHT = np.diag([1.0, 10.0, 100.0, 1.0])
-COORDINATED_INPUT_WEIGHT = np.diag([1.0 / np.radians(21.5) ** 2, 1.0 / np.radians(30.0) ** 2])
 
 # A row of B_continuous counts as zero below this fraction of max |B_continuous|.
 KINEMATIC_ROW_TOLERANCE = 1e-6
-# An eigenvalue counts as real when |Im| is below this fraction of max(1, |lambda|).
-REAL_EIGENVALUE_TOLERANCE = 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,40 +102,6 @@ class HandlingQualities:
         )
 
 
-@dataclasses.dataclass(frozen=True)
-class Mode:
-    """One lateral-directional mode of a discrete model, in continuous-time terms.
-
-    Attributes
-    ----------
-    name : str
-        ``"roll"`` (roll subsidence), ``"spiral"`` or ``"dutch_roll"``.
-    eigenvalue : complex
-        Continuous-equivalent eigenvalue ``log(z) / dt`` [1/s] (upper one of the Dutch-roll pair).
-    eigenvalue_discrete : complex
-        The eigenvalue ``z`` of the discrete state matrix.
-    time_constant_s : float or None
-        ``-1 / Re(eigenvalue)`` for the real modes (negative: divergent); None for Dutch roll.
-    frequency_rad_s : float or None
-        Dutch-roll natural frequency ``|eigenvalue|``; None for the real modes.
-    damping : float or None
-        Dutch-roll damping ratio ``-Re / |eigenvalue|``; None for the real modes.
-    level1_target : str
-        The MIL-F-8785C level-1 category-A requirement checked.
-    meets_level1 : bool
-        Whether the mode meets it.
-    """
-
-    name: str
-    eigenvalue: complex
-    eigenvalue_discrete: complex
-    time_constant_s: float | None
-    frequency_rad_s: float | None
-    damping: float | None
-    level1_target: str
-    meets_level1: bool
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class ReferenceModel:
     """Discrete reference model ``x_m(k+1) = A x_m(k) + B u_m(k)`` (SPEC section 8).
@@ -199,7 +157,8 @@ class ReferenceModel:
 
     @classmethod
     def from_plant(
-        cls, *, A_continuous, B_continuous, dt, handling_qualities=None, feedback="sampled"
+        cls, *, A_continuous, B_continuous, dt, input_limits_rad, handling_qualities=None,
+        feedback="coordinated"
     ):
         """Reference model: the nominal plant with its lateral modes moved to targets.
 
@@ -210,15 +169,15 @@ class ReferenceModel:
         discretised with a zero-order hold, ``(A_d, B_d)``. The model input matrix is always
         ``B_m = B_d``. Two designs of F:
 
-        - ``feedback="sampled"`` (default): place the poles ``exp(lambda dt)`` on the discrete
+        - ``feedback="sampled"``: place the poles ``exp(lambda dt)`` on the discrete
           pair, ``A_m = A_d - B_d F``. This is the nominal aircraft flown by a digital
           state feedback held over each period, so ``A_m - A_d`` is exactly in the range of
           ``B_d`` (perfect following by ``u1`` on the nominal plant) and the modes sit exactly on
           the targets.
-        - ``feedback="coordinated"``: no pole placement; F is the discrete LQR gain on
+        - ``feedback="coordinated"`` (default): no pole placement; F is the discrete LQR gain on
           ``(A_d, B_d)`` with weights that penalise sideslip and yaw rate
-          (:data:`COORDINATED_STATE_WEIGHT`, surface travel in :data:`COORDINATED_INPUT_WEIGHT`),
-          ``A_m = A_d - B_d F``. Placement leaves the eigenvectors to scipy's robustness
+          (:data:`COORDINATED_STATE_WEIGHT`; surface travel by Bryson's rule on
+          ``input_limits_rad``), ``A_m = A_d - B_d F``. Placement leaves the eigenvectors to scipy's robustness
           criterion; on the FC2 F-16 that model answered the pilot's 5 deg aileron wave with
           10 deg of sideslip and 17 deg/s of yaw rate and needed more surface than the aircraft
           has (a quarter of the samples saturated). The coordinated model rolls with about
@@ -243,6 +202,9 @@ class ReferenceModel:
             Nominal continuous input matrix, inputs surface deflections [rad].
         dt : float
             Sampling period [s] (the paper: 0.2 s).
+        input_limits_rad : array_like, shape (m,)
+            The surfaces' travel [rad] (the aircraft's, :attr:`TruthModel.input_limits_rad`);
+            the coordinated design weights the inputs by it.
         handling_qualities : HandlingQualities, optional
             Mode targets; default ``HandlingQualities()``.
         feedback : {"sampled", "coordinated", "continuous"}
@@ -294,9 +256,7 @@ class ReferenceModel:
                 F = scipy.signal.place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
                 Am = Ad - Bd @ F
             elif feedback == "coordinated":
-                from flightid.control.lqr import lqr_gain
-
-                F = lqr_gain(Ad, Bd, Q=COORDINATED_STATE_WEIGHT, R=COORDINATED_INPUT_WEIGHT[: Bd.shape[1], : Bd.shape[1]])
+                F = lqr_gain(Ad, Bd, Q=COORDINATED_STATE_WEIGHT, R=bryson_input_weight(input_limits_rad, Bd.shape[1]))
                 Am = Ad - Bd @ F
             else:
                 F = scipy.signal.place_poles(Ac, Bc, poles).gain_matrix
@@ -335,11 +295,11 @@ class ReferenceModel:
         return affine(self.A, x_model, self.B, u_model)
 
     def modes(self):
-        """The model's roll, spiral and Dutch-roll modes against their level-1 targets.
+        """The model's roll, spiral and Dutch-roll modes, with their level-1 verdicts.
 
         Returns
         -------
-        dict of str to Mode
+        dict of str to flightid.lateral_modes.Mode
             Keys ``"roll"``, ``"spiral"``, ``"dutch_roll"``.
 
         Raises
@@ -349,58 +309,7 @@ class ReferenceModel:
         """
         if self.n_states != 4:
             raise InputError(f"modes() needs the 4-state lateral model; this one has {self.n_states}.")
-        z = np.linalg.eigvals(self.A)
-        lam = np.log(z.astype(complex)) / self.dt
-        by_name = classify_lateral_eigenvalues(lam)
-        discrete = {name: z[int(np.argmin(np.abs(lam - value)))] for name, value in by_name.items()}
-
-        roll = by_name["roll"].real
-        spiral = by_name["spiral"].real
-        dutch_roll = by_name["dutch_roll"]
-        w = abs(dutch_roll)
-        zeta = -dutch_roll.real / w
-        roll_tau = -1.0 / roll
-        spiral_ok = spiral < 0.0 or math.log(2.0) / spiral >= LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S
-        return {
-            "roll": Mode(
-                name="roll",
-                eigenvalue=complex(roll),
-                eigenvalue_discrete=complex(discrete["roll"]),
-                time_constant_s=roll_tau,
-                frequency_rad_s=None,
-                damping=None,
-                level1_target=f"stable, time constant <= {LEVEL1_ROLL_TIME_CONSTANT_MAX_S} s",
-                meets_level1=bool(0.0 < roll_tau <= LEVEL1_ROLL_TIME_CONSTANT_MAX_S),
-            ),
-            "spiral": Mode(
-                name="spiral",
-                eigenvalue=complex(spiral),
-                eigenvalue_discrete=complex(discrete["spiral"]),
-                time_constant_s=-1.0 / spiral,
-                frequency_rad_s=None,
-                damping=None,
-                level1_target=(
-                    f"stable, or time to double >= {LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S} s"
-                ),
-                meets_level1=bool(spiral_ok),
-            ),
-            "dutch_roll": Mode(
-                name="dutch_roll",
-                eigenvalue=complex(dutch_roll),
-                eigenvalue_discrete=complex(discrete["dutch_roll"]),
-                time_constant_s=None,
-                frequency_rad_s=w,
-                damping=zeta,
-                level1_target=(
-                    f"damping >= {LEVEL1_DUTCH_ROLL_DAMPING_MIN}, "
-                    f"frequency >= {LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S} rad/s"
-                ),
-                meets_level1=bool(
-                    zeta >= LEVEL1_DUTCH_ROLL_DAMPING_MIN
-                    and w >= LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S
-                ),
-            ),
-        }
+        return lateral_modes(self.A, dt=self.dt)
 
     def unreachable_residual(self):
         """Fraction of ``A - nominal_A`` outside the range of ``nominal_B``.
@@ -420,23 +329,6 @@ class ReferenceModel:
         coefficients, *_ = scipy.linalg.lstsq(self.nominal_B, difference)
         outside = difference - self.nominal_B @ coefficients
         return float(np.linalg.norm(outside) / np.linalg.norm(difference))
-
-
-def classify_lateral_eigenvalues(eigenvalues):
-    """Split four continuous eigenvalues into roll (fast real), spiral (slow real), Dutch roll."""
-    eigenvalues = np.asarray(eigenvalues, dtype=complex)
-    is_real = np.abs(eigenvalues.imag) <= REAL_EIGENVALUE_TOLERANCE * np.maximum(
-        1.0, np.abs(eigenvalues)
-    )
-    real = np.sort(eigenvalues[is_real].real)
-    oscillatory = eigenvalues[~is_real]
-    if real.size != 2 or oscillatory.size != 2:
-        raise InputError(
-            f"eigenvalues {np.round(eigenvalues, 6).tolist()} are not two real modes and one "
-            "oscillatory pair (roll, spiral, Dutch roll)."
-        )
-    dutch_roll = oscillatory[np.argmax(oscillatory.imag)]
-    return {"roll": complex(real[0]), "spiral": complex(real[1]), "dutch_roll": complex(dutch_roll)}
 
 
 def _require_positive(value, *, name):
