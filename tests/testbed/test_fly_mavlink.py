@@ -9,6 +9,8 @@ import pytest
 
 from flightid.cli import main
 
+pytest.importorskip("pymavlink")
+
 pytestmark = [pytest.mark.network, pytest.mark.jsbsim]
 
 
@@ -78,7 +80,7 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
     trim_phi = json.loads((out / "summary.json").read_text())
     by_ms = {m.time_boot_ms: m.roll for m in attitude}
     matched = 0
-    for t, phi in zip(history["time_s"], history["true_phi"]):
+    for t, phi in zip(history["time_s"], history["true_phi"], strict=True):
         ms = int(round(t * 1000))
         if ms in by_ms:
             matched += 1

@@ -5,18 +5,24 @@ from __future__ import annotations
 import dataclasses
 import math
 import socket
+import subprocess
 import sys
 import time
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from flightid.aircraft.flight import AircraftState
 from flightid.errors import InputError
+from flightid.testbed.records import Event, SampleRecord
+from flightid.testbed.scenario import Scenario
 from flightid.testbed.telemetry import (
     DEFAULT_URL,
-    FlightSample,
+    STREAM_RATES_HZ,
     MavlinkTelemetry,
+    TelemetryObserver,
     TelemetryStats,
 )
 
@@ -35,19 +41,19 @@ LONG_EVENT = "end of run: adaptation kept the old gains twice; saturation 3 time
 WAIT_S = 2.0
 
 
-def circle(duration_s: float, *, rate_hz: int = SAMPLE_HZ) -> list[FlightSample]:
+def circle(duration_s: float, *, rate_hz: int = SAMPLE_HZ) -> list[AircraftState]:
     """A gentle banking circle at 3000 m near the field, roll varying so time matters."""
     g = 9.80665
     samples = []
     lat, lon, heading = FIELD_LAT_DEG, FIELD_LON_DEG, 0.0
     dt = 1.0 / rate_hz
-    for n in range(int(round(duration_s * rate_hz)) + 1):
+    for n in range(round(duration_s * rate_hz) + 1):
         t = n * dt
         roll = 0.35 + 0.05 * math.sin(0.7 * t)
         turn_rate = g * math.tan(roll) / AIRSPEED_M_S
         vn, ve = AIRSPEED_M_S * math.cos(heading), AIRSPEED_M_S * math.sin(heading)
         samples.append(
-            FlightSample(
+            AircraftState(
                 time_s=t,
                 latitude_deg=lat,
                 longitude_deg=lon,
@@ -58,14 +64,19 @@ def circle(duration_s: float, *, rate_hz: int = SAMPLE_HZ) -> list[FlightSample]
                 roll_rate_rad_s=0.035 * math.cos(0.7 * t),
                 pitch_rate_rad_s=turn_rate * math.sin(roll),
                 yaw_rate_rad_s=turn_rate * math.cos(roll),
+                sideslip_rad=0.0,
+                alpha_rad=0.04,
+                mach=AIRSPEED_M_S / 328.6,
                 airspeed_m_s=AIRSPEED_M_S,
                 groundspeed_m_s=AIRSPEED_M_S,
-                heading_deg=math.degrees(heading) % 360.0,
                 climb_rate_m_s=0.6 * math.cos(0.3 * t),
                 throttle=0.62,
                 velocity_north_m_s=vn,
                 velocity_east_m_s=ve,
                 velocity_down_m_s=-0.6 * math.cos(0.3 * t),
+                aileron_rad=0.0,
+                rudder_rad=0.0,
+                elevator_rad=-0.02,
             )
         )
         lat += math.degrees(vn * dt / 6_371_000.0)
@@ -267,6 +278,10 @@ def test_position_is_at_3000_m_near_the_field(flight):
         assert abs(message.lon / 1e7 - FIELD_LON_DEG) < 0.1
         assert 0 <= message.hdg < 36000
     assert positions[-1].lat > positions[0].lat
+    samples = flight["samples"]
+    for message in positions:
+        sample = samples[round(message.time_boot_ms / 1000 * SAMPLE_HZ)]
+        assert message.hdg == round(math.degrees(sample.yaw_rad) % 360.0 * 100) % 36000
     hud = [m for m in flight["received"] if m.get_type() == "VFR_HUD"]
     assert all(m.airspeed == pytest.approx(AIRSPEED_M_S) and m.throttle == 62 for m in hud)
 
@@ -318,7 +333,7 @@ def test_tlog_reads_back_the_same_messages_in_order(flight):
 
 @pytest.mark.network
 def test_an_interrupted_run_leaves_a_readable_tlog(receiver, tmp_path):
-    rx, port = receiver
+    _rx, port = receiver
     tlog_path = tmp_path / "interrupted.tlog"
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}", tlog_path=tlog_path)
     for sample in circle(2.5):
@@ -337,7 +352,9 @@ def test_a_ground_station_calling_a_listening_link_gets_the_stream_and_parameter
     )
     samples = iter(circle(20.0))
     gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{link.local_address[1]}", source_system=255)
-    pump = lambda: link.send_state(next(samples))  # noqa: E731
+    def pump() -> None:
+        link.send_state(next(samples))
+
     try:
         gcs.mav.param_request_list_send(1, 1)
         values: list = []
@@ -369,10 +386,12 @@ def test_a_ground_station_calling_a_listening_link_gets_the_stream_and_parameter
 
 @pytest.mark.network
 def test_a_sending_link_hears_only_its_own_ground_station(receiver):
-    rx, port = receiver
+    _rx, port = receiver
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}")
     samples = iter(circle(20.0))
-    pump = lambda: link.send_state(next(samples))  # noqa: E731
+    def pump() -> None:
+        link.send_state(next(samples))
+
     pump()
     stranger = mavutil.mavlink_connection(
         f"udpout:127.0.0.1:{link.local_address[1]}", source_system=200
@@ -393,7 +412,9 @@ def test_the_listening_ground_station_can_ask_for_parameters_and_nothing_else_is
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}")
     samples = iter(circle(20.0))
     got: list = []
-    pump = lambda: link.send_state(next(samples))  # noqa: E731
+    def pump() -> None:
+        link.send_state(next(samples))
+
     assert wait_for(rx, got, at_least(1, "HEARTBEAT"), pump=pump)
     rx.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     rx.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -431,7 +452,7 @@ def test_nobody_listening_never_raises_and_counts_errors(tmp_path):
 
 @pytest.mark.network
 def test_realtime_pacing_holds_simulated_time_to_the_wall_clock(receiver):
-    rx, port = receiver
+    _rx, port = receiver
     link = MavlinkTelemetry(f"udpout:127.0.0.1:{port}", realtime=20.0)
     started = time.monotonic()
     for sample in circle(2.0):
@@ -443,7 +464,7 @@ def test_realtime_pacing_holds_simulated_time_to_the_wall_clock(receiver):
 
 @pytest.mark.network
 def test_a_5_hz_plant_is_decimated_by_simulated_time(receiver, tmp_path):
-    rx, port = receiver
+    _rx, port = receiver
     tlog_path = tmp_path / "slow.tlog"
     with MavlinkTelemetry(f"udpout:127.0.0.1:{port}", tlog_path=tlog_path) as link:
         for sample in circle(10.0, rate_hz=5):
@@ -463,7 +484,7 @@ def test_a_diverged_state_is_sent_without_raising(receiver):
         latitude_deg=math.nan,
         altitude_m=math.inf,
         roll_rad=math.nan,
-        heading_deg=math.nan,
+        yaw_rad=math.nan,
         velocity_north_m_s=1e9,
     )
     got: list = []
@@ -471,9 +492,14 @@ def test_a_diverged_state_is_sent_without_raising(receiver):
         link.send_state(bad)
         with pytest.raises(InputError, match="finite"):
             link.send_state(dataclasses.replace(good, time_s=math.nan))
-    assert wait_for(rx, got, at_least(1, "GLOBAL_POSITION_INT"))
+    kinds = ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD")
+    assert wait_for(rx, got, lambda got: all(at_least(1, kind)(got) for kind in kinds))
     position = next(m for m in got if m.get_type() == "GLOBAL_POSITION_INT")
     assert (position.lat, position.alt, position.vx, position.hdg) == (0, 0, 32767, 65535)
+    attitude = next(m for m in got if m.get_type() == "ATTITUDE")
+    assert (attitude.roll, attitude.yaw) == (0.0, 0.0)
+    hud = next(m for m in got if m.get_type() == "VFR_HUD")
+    assert (hud.heading, hud.alt) == (0, 0.0)
 
 
 @pytest.mark.parametrize(
@@ -496,7 +522,7 @@ def test_a_bad_url_names_itself_and_the_expected_forms(url):
 
 @pytest.mark.network
 def test_bad_parameters_and_tlog_paths_are_input_errors(tmp_path):
-    with pytest.raises(InputError, match="1..16"):
+    with pytest.raises(InputError, match=r"1\.\.16"):
         MavlinkTelemetry(DEFAULT_URL, parameters={"A_PARAMETER_NAME_TOO_LONG": 1.0})
     with pytest.raises(InputError, match="tlog"):
         MavlinkTelemetry(DEFAULT_URL, tlog_path=tmp_path / "missing" / "x.tlog")
@@ -504,7 +530,7 @@ def test_bad_parameters_and_tlog_paths_are_input_errors(tmp_path):
 
 @pytest.mark.network
 def test_bad_call_arguments_are_input_errors(receiver):
-    rx, port = receiver
+    _rx, port = receiver
     with MavlinkTelemetry(f"udpout:127.0.0.1:{port}") as link:
         with pytest.raises(InputError, match="10"):
             link.send_parameters(0.0, ["a_long_name_"], [1.0], tracking_error=0.0)
@@ -521,3 +547,124 @@ def test_missing_pymavlink_is_a_clear_input_error(monkeypatch):
         monkeypatch.setitem(sys.modules, name, None)
     with pytest.raises(InputError, match=r"pip install 'flightid\[mavlink\]'"):
         MavlinkTelemetry(DEFAULT_URL)
+
+
+def test_stats_table_lists_messages_by_type_received_errors_and_the_tlog():
+    stats = TelemetryStats(
+        messages_sent={"HEARTBEAT": 13, "ATTITUDE": 301, "NAMED_VALUE_FLOAT": 39},
+        messages_received={"PARAM_REQUEST_LIST": 1, "BAD_DATA": 2},
+        send_errors=2,
+        first_error="ConnectionRefusedError sending to 127.0.0.1:9: refused (no ground station listening?)",
+        tlog_path=Path("runs/flight.tlog"),
+        simulated_time_s=12.0,
+    )
+    lines = stats.table().splitlines()
+    assert lines[0] == "MAVLink telemetry over 12.0 s of simulated time"
+    rows = {line.split()[0]: line for line in lines[1:]}
+    assert rows["sent"].split()[-1] == "353"
+    sent_rows = [["ATTITUDE", "301"], ["HEARTBEAT", "13"], ["NAMED_VALUE_FLOAT", "39"]]
+    assert [line.split() for line in lines[2:5]] == sent_rows
+    assert rows["received"].split()[-1] == "3"
+    assert [line.split() for line in lines[6:8]] == [["BAD_DATA", "2"], ["PARAM_REQUEST_LIST", "1"]]
+    assert rows["send"].split() == ["send", "errors", "2"]
+    assert rows["first"].endswith(stats.first_error)
+    assert rows["tlog"].split() == ["tlog", str(Path("runs/flight.tlog"))]
+    counts = lines[1:9]
+    assert len({len(line) for line in counts}) == 1, "counts are right-aligned in one column"
+    assert rows["first"].index(stats.first_error) == rows["tlog"].index("runs"), "texts start in one column"
+
+
+def test_stats_table_of_a_quiet_link_says_none():
+    stats = TelemetryStats(
+        messages_sent={}, messages_received={}, send_errors=0, first_error=None, tlog_path=None, simulated_time_s=0.0
+    )
+    assert [line.split() for line in stats.table().splitlines()[1:]] == [
+        ["sent", "0"],
+        ["received", "0"],
+        ["send", "errors", "0"],
+        ["tlog", "none"],
+    ]
+
+
+@pytest.mark.network
+def test_stats_table_of_a_flight_counts_every_type_sent(flight):
+    table = flight["stats"].table()
+    for kind, count in flight["stats"].messages_sent.items():
+        assert any(line.split() == [kind, str(count)] for line in table.splitlines()), kind
+    assert str(flight["tlog_path"]) in table
+    assert set(STREAM_RATES_HZ) <= set(flight["stats"].messages_sent)
+
+
+def test_importing_the_package_does_not_import_pymavlink():
+    code = "import sys, flightid.testbed.telemetry; print('pymavlink' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False"
+
+
+def record(k: int, *, identified: bool, saturated: bool) -> SampleRecord:
+    time_s = 0.2 * k
+    return SampleRecord(
+        k=k,
+        time_s=time_s,
+        row=np.zeros(4),
+        saturated=saturated,
+        identified=identified,
+        parameters=np.array([1.0, -2.0, 3.0]) * k,
+        roll_rate_error=0.01 * k,
+    )
+
+
+@pytest.mark.network
+def test_the_observer_streams_states_estimates_events_and_reports(receiver, tmp_path):
+    rx, port = receiver
+    tlog_path = tmp_path / "run.tlog"
+    scenario = Scenario().replace(
+        telemetry={"mavlink": f"udpout:127.0.0.1:{port}", "tlog": str(tlog_path), "system_id": 3, "component_id": 4},
+        flight={"seed": 7},
+    )
+    names = ("a11", "a12", "b11")
+    states = iter(circle(20.0))
+    observer = TelemetryObserver.from_scenario(scenario, parameter_names=names, initial_state=next(states))
+    def pump() -> None:
+        observer.on_substep(next(states))
+
+    got: list = []
+    assert wait_for(rx, got, at_least(1, "HEARTBEAT"), pump=pump)
+    assert got[0].get_type() == "HEARTBEAT" and got[0].get_srcSystem() == 3 and got[0].get_srcComponent() == 4
+    with pytest.raises(RuntimeError, match="close"):
+        observer.report()
+
+    rx.mav.param_request_list_send(3, 4)
+    assert wait_for(rx, got, at_least(4, "PARAM_VALUE"), pump=pump)
+    params = {m.param_id: m.param_value for m in got if m.get_type() == "PARAM_VALUE"}
+    assert params == {"FID_DT": pytest.approx(0.2), "FID_ELL": 2.0, "FID_SEED": 7.0, "SYSID_THISMAV": 3.0}
+
+    got.clear()
+    observer.on_sample(record(1, identified=False, saturated=False))
+    observer.on_sample(record(2, identified=True, saturated=True))
+    observer.on_sample(record(3, identified=True, saturated=True))
+    observer.on_event(Event(time_s=0.6, text="estimator reset"))
+    observer.close()
+    observer.close()
+    assert wait_for(rx, got, at_least(3, "STATUSTEXT"))
+    told = [m for m in got if m.get_type() in ("NAMED_VALUE_FLOAT", "STATUSTEXT")]
+    named = [(m.time_boot_ms, m.name, m.value) for m in told if m.get_type() == "NAMED_VALUE_FLOAT"]
+    assert named == [
+        (400, "a11", 2.0), (400, "a12", -4.0), (400, "b11", 6.0), (400, "track_err", pytest.approx(0.02)),
+        (600, "a11", 3.0), (600, "a12", -6.0), (600, "b11", 9.0), (600, "track_err", pytest.approx(0.03)),
+    ]
+    kinds = [m.get_type() for m in told]
+    assert kinds == ["NAMED_VALUE_FLOAT"] * 4 + ["STATUSTEXT"] + ["NAMED_VALUE_FLOAT"] * 4 + ["STATUSTEXT"] * 2
+    warning, info = mavutil.mavlink.MAV_SEVERITY_WARNING, mavutil.mavlink.MAV_SEVERITY_INFO
+    texts = [(m.text, m.severity) for m in told if m.get_type() == "STATUSTEXT"]
+    assert texts == [("control surface saturated", warning), ("estimator reset", warning), ("end of run", info)]
+
+    report = observer.report()
+    assert set(report) == {"summary", "table", "messages_sent", "send_errors", "first_error", "tlog"}
+    assert report["messages_sent"]["STATUSTEXT"] == 3 and report["messages_sent"]["NAMED_VALUE_FLOAT"] == 8
+    assert report["messages_sent"]["PARAM_VALUE"] == 4
+    assert (report["send_errors"], report["first_error"], report["tlog"]) == (0, None, str(tlog_path))
+    assert report["summary"] == observer.stats.summary()
+    logged = read_tlog(tlog_path)
+    assert [m.get_type() for m in logged].count("STATUSTEXT") == 3
+    assert observer.link.closed
