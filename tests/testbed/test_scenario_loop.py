@@ -53,20 +53,20 @@ def test_loop_timing_counts(truth):
     # and every 5 samples (1 + 10).
     result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 10.0}), truth=truth)
     assert result.completed
-    assert result.counts["samples"] == 51
-    assert result.counts["identifications"] == 25
-    assert result.counts["adaptations"] == 11
+    assert result.counts.samples == 51
+    assert result.counts.identifications == 25
+    assert result.counts.adaptations == 11
     np.testing.assert_allclose(np.diff(result.column("time_s")), 0.2, atol=1e-12)
-    # Parameters change only at identification samples (every other one).
+    # Parameters change at every identification sample (every other one) and only there.
     a11 = result.column("a11")
     changed = np.flatnonzero(np.diff(a11) != 0) + 1
-    assert set(changed % 2) <= {0}
+    assert changed.tolist() == list(range(2, 51, 2))
 
 
 def test_ekf_identifies_every_sample(truth):
     result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 4.0},
                                              estimator={"method": "ekf"}), truth=truth)
-    assert result.counts["identifications"] == 20
+    assert result.counts.identifications == 20
 
 
 def test_mv_on_linear_plant_tracks_the_reference_model(truth):
@@ -109,7 +109,7 @@ def test_fly_writes_a_rerunnable_run_folder(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["fly", "--estimator", "magic"], "invalid choice: 'magic'"),
+        (["fly", "--estimator", "magic"], "--estimator: unknown magic"),
         (["fly", "--duration", "-5"], "--duration -5.0"),
     ],
 )
@@ -131,7 +131,7 @@ def test_fly_malformed_config_is_one_line_exit_2(tmp_path, capsys):
 
 def test_compare_runs_every_estimator_on_one_noise_draw(tmp_path, capsys):
     out = tmp_path / "compare"
-    assert main(["compare", "--plant", "linear", "--duration", "6", "--estimators", "mv,wls", "--out", str(out)]) == 0
+    assert main(["compare", "--plant", "linear", "--duration", "6", "--estimator", "mv,wls", "--out", str(out)]) == 0
     table = (out / "comparison.md").read_text()
     assert "most accurate on" in table and "| a11 |" in table
     mv = np.genfromtxt(out / "mv" / "history.csv", delimiter=",", names=True)

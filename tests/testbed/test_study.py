@@ -30,23 +30,25 @@ def test_serial_and_pooled_runs_agree(truth):
     assert serial.q[1.0]["mv"].shape == (3, 2, 12)
 
 
-def test_bias_reduction_cuts_the_bias_of_insensitive_parameters(truth):
-    # 40 seeds at 120 s: the bias of WLS and of plain MV on a13 is many standard errors; MV with
-    # bias reduction must bring a13's bias below plain MV's by more than its standard error.
-    config = StudyConfig(runs=40, duration_s=120.0, horizons_s=(120.0,), noise_scales=(1.0,),
-                         variants=("mv", "mv_nobr", "wls"), workers=2)
+def test_statistics_are_those_of_the_runs(truth):
+    # (The estimators' bias reduction itself is tested in tests/identification/test_ident_statistics.py.)
+    config = StudyConfig(runs=5, duration_s=20.0, horizons_s=(10.0, 20.0), noise_scales=(1.0,),
+                         variants=("mv", "wls"), workers=1)
     result = run_study(truth, config)
-    j = result.names.index("a13")
-    stats = {v: result.statistics(1.0, v) for v in config.variants}
-    standard_error = stats["mv"]["std"][0, j] / np.sqrt(config.runs)
-    assert abs(stats["mv"]["bias"][0, j]) + standard_error < abs(stats["mv_nobr"]["bias"][0, j])
-    assert abs(stats["wls"]["bias_in_standard_errors"][0, j]) > 3
+    q = result.q[1.0]["mv"]                                   # (runs, horizons, p)
+    stats = result.statistics(1.0, "mv")
+    np.testing.assert_allclose(stats["bias"], (q - result.true).mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(stats["std"], q.std(axis=0, ddof=1), rtol=1e-12)
+    np.testing.assert_allclose(stats["rmse"], np.sqrt(((q - result.true) ** 2).mean(axis=0)), rtol=1e-12)
+    np.testing.assert_allclose(stats["bias_in_standard_errors"], stats["bias"] / (stats["std"] / np.sqrt(5)))
+    np.testing.assert_allclose(stats["scatter_ratio"], stats["std"] / result.predicted_std[1.0]["mv"].mean(axis=0))
+    assert not np.allclose(q[:, 0], q[:, 1])                  # the two horizons are two moments
 
 
 def test_study_command_writes_report_and_plots(tmp_path, capsys):
     out = tmp_path / "study"
     assert main(["study", "--runs", "4", "--duration", "20", "--horizons", "10,20", "--noise-scales", "1",
-                 "--methods", "mv,wls,ekf", "--out", str(out)]) == 0
+                 "--estimator", "mv,wls,ekf", "--out", str(out)]) == 0
     report = (out / "study.md").read_text()
     assert "most accurate on" in report and "bias in standard errors" in report and "slope" in report
     for name in ("statistics.csv", "study.json", "mse_vs_updates.png", "bias_reduction.png", "rmse_vs_noise.png"):
@@ -57,7 +59,7 @@ def test_study_command_writes_report_and_plots(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["study", "--runs", "1"], "runs = 1"),
-    (["study", "--methods", "mv,magic"], "unknown methods ['magic']"),
+    (["study", "--estimator", "mv,magic"], "--estimator: unknown magic"),
     (["study", "--horizons", "20,999"], "horizons [999.0]"),
     (["study", "--noise-scales", "a,b"], "--noise-scales 'a,b'"),
 ])

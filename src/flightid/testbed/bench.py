@@ -16,9 +16,21 @@ import os
 import platform
 import statistics
 import time
-from typing import Callable
+from collections.abc import Callable
 
+import jsbsim
 import numpy as np
+import scipy
+from threadpoolctl import threadpool_info
+
+from flightid.aircraft.flight import JSBSimFlight
+from flightid.aircraft.truth_model import build_truth_model
+from flightid.identification.batched import BatchedEstimator
+from flightid.identification.minimum_variance import MinimumVariance
+from flightid.identification.registry import make_estimator
+from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
+from flightid.testbed.loop import ClosedLoop, truth_for
+from flightid.testbed.scenario import Scenario
 
 REPEATS = 7
 
@@ -31,7 +43,7 @@ def interleaved_times(works: list[Callable[[], None]], *, rounds: int = REPEATS)
         work()
     times = [[] for _ in works]
     for _ in range(rounds):
-        for work, bucket in zip(works, times):
+        for work, bucket in zip(works, times, strict=True):
             started = time.perf_counter()
             work()
             bucket.append(time.perf_counter() - started)
@@ -44,28 +56,17 @@ def median_seconds(work: Callable[[], None], *, repeats: int = REPEATS) -> float
 
 
 def machine_info() -> str:
-    import jsbsim
-    import scipy
-
-    blas = ""
-    try:
-        from threadpoolctl import threadpool_info
-
-        blas = ", ".join(f"{i['internal_api']} {i.get('version', '')} ({i['num_threads']} threads)" for i in threadpool_info())
-    except ImportError:
-        pass
-    return (f"{platform.platform()}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
+    blas = ", ".join(f"{i['internal_api']} {i.get('version', '')} ({i['num_threads']} threads)"
+                     for i in threadpool_info())
+    return (f"{platform.platform()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"numpy {np.__version__}, "
             f"scipy {scipy.__version__}, JSBSim {jsbsim.__version__}" + (f", BLAS {blas}" if blas else ""))
 
 
 def _structure_and_data(n_states: int, n_inputs: int, *, all_rows: bool, samples: int, seed: int = 0):
     """A stable random system (or FC2) with its simulated noisy samples for the update benchmarks."""
-    from flightid.identification import ParameterStructure
-
     rng = np.random.default_rng(seed)
     if not all_rows:
-        from flightid.aircraft import build_truth_model
-
         theta = build_truth_model().theta
         structure = ParameterStructure.fc2(theta)
     else:
@@ -112,10 +113,7 @@ def _batched_rate(batch, q0, Y, U, steps: int) -> float:
 
 def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 1000, 10000)) -> list[tuple]:
     """Rows (what, run-updates per second, ratio to filterpy) for the FC2 structure."""
-    from filterpy.kalman import KalmanFilter
-
-    from flightid.identification import BatchedEstimator, make_estimator
-    from flightid.identification.structure import pseudo_measurement, regressor
+    from filterpy.kalman import KalmanFilter  # the baseline: an optional extra (flightid[bench])
 
     structure, theta, y, u, sigma = _structure_and_data(4, 2, all_rows=False, samples=updates + 1)
     q0 = 0.5 * structure.unknowns(theta)
@@ -124,12 +122,12 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
     # Baseline: filterpy's KalmanFilter as recursive least squares on z = C q + e.
     phis = np.hstack([y[:-1], u])
     Cs = [regressor(structure, phi) for phi in phis]
-    zs = [pseudo_measurement(structure, phi, y_next) for phi, y_next in zip(phis, y[1:])]
+    zs = [pseudo_measurement(structure, phi, y_next) for phi, y_next in zip(phis, y[1:], strict=True)]
 
     def filterpy_run():
         kf = KalmanFilter(dim_x=structure.n_unknowns, dim_z=structure.n_states)
         kf.x, kf.P, kf.R, kf.Q = q0.copy(), np.diag((np.abs(q0) + 1) ** 2), np.diag(sigma**2), np.zeros((12, 12))
-        for C, z in zip(Cs[:updates], zs[:updates]):
+        for C, z in zip(Cs[:updates], zs[:updates], strict=True):
             kf.update(z, H=C)
 
     baseline = updates / median_seconds(filterpy_run)
@@ -148,10 +146,6 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
 
 def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     """JSBSim stepping alone against the whole closed loop on JSBSim, same simulated time."""
-    from flightid.aircraft.flight import JSBSimFlight
-    from flightid.testbed.loop import ClosedLoop, truth_for
-    from flightid.testbed.scenario import Scenario
-
     scenario = Scenario().replace(flight={"duration_s": duration_s})
     truth = truth_for(scenario)
     steps = int(round(duration_s * 120))
@@ -172,19 +166,18 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     alone, hold, closed = interleaved_times([jsbsim_alone, jsbsim_with_hold, loop], rounds=15)
 
     def ratio(times):   # the median of the rounds' ratios: a round's load falls on both alike
-        return statistics.median(a / t for a, t in zip(alone, times))
+        return statistics.median(a / t for a, t in zip(alone, times, strict=True))
 
     return [
         ("JSBSim F-16 stepping alone (120 Hz)", steps / statistics.median(alone), 1.0),
         ("JSBSim + altitude/Mach hold (a JSBSim system)", steps / statistics.median(hold), ratio(hold)),
-        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / statistics.median(closed), ratio(closed)),
+        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / statistics.median(closed),
+         ratio(closed)),
     ]
 
 
 def scaling_table(*, updates: int = 200) -> list[tuple]:
     """MV cost per update against the number of unknowns, single run and 1000 runs batched."""
-    from flightid.identification import BatchedEstimator, MinimumVariance
-
     rows = []
     for n, m, all_rows in ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True)):
         structure, theta, y, u, sigma = _structure_and_data(n, m, all_rows=all_rows, samples=updates + 1)

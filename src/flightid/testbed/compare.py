@@ -6,19 +6,20 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.testbed.flights import fly_once
+from flightid.testbed.loop import measurement_noise, truth_for
+from flightid.testbed.plots import plot_parameters, plot_roll_rate
 from flightid.testbed.run_folder import write_json_atomic
 from flightid.testbed.scenario import Scenario
 
 
-def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, quiet: bool = False) -> str:
+def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, progress_for=None) -> str:
     """Fly ``scenario`` once per method (same truth, same noise) and write the comparison into ``out``.
 
-    Returns the comparison table (markdown) that is also written to ``comparison.md``.
+    ``progress_for(label)`` makes a progress callable for each run (see
+    :func:`~flightid.testbed.flights.fly_once`). Returns the comparison table (markdown) that is
+    also written to ``comparison.md``.
     """
-    from flightid.testbed.commands.fly import fly_once
-    from flightid.testbed.loop import measurement_noise, truth_for
-    from flightid.testbed.plots import plot_parameters, plot_roll_rate
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scenario.save(out / "config.toml")
@@ -28,8 +29,9 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, qui
     for method in methods:
         run = scenario.replace(estimator={"method": method, "options": {} if method != scenario.estimator.method
                                           else scenario.estimator.options})
-        results[method], summaries[method] = fly_once(run, out=out / method, label=f"compare {method}",
-                                                      truth=truth, noise=noise, quiet=quiet)
+        label = f"compare {method}"
+        results[method], summaries[method] = fly_once(run, out=out / method, label=label, truth=truth, noise=noise,
+                                                      progress=progress_for(label) if progress_for else None)
     table = comparison_table(summaries)
     (out / "comparison.md").write_text(table + "\n")
     write_json_atomic(out / "summary.json", {"methods": methods, "runs": summaries})
@@ -47,7 +49,8 @@ def comparison_table(summaries: dict) -> str:
     lines = ["| parameter | true | " + " | ".join(methods) + " | most accurate |",
              "|---|---:|" + "---:|" * len(methods) + "---|"]
     for j, name in enumerate(first["names"]):
-        cells = [f"**{100 * errors[i, j]:.1f}%**" if i == best[j] else f"{100 * errors[i, j]:.1f}%" for i in range(len(methods))]
+        cells = [f"**{100 * errors[i, j]:.1f}%**" if i == best[j] else f"{100 * errors[i, j]:.1f}%"
+                 for i in range(len(methods))]
         lines.append(f"| {name} | {first['true'][j]:.4f} | " + " | ".join(cells) + f" | {methods[best[j]]} |")
     wins = [int(np.sum(best == i)) for i in range(len(methods))]
     lines.append("| **most accurate on** | | " + " | ".join(f"{w} of {len(first['names'])}" for w in wins) + " | |")
@@ -56,5 +59,6 @@ def comparison_table(summaries: dict) -> str:
         ratio = summaries[m]["tracking"].get("roll_rate_relative_rms_error_after_15s")
         tracking.append("-" if ratio is None else f"{ratio:.3f}")
     lines.append("| roll-rate RMS error / model RMS (after 15 s) | | " + " | ".join(tracking) + " | |")
-    lines.append("| completed | | " + " | ".join("yes" if summaries[m]["completed"] else "no" for m in methods) + " | |")
+    lines.append("| completed | | " + " | ".join("yes" if summaries[m]["completed"] else "no" for m in methods)
+                 + " | |")
     return "\n".join(lines)

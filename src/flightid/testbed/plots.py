@@ -8,6 +8,7 @@ import numpy as np
 
 
 def _pyplot():
+    # matplotlib takes half a second to import; only the commands that draw need it.
     import matplotlib
 
     matplotlib.use("Agg")
@@ -26,7 +27,8 @@ def plot_validation(cases, *, state_names, path: Path) -> Path:
             axis = axes[row, column]
             axis.plot(case.time_s, np.degrees(case.nonlinear[:, column]), "C0", label="JSBSim")
             axis.plot(case.time_s, np.degrees(case.linear[:, column]), "C1--", label="linear")
-            axis.set_title(f"{case.surface} {case.amplitude_deg:g}°: {name}  NRMSE {case.nrmse[column]:.2f}", fontsize=8)
+            axis.set_title(f"{case.surface} {case.amplitude_deg:g}°: {name}  NRMSE {case.nrmse[column]:.2f}",
+                           fontsize=8)
             axis.tick_params(labelsize=7)
     for axis in axes[-1]:
         axis.set_xlabel("time (s)", fontsize=8)
@@ -92,7 +94,7 @@ def plot_mse_against_updates(result, *, path: Path) -> Path:
     plt = _pyplot()
     scales = result.config.noise_scales
     figure, axes = plt.subplots(1, len(scales), figsize=(4.2 * len(scales), 3.6), squeeze=False)
-    for axis, scale in zip(axes[0], scales):
+    for axis, scale in zip(axes[0], scales, strict=True):
         for variant in result.config.variants:
             mse = result.squared_error[scale][variant].mean(axis=0)
             k = np.arange(1, len(mse) + 1)
@@ -111,17 +113,16 @@ def plot_mse_against_updates(result, *, path: Path) -> Path:
     return path
 
 
-def plot_bias_reduction(result, *, path: Path) -> Path:
-    """Mean ± std of the insensitive parameters at each horizon: MV with and without bias reduction, WLS."""
-    from flightid.testbed.study import INSENSITIVE
-
+def plot_bias_reduction(result, *, names, path: Path) -> Path:
+    """Mean ± std of the parameters ``names`` (the insensitive ones) at each horizon: MV with and
+    without bias reduction, WLS, BCLS."""
     plt = _pyplot()
     scale = 1.0 if 1.0 in result.config.noise_scales else result.config.noise_scales[0]
     variants = [v for v in ("mv", "mv_nobr", "wls", "bcls") if v in result.config.variants]
-    names = [n for n in INSENSITIVE if n in result.names]
+    names = [n for n in names if n in result.names]
     figure, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names), 3.2), squeeze=False)
     horizons = np.asarray(result.config.horizons_s)
-    for axis, name in zip(axes[0], names):
+    for axis, name in zip(axes[0], names, strict=True):
         j = result.names.index(name)
         for offset, variant in enumerate(variants):
             q = result.q[scale][variant][:, :, j]
@@ -132,7 +133,8 @@ def plot_bias_reduction(result, *, path: Path) -> Path:
         axis.set_title(name, fontsize=9)
         axis.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7)
-    figure.suptitle(f"Bias reduction on the insensitive parameters (mean ± std over runs, noise x{scale:g}; dashed: truth)",
+    figure.suptitle("Bias reduction on the insensitive parameters "
+                    f"(mean ± std over runs, noise x{scale:g}; dashed: truth)",
                     fontsize=10)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
@@ -179,7 +181,8 @@ def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
         values = np.array([[float(r[c]) for c in columns] for r in rows if r["estimator"] == estimator])
         keep = np.isfinite(values).all(axis=0)
         time_axis.plot(np.array(times)[keep], 100 * np.median(values[:, keep], axis=0), "o-", label=estimator)
-    for axis, title in ((bias_axis, "mean |bias| of the final estimates"), (rms_axis, "mean RMS error of the final estimates")):
+    for axis, title in ((bias_axis, "mean |bias| of the final estimates"),
+                        (rms_axis, "mean RMS error of the final estimates")):
         axis.set_xlabel("noise scale (x default)")
         axis.set_ylabel("% of |true value|")
         axis.set_yscale("log")

@@ -31,52 +31,40 @@ def _json_default(value):
 
 
 class RunRecorder:
-    """An observer of the closed loop that streams ``history.csv`` into ``folder``."""
+    """An observer of the closed loop that streams ``history.csv`` (``columns``) into ``folder``."""
 
     #: Rows between flushes: one simulated second at T = 0.2 s.
     FLUSH_EVERY = 5
 
-    def __init__(self, folder: Path, scenario: Scenario) -> None:
+    def __init__(self, folder: Path, scenario: Scenario, *, columns: list[str]) -> None:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         scenario.save(self.folder / "config.toml")
         write_json_atomic(self.folder / "summary.json", {"completed": False, "end_reason": "running"})
-        self._file = None
-        self._writer = None
-        self._rows_written = 0
-
-    def _open(self, columns) -> None:
-        self._file = open(self.folder / "history.csv", "w", newline="")
+        self._file = open(self.folder / "history.csv", "w", newline="")  # noqa: SIM115 - closed by finish()
         self._writer = csv.writer(self._file)
         self._writer.writerow(columns)
+        self._rows_written = 0
 
     def _write(self, row) -> None:
         self._writer.writerow([f"{v:.9g}" for v in row])
         self._rows_written += 1
 
-    def on_sample(self, loop, k: int) -> None:
-        if self._writer is None:
-            self._open(loop.columns)
-        self._write(loop.row)
-        if k % self.FLUSH_EVERY == 0:
+    def on_sample(self, record) -> None:
+        self._write(record.row)
+        if record.k % self.FLUSH_EVERY == 0:
             self._file.flush()
 
-    def on_identification(self, loop, k: int) -> None:
-        pass
-
-    def on_event(self, loop, k: int, text: str) -> None:
+    def on_event(self, event) -> None:
         pass
 
     def finish(self, result, *, extra: dict | None = None) -> dict:
         """Complete and close the history, then write the final ``summary.json`` (the run's summary
         plus ``extra``). A Ctrl-C can land between a sample's record and its row: the rows the
         result holds beyond those written are written here, so the two files always agree."""
-        if self._writer is None and len(result.history):
-            self._open(result.columns)
         for row in result.history[self._rows_written:]:
             self._write(row)
-        if self._file is not None:
-            self._file.close()
+        self._file.close()
         summary = {**result.summary(), **(extra or {})}
         write_json_atomic(self.folder / "summary.json", summary)
         return summary

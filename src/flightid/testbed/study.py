@@ -23,24 +23,20 @@ import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
-from flightid.identification import ParameterStructure, make_estimator
+from flightid.files import write_text_atomic
+from flightid.identification.registry import make_estimator
+from flightid.identification.structure import ParameterStructure
+from flightid.testbed import interruption
+from flightid.testbed.parallel import process_pool
 from flightid.testbed.pilot import square_wave
+from flightid.testbed.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
+from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
+from flightid.testbed.variants import VARIANTS
 
-#: Estimator variants: label -> (method, options).
-VARIANTS = {
-    "mv": ("mv", {}),
-    "mv_nobr": ("mv", {"bias_reduction": False}),
-    "wls": ("wls", {}),
-    "ekf": ("ekf", {}),
-    "sa": ("sa", {}),
-    "bcls": ("bcls", {}),
-    "iv": ("iv", {}),
-}
 #: The paper's insensitive parameters and others its text singles out (section 8.2).
 INSENSITIVE = ("a13", "b11", "a33", "b12")
 #: Aileron bank hold on the true state (rad per rad of bank), see the module docstring.
 BANK_HOLD = 0.2
-DEFAULT_NOISE_STD_DEG = (2.0, 1.0, 0.5, 1.0)
 
 
 @dataclass(frozen=True)
@@ -84,7 +80,8 @@ def open_loop_flight(truth: TruthModel, config: StudyConfig) -> tuple[np.ndarray
         t = k * truth.dt
         u[k, 0] = square_wave(t, amplitude=np.radians(config.aileron_amplitude_deg), frequency_hz=config.frequency_hz)
         u[k, 0] -= BANK_HOLD * x[k, 3]
-        u[k, 1] = square_wave(t, amplitude=np.radians(config.rudder_amplitude_deg), frequency_hz=config.frequency_hz / 2)
+        u[k, 1] = square_wave(t, amplitude=np.radians(config.rudder_amplitude_deg),
+                              frequency_hz=config.frequency_hz / 2)
         x[k + 1] = truth.A @ x[k] + truth.B @ u[k]
     return x, u
 
@@ -170,8 +167,9 @@ class StudyResult:
         return float(np.polyfit(np.log(k[half]), np.log(mse[half]), 1)[0])
 
 
-def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> StudyResult:
-    """Run the Monte Carlo study (seeds in a process pool of ``config.workers``)."""
+def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> StudyResult | None:
+    """Run the Monte Carlo study (seeds in a process pool of ``config.workers``); None when a Ctrl-C
+    or SIGTERM stopped it (a partial Monte Carlo is no evidence)."""
     config.check()
     structure = ParameterStructure.fc2(truth.theta)
     x, u = open_loop_flight(truth, config)
@@ -180,8 +178,6 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
         noise_std = np.radians(np.asarray(config.noise_std_deg)) * scale
         jobs = [_Job(truth.theta, x, u, truth.dt, noise_std, config.first_seed + i, config.variants,
                      config.horizons_s, config.initial_fraction) for i in range(config.runs)]
-        from flightid.testbed.parallel import process_pool
-
         with process_pool(max(config.workers, 1)) as pool:
             mapped = (pool.map(_run_seed, jobs, chunksize=max(1, len(jobs) // (4 * config.workers)))
                       if config.workers > 1 else map(_run_seed, jobs))
@@ -190,6 +186,9 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
                 runs.append(run)
                 if progress:
                     progress()
+                if interruption.requested():
+                    pool.shutdown(cancel_futures=True)
+                    return None
         result.q[scale], result.predicted_std[scale], result.squared_error[scale] = {}, {}, {}
         for variant in config.variants:
             result.q[scale][variant] = np.array([r[variant]["q"] for r in runs])
@@ -243,7 +242,8 @@ def study_report(result: StudyResult) -> str:
                   "predicted standard deviation (1 = the filter knows its accuracy)", "",
                   "| parameter | " + " | ".join(variants) + " |", "|---|" + "---:|" * len(variants)]
         for j, name in enumerate(result.names):
-            lines.append(f"| {name} | " + " | ".join(f"{stats[v]['scatter_ratio'][last, j]:.2f}" for v in variants) + " |")
+            lines.append(f"| {name} | " + " | ".join(f"{stats[v]['scatter_ratio'][last, j]:.2f}" for v in variants)
+                         + " |")
         lines += ["", f"Log-log slope of the mean normalised squared error against updates (second half; "
                   f"Theorem 1 predicts -1), noise x{scale:g}: "
                   + ", ".join(f"{v} {result.mse_slope(scale, v):+.2f}" for v in variants)]
@@ -252,13 +252,11 @@ def study_report(result: StudyResult) -> str:
 
 def write_study(result: StudyResult, out: Path) -> list[Path]:
     """``study.md``, ``statistics.csv`` (long format), ``study.json`` (the config) and plots."""
-    from flightid.files import write_text_atomic
-    from flightid.testbed.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config = result.config
-    rows = ["noise_scale,horizon_s,method,parameter,true,bias,std,rmse,predicted_std,scatter_ratio,bias_in_standard_errors"]
+    rows = ["noise_scale,horizon_s,method,parameter,true,bias,std,rmse,predicted_std,scatter_ratio,"
+            "bias_in_standard_errors"]
     for scale in config.noise_scales:
         for variant in config.variants:
             stats = result.statistics(scale, variant)
@@ -273,7 +271,7 @@ def write_study(result: StudyResult, out: Path) -> list[Path]:
         write_text_atomic(out / "statistics.csv", "\n".join(rows) + "\n"),
         write_text_atomic(out / "study.json", json.dumps(asdict(config), indent=2) + "\n"),
         plot_mse_against_updates(result, path=out / "mse_vs_updates.png"),
-        plot_bias_reduction(result, path=out / "bias_reduction.png"),
+        plot_bias_reduction(result, names=INSENSITIVE, path=out / "bias_reduction.png"),
         plot_rmse_against_noise(result, path=out / "rmse_vs_noise.png"),
     ]
 

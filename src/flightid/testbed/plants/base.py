@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -29,7 +29,8 @@ class Plant(ABC):
         """True (p, r, beta, phi), rad/s and rad, perturbation from trim."""
 
     @abstractmethod
-    def step(self, *, surfaces_rad: np.ndarray, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
+    def step(self, *, surfaces_rad: np.ndarray,
+             on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
         """Hold the surfaces for one sample; return the new lateral state.
 
         ``on_substep`` receives the full aircraft state at the plant's own finer rate

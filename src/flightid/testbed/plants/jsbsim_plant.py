@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -47,9 +47,11 @@ class JSBSimPlant(Plant):
         if not (finite and math.isfinite(x.sum())):
             self.end_reason = f"non-finite JSBSim state at t = {self.flight.time_s:.1f} s"
         elif abs(fdm["attitude/phi-rad"]) > MAX_BANK_RAD:
-            self.end_reason = f"left the envelope: bank {math.degrees(fdm['attitude/phi-rad']):.0f} deg at t = {self.flight.time_s:.1f} s"
+            self.end_reason = (f"left the envelope: bank {math.degrees(fdm['attitude/phi-rad']):.0f} deg "
+                               f"at t = {self.flight.time_s:.1f} s")
         elif abs(fdm["position/h-sl-meters"] - self.truth.condition.altitude_m) > MAX_ALTITUDE_ERROR_M:
-            self.end_reason = f"left the envelope: altitude {fdm['position/h-sl-meters']:.0f} m at t = {self.flight.time_s:.1f} s"
+            self.end_reason = (f"left the envelope: altitude {fdm['position/h-sl-meters']:.0f} m "
+                               f"at t = {self.flight.time_s:.1f} s")
         return x
 
     def state(self) -> AircraftState:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
-from flightid.aircraft.linearize import discretize
 from flightid.aircraft.flight import AircraftState
+from flightid.aircraft.linearize import discretize
 from flightid.aircraft.truth_model import TruthModel
 from flightid.testbed.plants.base import Plant
 

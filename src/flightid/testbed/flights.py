@@ -1,0 +1,43 @@
+"""One scenario flown into a run folder: the closed loop with its recorder, telemetry and plots.
+
+What ``flightid fly`` and each estimator of ``flightid compare`` do.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from flightid.aircraft.truth_model import TruthModel
+from flightid.testbed.loop import ClosedLoop
+from flightid.testbed.plots import plot_parameters, plot_roll_rate
+from flightid.testbed.records import RunResult
+from flightid.testbed.run_folder import RunRecorder
+from flightid.testbed.scenario import Scenario
+from flightid.testbed.telemetry.observer import TelemetryObserver
+
+
+def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | None = None, noise=None,
+             progress=None) -> tuple[RunResult, dict]:
+    """Run ``scenario`` into the run folder ``out``; return (result, summary).
+
+    ``progress(k, n)`` is called after every sample (a progress bar); it may have a ``close``.
+    """
+    out = Path(out)
+    loop = ClosedLoop(scenario, truth=truth, noise=noise)
+    recorder = RunRecorder(out, scenario, columns=loop.columns)
+    observers = [recorder]
+    link = None
+    if scenario.telemetry.mavlink or scenario.telemetry.tlog:
+        link = TelemetryObserver.from_scenario(scenario, parameter_names=loop.parts.structure.names,
+                                               initial_state=loop.plant.state())
+        observers.append(link)
+    try:
+        result = loop.run(observers=tuple(observers), progress=progress)
+    finally:
+        if link is not None:
+            link.close()
+    summary = recorder.finish(result, extra={"telemetry": link.report()} if link is not None else None)
+    results = {label: result}
+    plot_parameters(results, path=out / "parameters.png")
+    plot_roll_rate(results, path=out / "roll_rate.png")
+    return result, summary
