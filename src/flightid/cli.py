@@ -1,26 +1,25 @@
 """The ``flightid`` command line: a thin layer over the library.
 
-Each subcommand lives in its own module exposing ``add_parsers(subparsers)`` which registers
-the parser and sets ``func`` to a callable taking the parsed arguments and returning an exit
-status. A :class:`flightid.errors.FlightIdError` becomes one line on stderr and exit status 2.
+Each subcommand lives in its own module exposing ``add_parsers(subparsers)``, which registers the
+parser and sets ``func`` to a callable taking the parsed arguments and returning an exit status.
+A :class:`flightid.errors.FlightIdError` becomes one line on stderr and exit status 2; Ctrl-C
+and SIGTERM stop at the next sample or run (:mod:`flightid.testbed.interruption`), exit 130 or
+143. The command modules import the library only when they run, so this answers ``--help``
+and argument errors at once.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-# Modules that each add one subcommand, in the order ``flightid --help`` lists them.
-COMMAND_MODULES = [
-    "flightid.testbed.commands.linearize",
-    "flightid.testbed.commands.fly",
-    "flightid.testbed.commands.identify",
-    "flightid.testbed.commands.study",
-    "flightid.testbed.commands.campaign",
-    "flightid.testbed.commands.bench",
-    "flightid.testbed.commands.faults",
-]
+from flightid import __version__
+from flightid.errors import FlightIdError
+from flightid.testbed import interruption
+from flightid.testbed.commands import bench, campaign, faults, fly, identify, linearize, study
+
+#: Modules that each add subcommands, in the order ``flightid --help`` lists them.
+COMMAND_MODULES = (linearize, fly, identify, study, campaign, bench, faults)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,31 +27,36 @@ def build_parser() -> argparse.ArgumentParser:
         prog="flightid",
         description="On-line minimum-variance identification and adaptive flight control on JSBSim.",
     )
-    from flightid import __version__
-
     parser.add_argument("--version", action="version", version=f"flightid {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).add_parsers(subparsers)
+    for module in COMMAND_MODULES:
+        module.add_parsers(subparsers)
+    for subparser in subparsers.choices.values():
+        subparser.set_defaults(parser=subparser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from flightid.errors import FlightIdError
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
-        return int(args.func(args) or 0)
-    except FlightIdError as error:
-        print(f"flightid {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"flightid {args.command}: interrupted", file=sys.stderr)
-        return 130
+    with interruption.handled():
+        parser = build_parser()
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:             # the subcommand's own usage, not the top level's
+            getattr(args, "parser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
+        try:
+            status = int(args.func(args) or 0)
+        except FlightIdError as error:
+            print(f"flightid {args.command}: error: {error}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:       # a second Ctrl-C: stopped at once
+            print(f"flightid {args.command}: interrupted", file=sys.stderr)
+            return 130
+        if interruption.requested():
+            print(f"flightid {args.command}: interrupted; what was done is saved", file=sys.stderr)
+            return interruption.exit_status()
+        return status
 
 
 if __name__ == "__main__":

@@ -48,15 +48,17 @@ def test_process_pool_and_serial_give_the_same_table(tmp_path):
     tasks = campaign_tasks(runs=2, grid={}, estimators=["mv"])
     run_campaign(BASE, tasks, out=tmp_path / "serial", workers=1)
     run_campaign(BASE, tasks, out=tmp_path / "pool", workers=2)
-    assert rows_without_timing(tmp_path / "serial" / "results.csv") == rows_without_timing(tmp_path / "pool" / "results.csv")
+    serial, pool = (rows_without_timing(tmp_path / name / "results.csv") for name in ("serial", "pool"))
+    assert serial == pool
 
 
 def test_campaign_command_on_dask_local_matches_the_process_pool(tmp_path, capsys):
     pytest.importorskip("dask.distributed")
-    common = ["campaign", "--runs", "2", "--duration", "5", "--estimators", "mv,wls", "--grid", "noise_scale=1,2"]
+    common = ["campaign", "--runs", "2", "--duration", "5", "--estimator", "mv,wls", "--grid", "noise_scale=1,2"]
     assert main(common + ["--out", str(tmp_path / "pool")]) == 0
     assert main(common + ["--dask", "local", "--out", str(tmp_path / "dask")]) == 0
-    assert rows_without_timing(tmp_path / "pool" / "results.csv") == rows_without_timing(tmp_path / "dask" / "results.csv")
+    pool, dask = (rows_without_timing(tmp_path / name / "results.csv") for name in ("pool", "dask"))
+    assert pool == dask
     summary = (tmp_path / "dask" / "summary.md").read_text()
     assert "| 2 | mv |" in summary
     assert (tmp_path / "dask" / "campaign.png").stat().st_size > 10_000
@@ -64,7 +66,7 @@ def test_campaign_command_on_dask_local_matches_the_process_pool(tmp_path, capsy
 
 @pytest.mark.parametrize("argv, message", [
     (["campaign", "--runs", "0"], "--runs 0"),
-    (["campaign", "--estimators", "mv,nope"], "unknown nope"),
+    (["campaign", "--estimator", "mv,nope"], "--estimator: unknown nope"),
     (["campaign", "--grid", "gust=1"], "unknown key 'gust'"),
 ])
 def test_campaign_bad_input(argv, message, capsys):

@@ -1,12 +1,12 @@
 """Faults in flight: each fault type, detection and reaction, clean ends, the fault table."""
 
-import math
 
 import numpy as np
 import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
+from flightid.testbed.fault_report import FAULT_CASES, fault_cases
 from flightid.testbed.faults import Faults
 from flightid.testbed.loop import ClosedLoop, run_scenario
 from flightid.testbed.scenario import Scenario
@@ -28,8 +28,8 @@ def fly(truth, duration=40.0, monitor=None, **faults):
 def test_dropout_is_counted_and_skipped_not_absorbed(truth):
     result = fly(truth, dropout_state="p", dropout_start_s=20.0, dropout_end_s=25.0)
     assert result.completed
-    assert result.counts["missing_measurements"] == 25          # 5 s at T = 0.2 s
-    assert result.counts["skipped_samples"] >= 12               # every pair touching a missing sample
+    assert result.counts.missing_measurements == 25          # 5 s at T = 0.2 s
+    assert result.counts.skipped_samples >= 12               # every pair touching a missing sample
     t, p = result.column("time_s"), result.column("measured_p")
     assert np.all(np.isnan(p[(t >= 20) & (t < 25)])) and np.all(np.isfinite(result.final_parameters))
 
@@ -37,14 +37,16 @@ def test_dropout_is_counted_and_skipped_not_absorbed(truth):
 def test_outliers_are_rejected_by_the_gate(truth):
     gated = fly(truth, outlier_rate=0.02)
     open_loop_gate = fly(truth, outlier_rate=0.02, monitor={"gate_probability": 0.0})
-    spikes = ClosedLoop(gated.scenario, truth=truth).faults.spikes
+    spikes = ClosedLoop(gated.scenario, truth=truth).parts.faults.spikes
     t = gated.column("time_s")
     spiked_after_gate = int(np.sum(np.any(spikes[: len(t)] != 0, axis=1) & (t >= 5.0)))
     assert spiked_after_gate > 10
     # Most spikes are caught; few clean samples are refused.
-    assert 0.7 * spiked_after_gate <= gated.counts["rejected_measurements"] <= spiked_after_gate + 5
-    assert open_loop_gate.counts["rejected_measurements"] == 0
-    relative = lambda r: np.mean(np.abs(r.final_parameters - r.true_parameters) / np.abs(r.true_parameters))
+    assert 0.7 * spiked_after_gate <= gated.counts.rejected_measurements <= spiked_after_gate + 5
+    assert open_loop_gate.counts.rejected_measurements == 0
+    def relative(result):
+        return np.mean(np.abs(result.final_parameters - result.true_parameters) / np.abs(result.true_parameters))
+
     assert relative(gated) < relative(open_loop_gate)
 
 
@@ -58,7 +60,7 @@ def test_stuck_sensor_holds_its_reading(truth):
 
 def test_aileron_failure_is_detected_and_tracked(truth):
     result = fly(truth, duration=70.0, aileron_effectiveness=0.5, aileron_loss_time_s=30.0)
-    assert result.completed and result.counts["change_detections"] >= 1
+    assert result.completed and result.counts.change_detections >= 1
     j = list(result.parameter_names).index("b11")
     assert result.final_parameters[j] == pytest.approx(0.5 * result.true_parameters[j], rel=0.1)
     assert any("change suspected" in text for _, text in result.events)
@@ -74,12 +76,13 @@ def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monk
     # Ungated spikes of 1e150 sigma overflow MV's arithmetic (a certain fault, not round-off's
     # luck): each failure is reset to the last good estimate; the run flies on until its reason.
     scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0},
-                                  faults={"outlier_rate": 0.02, "outlier_size": 1e150}, monitor={"gate_probability": 0.0})
+                                  faults={"outlier_rate": 0.02, "outlier_size": 1e150},
+                                  monitor={"gate_probability": 0.0})
     degenerate = run_scenario(scenario, truth=truth)
-    assert degenerate.counts["estimator_resets"] >= 1
+    assert degenerate.counts.estimator_resets >= 1
     first_fault = next(t for t, text in degenerate.events if "estimator fault" in text)
     assert degenerate.completed or degenerate.summary()["duration_s"] > first_fault
-    assert len(degenerate.history) == degenerate.counts["samples"] > 0
+    assert len(degenerate.history) == degenerate.counts.samples > 0
     import flightid.testbed.loop as loop
 
     # With no reset allowed the first fault ends the run, with its reason.
@@ -87,7 +90,7 @@ def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monk
     ended = run_scenario(scenario, truth=truth)
     assert not ended.completed and "more than 0 estimator faults" in ended.end_reason
     assert f"at t = {first_fault:.1f} s" in ended.end_reason
-    assert len(ended.history) == ended.counts["samples"] > 0
+    assert len(ended.history) == ended.counts.samples > 0
 
 
 @pytest.mark.jsbsim
@@ -133,7 +136,10 @@ def test_fly_fault_option(tmp_path, capsys):
 
 
 def test_fault_table_command(tmp_path, capsys):
-    assert main(["faults", "--duration", "40", "--estimators", "mv", "--out", str(tmp_path)]) == 0
+    assert main(["faults", "--plant", "linear", "--duration", "40", "--estimator", "mv", "--out", str(tmp_path)]) == 0
     table = (tmp_path / "faults.md").read_text()
-    assert "aileron effectiveness 50 %" in table and "outliers" in table and "| mv | yes |" in table
-    assert not math.isnan(float(len(table)))
+    assert "aileron effectiveness 50 %" in table and "outliers" in table
+    rows = [line for line in table.splitlines()[2:] if line.startswith("| ")]
+    # One run per fault the linear plant can fly (not JSBSim's turbulence), each saying its plant.
+    assert len(rows) == len(fault_cases("linear")) == len(FAULT_CASES) - 1
+    assert all("| linear | mv | yes |" in row for row in rows)

@@ -5,27 +5,39 @@ scenario with one seed, one grid point and one estimator. Tasks run in a local p
 a Dask cluster; each finished task is appended to ``results.csv`` (flushed) as it completes, so an
 interrupted campaign loses nothing and ``resume`` runs only the tasks that are missing. The
 table is the same whichever way it ran: every task is seeded by its own seed.
+
+Every row says which scenario it ran: plant, flight condition, noise scale, excitation, estimator
+and its options, seed, and a fingerprint of the whole scenario. Resuming into a folder whose
+``config.toml`` differs from the campaign asked for is refused, naming the difference, before
+anything is written.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
+import json
 import math
+from concurrent.futures import as_completed
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from flightid.errors import InputError
+from flightid.testbed import interruption
+from flightid.testbed.loop import run_scenario, truth_for
+from flightid.testbed.parallel import process_pool
 from flightid.testbed.scenario import Scenario
 
 #: Grid keys and the scenario key each sets.
 GRID_KEYS = {"mach": ("flight", "mach"), "altitude_m": ("flight", "altitude_m"), "noise_scale": ("noise", "scale")}
 #: Times (s) at which each run's mean relative parameter error is kept (convergence plots).
 CHECKPOINTS_S = (5.0, 10.0, 20.0, 40.0, 60.0, 120.0, 300.0, 600.0)
-TASK_COLUMNS = ["task", "seed", "estimator", *GRID_KEYS]
+#: What identifies a row's scenario, first in every row.
+IDENTITY_COLUMNS = ["task", "seed", "estimator", "estimator_options", "plant", "mach", "altitude_m", "noise_scale",
+                    "excitation", "fingerprint"]
 
 
 def parse_grid(text: str | None) -> dict[str, list[float]]:
@@ -59,12 +71,13 @@ class Task:
         return base.replace(**sections)
 
 
-def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[str], first_seed: int = 0) -> list[Task]:
+def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[str],
+                   first_seed: int = 0) -> list[Task]:
     """Seeds x grid points x estimators, each with a stable identifier (its row key in results.csv)."""
     keys = list(grid)
     tasks = []
     for values in itertools.product(*(grid[k] for k in keys)):
-        point = tuple(zip(keys, values))
+        point = tuple(zip(keys, values, strict=True))
         for estimator in estimators:
             for seed in range(first_seed, first_seed + runs):
                 label = "-".join([f"s{seed}", estimator] + [f"{k}{v:g}" for k, v in point])
@@ -72,28 +85,26 @@ def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[
     return tasks
 
 
-@lru_cache(maxsize=16)
-def _truth(flight_key: tuple, dt: float):
-    """Truth models are built once per condition and process (trimming JSBSim is the slow part)."""
-    from flightid.aircraft.truth_model import build_truth_model
-    from flightid.aircraft.condition import FlightCondition
+def fingerprint(scenario: Scenario) -> str:
+    """A short hash of everything a scenario says (its TOML)."""
+    return hashlib.sha256(scenario.to_toml().encode()).hexdigest()[:12]
 
-    aircraft, airframe, mach, altitude_m = flight_key
-    return build_truth_model(condition=FlightCondition.at(mach=mach, altitude_m=altitude_m),
-                             aircraft=aircraft, airframe=airframe, dt=dt)
+
+def identity(task: Task, scenario: Scenario) -> dict:
+    """The identity columns of a task's row."""
+    return {"task": task.task, "seed": task.seed, "estimator": task.estimator,
+            "estimator_options": json.dumps(scenario.estimator.options, sort_keys=True),
+            "plant": scenario.flight.plant, "mach": scenario.flight.mach, "altitude_m": scenario.flight.altitude_m,
+            "noise_scale": scenario.noise.scale, "excitation": scenario.excitation.kind,
+            "fingerprint": fingerprint(scenario)}
 
 
 def run_task(task: Task, base: Scenario) -> dict:
     """Fly one task; its row of the results table."""
-    from flightid.testbed.loop import run_scenario
-
     scenario = task.scenario(base)
-    flight = scenario.flight
-    truth = _truth((flight.aircraft, flight.airframe, flight.mach, flight.altitude_m), scenario.timing.dt_s)
-    result = run_scenario(scenario, truth=truth)
+    result = run_scenario(scenario, truth=truth_for(scenario))
     summary = result.summary()
-    row = {"task": task.task, "seed": task.seed, "estimator": task.estimator,
-           **{k: dict(task.point).get(k, _base_value(base, k)) for k in GRID_KEYS},
+    row = {**identity(task, scenario),
            "completed": int(summary["completed"]), "end_reason": summary["end_reason"],
            "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
            "saturation_fraction": summary["saturation_fraction"], "wall_time_s": summary["wall_time_s"]}
@@ -102,16 +113,12 @@ def run_task(task: Task, base: Scenario) -> dict:
     relative = (estimates - result.true_parameters) / np.abs(result.true_parameters)   # signed
     for t in CHECKPOINTS_S:
         index = np.searchsorted(time_s, t - 1e-9)
-        row[f"mean_abs_relative_error_at_{t:g}s"] = float(np.abs(relative[index]).mean()) if index < len(time_s) else math.nan
-    for name, value, error in zip(result.parameter_names, estimates[-1], relative[-1]):
+        row[f"mean_abs_relative_error_at_{t:g}s"] = (float(np.abs(relative[index]).mean()) if index < len(time_s)
+                                                     else math.nan)
+    for name, value, error in zip(result.parameter_names, estimates[-1], relative[-1], strict=True):
         row[f"final_{name}"] = float(value)
         row[f"relative_error_{name}"] = float(error)
     return row
-
-
-def _base_value(base: Scenario, key: str) -> float:
-    section, field = GRID_KEYS[key]
-    return getattr(getattr(base, section), field)
 
 
 class ResultsTable:
@@ -134,7 +141,7 @@ class ResultsTable:
     def append(self, row: dict) -> None:
         if self._writer is None:
             new = not self.path.exists() or self.path.stat().st_size == 0
-            self._file = open(self.path, "a", newline="")
+            self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended row by row, closed by close()
             fields = list(row) if new or not self.rows else list(self.rows[0])
             self._writer = csv.DictWriter(self._file, fieldnames=fields)
             if new:
@@ -148,14 +155,43 @@ class ResultsTable:
             self._file.close()
 
 
+def scenario_differences(old: Scenario, new: Scenario) -> list[str]:
+    """``table.key = old -> new`` for every key two scenarios disagree on."""
+    before, after = old.to_dict(), new.to_dict()
+    return [f"{table}.{key} = {before[table].get(key)!r} -> {after[table].get(key)!r}"
+            for table in after for key in sorted(set(before.get(table, {})) | set(after[table]))
+            if before.get(table, {}).get(key) != after[table].get(key)]
+
+
+def check_resume(out: Path, base: Scenario, tasks: list[Task]) -> None:
+    """Refuse to resume ``out`` when its campaign is not ``base`` (one line naming what differs)."""
+    config = out / "config.toml"
+    if not config.exists():
+        raise InputError(f"--resume: {out} has no config.toml; expected the folder of an earlier campaign")
+    differences = scenario_differences(Scenario.load(config), base)
+    if differences:
+        raise InputError(f"--resume: {out} holds a different campaign: {'; '.join(differences)}")
+    expected = {task.task: fingerprint(task.scenario(base)) for task in tasks}
+    for row in ResultsTable(out / "results.csv").rows:
+        if row["task"] in expected and row.get("fingerprint") != expected[row["task"]]:
+            raise InputError(f"--resume: {out}/results.csv row {row['task']} ran another scenario "
+                             f"(fingerprint {row.get('fingerprint')!r}, expected {expected[row['task']]!r})")
+
+
 def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int = 2, dask: str | None = None,
                  resume: bool = False, progress=None) -> ResultsTable:
-    """Run the tasks not yet in ``out/results.csv`` and append each as it finishes."""
+    """Run the tasks not yet in ``out/results.csv`` and append each as it finishes.
+
+    Stops handing out tasks at a Ctrl-C or SIGTERM (:mod:`flightid.testbed.interruption`); the
+    rows of the finished ones are all in ``results.csv``.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     results_path = out / "results.csv"
     if results_path.exists() and not resume:
         raise InputError(f"{results_path} exists: pass --resume to continue that campaign, or choose another --out")
+    if resume and results_path.exists():
+        check_resume(out, base, tasks)
+    out.mkdir(parents=True, exist_ok=True)
     base.save(out / "config.toml")
     table = ResultsTable(results_path)
     todo = [t for t in tasks if t.task not in table.done]
@@ -166,6 +202,8 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
             table.append(row)
             if progress:
                 progress(len(table.rows), len(tasks))
+            if interruption.requested():
+                break
     finally:
         table.close()
     return table
@@ -176,8 +214,9 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
     if not tasks:
         return
     if dask:
-        try:
-            from dask.distributed import Client, LocalCluster, as_completed
+        try:  # Dask is an optional extra
+            from dask.distributed import Client, LocalCluster
+            from dask.distributed import as_completed as dask_completed
         except ImportError:
             raise InputError("--dask needs Dask: pip install 'flightid[dask]'") from None
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -185,7 +224,7 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
         client = Client(cluster if cluster is not None else dask)
         try:
             futures = client.map(run_task, tasks, base=base, pure=False)
-            for future in as_completed(futures):
+            for future in dask_completed(futures):
                 yield future.result()
         finally:
             client.close()
@@ -194,21 +233,18 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
         return
     if workers <= 1:
         for task in tasks:
+            if interruption.requested():
+                return
             yield run_task(task, base)
         return
-    from concurrent.futures import as_completed
-
-    from flightid.testbed.parallel import process_pool
-
     with process_pool(workers) as pool:
         futures = [pool.submit(run_task, task, base) for task in tasks]
         try:
             for future in as_completed(futures):
                 yield future.result()
-        except BaseException:
+        finally:                       # stopped early (Ctrl-C, an error): drop the tasks not started
             for future in futures:
                 future.cancel()
-            raise
 
 
 def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
@@ -228,14 +264,15 @@ def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[d
     records = []
     for key in sorted(groups):
         group = groups[key]
-        ratio = np.array([float(r["tracking_ratio"]) if r["tracking_ratio"] not in ("", "None") else np.nan for r in group])
+        ratio = np.array([float(r["tracking_ratio"]) if r["tracking_ratio"] not in ("", "None") else np.nan
+                          for r in group])
         errors = np.array([[float(r[f"relative_error_{n}"]) for n in names] for r in group])
-        record = {**dict(zip(grid_keys, key[:-1])), "estimator": key[-1], "runs": len(group),
+        record = {**dict(zip(grid_keys, key[:-1], strict=True)), "estimator": key[-1], "runs": len(group),
                   "completed": sum(int(r["completed"]) for r in group),
                   "tracking_ratio_median": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else math.nan,
                   "mean_relative_error_median": float(np.median(np.abs(errors).mean(axis=1))),
-                  "relative_bias": dict(zip(names, errors.mean(axis=0).tolist())),
-                  "rms_relative_error": dict(zip(names, np.sqrt(np.mean(errors**2, axis=0)).tolist()))}
+                  "relative_bias": dict(zip(names, errors.mean(axis=0).tolist(), strict=True)),
+                  "rms_relative_error": dict(zip(names, np.sqrt(np.mean(errors**2, axis=0)).tolist(), strict=True))}
         records.append(record)
         lines.append("| " + " | ".join([f"{v:g}" for v in key[:-1]] + [
             key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",

@@ -1,7 +1,8 @@
 """The fault table (``flightid faults``): which faults the closed loop survives, and how well.
 
-Every case flies the default scenario with one fault, with MV and with WLS, on the same noise
-draw. Reported per run: survived (completed), roll-rate tracking after 15 s, tracking in the
+Every case flies the base scenario (by default the default one: the JSBSim F-16 at FC2) with one
+fault, with each estimator, on the same noise draw. Reported per run, with its plant: survived
+(completed), roll-rate tracking after 15 s, tracking in the
 30 s after the fault's onset, and the time after onset until tracking is back within 1.5 times
 its pre-fault level (5 s windows); for the aileron failure also the time until the b11 estimate
 is within 10 % of the new effective value and stays there.
@@ -13,19 +14,24 @@ import math
 
 import numpy as np
 
+from flightid.identification.structure import ParameterStructure
+from flightid.testbed import interruption
+from flightid.testbed.loop import run_scenario, truth_for
 from flightid.testbed.scenario import Scenario
 
-#: (label, plant, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
+#: (label, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
 FAULT_CASES = [
-    ("no fault", "linear", {}),
-    ("p sensor dropout 30-35 s", "linear", {"dropout_state": "p", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
-    ("all sensors dropout 30-32 s", "linear", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
-    ("outliers 2 %, 10 sigma", "linear", {"outlier_rate": 0.02}),
-    ("r sensor stuck 30-40 s", "linear", {"stuck_state": "r", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
-    ("aileron effectiveness 50 % at 30 s", "linear", {"aileron_effectiveness": 0.5, "aileron_loss_time_s": 30.0}),
-    ("rudder stuck at 5 deg at 30 s", "linear", {"rudder_stuck_deg": 5.0, "rudder_stuck_time_s": 30.0}),
-    ("moderate turbulence (JSBSim)", "jsbsim", {"turbulence_severity": 4}),
+    ("no fault", {}),
+    ("p sensor dropout 30-35 s", {"dropout_state": "p", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
+    ("all sensors dropout 30-32 s", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
+    ("outliers 2 %, 10 sigma", {"outlier_rate": 0.02}),
+    ("r sensor stuck 30-40 s", {"stuck_state": "r", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
+    ("aileron effectiveness 50 % at 30 s", {"aileron_effectiveness": 0.5, "aileron_loss_time_s": 30.0}),
+    ("rudder stuck at 5 deg at 30 s", {"rudder_stuck_deg": 5.0, "rudder_stuck_time_s": 30.0}),
+    ("moderate turbulence", {"turbulence_severity": 4}),
 ]
+#: Cases that need the nonlinear aircraft (JSBSim's turbulence model).
+JSBSIM_ONLY = ("moderate turbulence",)
 WINDOW_S = 5.0
 #: Random-walk standard deviation per identification, as a fraction of each parameter (MV's
 #: time-varying form, eqs. 25-28, for the aileron failure).
@@ -35,15 +41,14 @@ RANDOM_WALK_FRACTION = 1e-2
 def estimator_choice(label: str, truth) -> dict:
     """The [estimator] keys of a table column: a method name, or "mv_rw" for MV with a random walk."""
     if label != "mv_rw":
-        return {"method": label}
-    from flightid.identification import ParameterStructure
-
+        return {"method": label, "options": {}}
     q = np.abs(ParameterStructure.fc2(truth.theta).unknowns(truth.theta))
     return {"method": "mv", "options": {"process_noise": ((RANDOM_WALK_FRACTION * (q + 0.01)) ** 2).tolist()}}
 
 
 def _onset(faults: dict) -> float:
-    times = [faults.get(k, math.inf) for k in ("dropout_start_s", "stuck_start_s", "aileron_loss_time_s", "rudder_stuck_time_s")]
+    times = [faults.get(k, math.inf)
+             for k in ("dropout_start_s", "stuck_start_s", "aileron_loss_time_s", "rudder_stuck_time_s")]
     return min(times)
 
 
@@ -87,20 +92,24 @@ def fault_metrics(result, faults: dict) -> dict:
     return row
 
 
-def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
-    """Fly every case of :data:`FAULT_CASES` with each method; one row per run."""
-    from flightid.testbed.loop import run_scenario, truth_for
+def fault_cases(plant: str) -> list[tuple[str, dict]]:
+    """The cases of :data:`FAULT_CASES` that ``plant`` can fly."""
+    return [(label, faults) for label, faults in FAULT_CASES if plant == "jsbsim" or label not in JSBSIM_ONLY]
 
+
+def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
+    """Fly every case of :data:`FAULT_CASES` the base scenario's plant can fly, with each method;
+    one row per run (stopping early at a Ctrl-C or SIGTERM)."""
     rows = []
-    truths = {}
-    for label, plant, faults in FAULT_CASES:
+    truth = truth_for(base)
+    for label, faults in fault_cases(base.flight.plant):
         for method in methods:
-            scenario = base.replace(flight={"plant": plant}, faults=faults)
-            if plant not in truths:
-                truths[plant] = truth_for(scenario)
-            scenario = scenario.replace(estimator=estimator_choice(method, truths[plant]))
-            result = run_scenario(scenario, truth=truths[plant])
-            rows.append({"fault": label, "plant": plant, "estimator": method, **fault_metrics(result, faults)})
+            if interruption.requested():
+                return rows
+            scenario = base.replace(faults=faults, estimator=estimator_choice(method, truth))
+            result = run_scenario(scenario, truth=truth)
+            rows.append({"fault": label, "plant": base.flight.plant, "estimator": method,
+                         **fault_metrics(result, faults)})
             if progress:
                 progress()
     return rows
@@ -110,11 +119,13 @@ def format_fault_table(rows: list[dict]) -> str:
     def number(value, digits=3, unit=""):
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}{unit}"
 
-    lines = ["| fault | estimator | survived | tracking after 15 s | 30 s after onset | back to 1.5x pre-fault | "
+    lines = ["| fault | plant | estimator | survived | tracking after 15 s | 30 s after onset | "
+             "back to 1.5x pre-fault | "
              "b11 within 10 % | rejected | missing | resets | change detections |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| {r['fault']} | {r['estimator']} | {'yes' if r['survived'] else 'NO: ' + r['end_reason']} | "
+        lines.append(f"| {r['fault']} | {r['plant']} | {r['estimator']} | "
+                     f"{'yes' if r['survived'] else 'NO: ' + r['end_reason']} | "
                      f"{number(r['tracking_ratio'])} | {number(r['after_fault_ratio'])} | "
                      f"{number(r['recovery_s'], 1, ' s')} | {number(r['b11_within_10pct_s'], 1, ' s')} | "
                      f"{r['rejected_measurements']} | {r['missing_measurements']} | {r['estimator_resets']} | "

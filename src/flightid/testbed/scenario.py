@@ -34,11 +34,21 @@ experiment (section 8.2)::
     frequency_hz = 0.4
     rudder_amplitude_deg = 0.0  # the paper excites the aileron only
 
+    [excitation]              # designed input for identification (flightid.identification.excitation)
+    kind = "none"             # none (the paper's inputs only), multisine, doublet, 3211
+    enters = "reference"      # reference: through the reference model's input; surface: added to the command
+    amplitude_deg = [2.0, 8.0]  # aileron, rudder
+    band_hz = [0.1, 2.0]      # multisine harmonics within this band
+    period_s = 20.0           # the multisine's window (its base frequency is 1 / period_s)
+    start_s = 0.0
+    end_s = inf
+    until_identified = false  # stop once every sensitive parameter's bound is below target_relative_std
+    target_relative_std = 0.1
+
     [reference_model]
     design = "coordinated"    # LQR with sideslip penalised; "sampled": poles placed on the targets
-    roll_time_constant_s = 0.4  # targets of the placed designs (the coordinated one is checked against them)
-    dutch_roll_damping = 0.6
-    spiral_time_constant_s = 5.0
+    # roll_time_constant_s, dutch_roll_damping, spiral_time_constant_s: targets of the "sampled" and
+    # "continuous" designs (the coordinated one places no poles and takes none)
 
     [faults]                  # see flightid.testbed.faults; none by default
     outlier_rate = 0.0
@@ -63,6 +73,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,9 +83,12 @@ import tomli_w
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
+from flightid.identification.registry import METHODS
 from flightid.testbed.faults import Faults
 
 PLANTS = ("jsbsim", "linear")
+#: Measurement noise, 1 sigma, of p, r [deg/s], beta, phi [deg] (SPEC section 10).
+DEFAULT_NOISE_STD_DEG = (2.0, 1.0, 0.5, 1.0)
 
 
 @dataclass(frozen=True)
@@ -113,7 +127,8 @@ class Timing:
         _positive(self.dt_s, f"{where}: timing.dt_s")
         _positive(self.adaptation_period_s, f"{where}: timing.adaptation_period_s")
         if self.identification_every < 1:
-            raise InputError(f"{where}: timing.identification_every = {self.identification_every}; expected an integer >= 1")
+            raise InputError(f"{where}: timing.identification_every = {self.identification_every}; "
+                             "expected an integer >= 1")
 
     @property
     def adaptation_every(self) -> int:
@@ -128,8 +143,6 @@ class Estimator:
     options: dict = field(default_factory=dict)
 
     def check(self, where: str) -> None:
-        from flightid.identification import METHODS
-
         if self.method not in METHODS:
             raise InputError(f"{where}: estimator.method = {self.method!r}; expected one of: {', '.join(METHODS)}")
         if not math.isfinite(self.initial_fraction):
@@ -138,17 +151,18 @@ class Estimator:
 
 @dataclass(frozen=True)
 class Noise:
-    std: tuple[float, ...] = (2.0, 1.0, 0.5, 1.0)
+    std: tuple[float, ...] = DEFAULT_NOISE_STD_DEG
     scale: float = 1.0
 
     def check(self, where: str) -> None:
         if len(self.std) != 4 or any(not (math.isfinite(s) and s >= 0) for s in self.std):
-            raise InputError(f"{where}: noise.std = {list(self.std)}; expected 4 numbers >= 0 (p, r deg/s; beta, phi deg)")
+            raise InputError(f"{where}: noise.std = {list(self.std)}; expected 4 numbers >= 0 "
+                             "(p, r deg/s; beta, phi deg)")
         if not (math.isfinite(self.scale) and self.scale >= 0):
             raise InputError(f"{where}: noise.scale = {self.scale}; expected a number >= 0")
 
     @property
-    def std_si(self) -> "list[float]":
+    def std_si(self) -> list[float]:
         """Noise standard deviations in rad/s and rad, scale applied."""
         return [math.radians(s) * self.scale for s in self.std]
 
@@ -163,22 +177,77 @@ class Pilot:
         _positive(self.frequency_hz, f"{where}: pilot.frequency_hz")
 
 
+EXCITATION_KINDS = ("none", "multisine", "doublet", "3211")
+EXCITATION_ENTRIES = ("reference", "surface")
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """A designed input that makes the flight informative (SPEC section 11)."""
+
+    kind: str = "none"
+    enters: str = "reference"
+    amplitude_deg: tuple[float, ...] = (2.0, 8.0)
+    band_hz: tuple[float, ...] = (0.1, 2.0)
+    period_s: float = 20.0
+    start_s: float = 0.0
+    end_s: float = math.inf
+    until_identified: bool = False
+    target_relative_std: float = 0.1
+
+    def check(self, where: str) -> None:
+        if self.kind not in EXCITATION_KINDS:
+            raise InputError(f"{where}: excitation.kind = {self.kind!r}; expected one of: "
+                             f"{', '.join(EXCITATION_KINDS)}")
+        if self.enters not in EXCITATION_ENTRIES:
+            raise InputError(f"{where}: excitation.enters = {self.enters!r}; expected one of: "
+                             f"{', '.join(EXCITATION_ENTRIES)}")
+        if len(self.amplitude_deg) != 2 or any(not (math.isfinite(a) and a >= 0) for a in self.amplitude_deg):
+            raise InputError(f"{where}: excitation.amplitude_deg = {list(self.amplitude_deg)}; expected 2 numbers "
+                             ">= 0 (aileron, rudder, deg)")
+        low, high = (self.band_hz + (math.nan, math.nan))[:2]
+        if len(self.band_hz) != 2 or not 0 < low < high:
+            raise InputError(f"{where}: excitation.band_hz = {list(self.band_hz)}; expected [low, high] with "
+                             "0 < low < high (Hz)")
+        _positive(self.period_s, f"{where}: excitation.period_s")
+        if not (math.isfinite(self.start_s) and self.start_s >= 0 and self.end_s > self.start_s):
+            raise InputError(f"{where}: excitation window {self.start_s} to {self.end_s} s; expected "
+                             "0 <= start_s < end_s")
+        if not 0 < self.target_relative_std < 1:
+            raise InputError(f"{where}: excitation.target_relative_std = {self.target_relative_std}; "
+                             "expected a fraction between 0 and 1")
+
+
 REFERENCE_DESIGNS = ("coordinated", "sampled", "continuous")
+#: Designs that place poles on the mode targets (the coordinated one places none).
+PLACED_DESIGNS = ("sampled", "continuous")
 
 
 @dataclass(frozen=True)
 class ReferenceModelTargets:
+    """The reference model's design; the mode targets apply to the placed designs only (None: the
+    :class:`~flightid.control.reference.HandlingQualities` defaults)."""
+
     design: str = "coordinated"
-    roll_time_constant_s: float = 0.4
-    dutch_roll_damping: float = 0.6
-    spiral_time_constant_s: float = 5.0
+    roll_time_constant_s: float | None = None
+    dutch_roll_damping: float | None = None
+    spiral_time_constant_s: float | None = None
+
+    @property
+    def targets(self) -> dict[str, float]:
+        """The targets given (the ones left None take their defaults)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k != "design" and v is not None}
 
     def check(self, where: str) -> None:
         if self.design not in REFERENCE_DESIGNS:
-            raise InputError(f"{where}: reference_model.design = {self.design!r}; expected one of: {', '.join(REFERENCE_DESIGNS)}")
-        _positive(self.roll_time_constant_s, f"{where}: reference_model.roll_time_constant_s")
-        _positive(self.dutch_roll_damping, f"{where}: reference_model.dutch_roll_damping")
-        _positive(self.spiral_time_constant_s, f"{where}: reference_model.spiral_time_constant_s")
+            raise InputError(f"{where}: reference_model.design = {self.design!r}; expected one of: "
+                             f"{', '.join(REFERENCE_DESIGNS)}")
+        if self.targets and self.design not in PLACED_DESIGNS:
+            raise InputError(f"{where}: reference_model.{next(iter(self.targets))} is a pole target, which the "
+                             f"{self.design!r} design does not use; expected it only with design = "
+                             f"{' or '.join(map(repr, PLACED_DESIGNS))}")
+        for key, value in self.targets.items():
+            _positive(value, f"{where}: reference_model.{key}")
 
 
 @dataclass(frozen=True)
@@ -191,7 +260,8 @@ class Telemetry:
 
     def check(self, where: str) -> None:
         if not (math.isfinite(self.realtime) and self.realtime >= 0):
-            raise InputError(f"{where}: telemetry.realtime = {self.realtime}; expected a number >= 0 (0 = as fast as possible)")
+            raise InputError(f"{where}: telemetry.realtime = {self.realtime}; expected a number >= 0 "
+                             "(0 = as fast as possible)")
         for key in ("system_id", "component_id"):
             if not 1 <= getattr(self, key) <= 255:
                 raise InputError(f"{where}: telemetry.{key} = {getattr(self, key)}; expected 1 to 255")
@@ -207,7 +277,8 @@ class Monitor:
 
     def check(self, where: str) -> None:
         if not 0.0 <= self.gate_probability < 1.0:
-            raise InputError(f"{where}: monitor.gate_probability = {self.gate_probability}; expected 0 (no gate) to < 1")
+            raise InputError(f"{where}: monitor.gate_probability = {self.gate_probability}; "
+                             "expected 0 (no gate) to < 1")
         if not self.gate_after_s >= 0:
             raise InputError(f"{where}: monitor.gate_after_s = {self.gate_after_s}; expected >= 0")
         _positive(self.divergence_nis_factor, f"{where}: monitor.divergence_nis_factor")
@@ -219,6 +290,7 @@ _SECTIONS = {
     "estimator": Estimator,
     "noise": Noise,
     "pilot": Pilot,
+    "excitation": Excitation,
     "reference_model": ReferenceModelTargets,
     "telemetry": Telemetry,
     "faults": Faults,
@@ -235,6 +307,7 @@ class Scenario:
     estimator: Estimator = Estimator()
     noise: Noise = Noise()
     pilot: Pilot = Pilot()
+    excitation: Excitation = Excitation()
     reference_model: ReferenceModelTargets = ReferenceModelTargets()
     telemetry: Telemetry = Telemetry()
     faults: Faults = Faults()
@@ -247,16 +320,18 @@ class Scenario:
         for name in _SECTIONS:
             getattr(self, name).check(where)
 
-    def replace(self, **sections: dict) -> "Scenario":
+    def replace(self, **sections: dict) -> Scenario:
         """A copy with some keys changed: ``scenario.replace(flight={"duration_s": 10})``."""
-        changed = {name: dataclasses.replace(getattr(self, name), **values) for name, values in sections.items() if values}
+        changed = {name: dataclasses.replace(getattr(self, name), **values)
+                   for name, values in sections.items() if values}
         return dataclasses.replace(self, **changed)
 
     def to_dict(self) -> dict:
+        """The scenario as TOML tables (keys left None, which TOML cannot hold, are left out)."""
         data = {}
         for name in _SECTIONS:
             table = dataclasses.asdict(getattr(self, name))
-            data[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
+            data[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items() if v is not None}
         return data
 
     def to_toml(self) -> str:
@@ -267,7 +342,7 @@ class Scenario:
         return write_text_atomic(path, self.to_toml())
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "scenario") -> "Scenario":
+    def from_dict(cls, data: dict, source: str = "scenario") -> Scenario:
         sections = {}
         for name, table in data.items():
             if name not in _SECTIONS:
@@ -282,7 +357,7 @@ class Scenario:
         return scenario
 
     @classmethod
-    def load(cls, path: str | Path) -> "Scenario":
+    def load(cls, path: str | Path) -> Scenario:
         path = Path(path)
         text = read_text(path, what="scenario")
         try:
@@ -305,6 +380,12 @@ def section_from_table(kind, table: dict, where: str):
 
 def _coerce(value, hint, where: str):
     origin = typing.get_origin(hint)
+    if origin is types.UnionType:                      # float | None: the value is a float
+        hint = next(arg for arg in typing.get_args(hint) if arg is not type(None))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise InputError(f"{where} = {value!r}; expected true or false")
+        return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"{where} = {value!r}; expected a number")

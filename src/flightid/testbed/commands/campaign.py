@@ -4,16 +4,22 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from flightid.errors import InputError
-from flightid.testbed.commands.fly import add_scenario_options, methods_from, scenario_from_args
+from flightid.identification.registry import METHODS
+from flightid.testbed.commands.options import (
+    add_estimator_option,
+    add_flight_options,
+    add_out_option,
+    estimators,
+    out_folder,
+    scenario_from_args,
+)
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from flightid.identification import METHODS
     from flightid.testbed.campaign import campaign_tasks, parse_grid, run_campaign, summarize
     from flightid.testbed.plots import plot_campaign
     from flightid.testbed.run_folder import write_json_atomic
@@ -22,13 +28,13 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         raise InputError(f"--runs {args.runs}: expected an integer >= 1")
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: expected an integer >= 1")
-    estimators = methods_from(args.estimators, allowed=METHODS)
+    if args.resume and args.out is None:
+        raise InputError("--resume: give --out, the folder of the campaign to continue")
+    methods = estimators(args)
     grid = parse_grid(args.grid)
     base = scenario_from_args(args)
-    if args.plant is None:
-        base = base.replace(flight={"plant": "linear"})
-    out = args.out or Path("runs") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
-    tasks = campaign_tasks(runs=args.runs, grid=grid, estimators=estimators, first_seed=base.flight.seed)
+    out = out_folder(args)
+    tasks = campaign_tasks(runs=args.runs, grid=grid, estimators=methods, first_seed=base.flight.seed)
     started = time.perf_counter()
     with tqdm(total=len(tasks), desc="campaign", unit="run", leave=False) as bar:
         def progress(done: int, total: int) -> None:
@@ -51,12 +57,17 @@ def add_parsers(subparsers) -> None:
     campaign = subparsers.add_parser(
         "campaign", help="many closed-loop runs: seeds x grid x estimators, in parallel, resumable",
         description="Run the scenario for every seed, grid point and estimator in a local process pool or on Dask. "
-        "Each finished run is appended to DIR/results.csv at once; --resume runs only what is missing.")
-    add_scenario_options(campaign, estimator=False)
-    campaign.add_argument("--runs", type=int, default=100, help="seeds per grid point and estimator (default 100)")
+        "Each finished run is appended to FOLDER/results.csv at once; --resume runs only what is missing (and "
+        "refuses a folder made with another scenario).")
+    add_flight_options(campaign)
+    add_estimator_option(campaign, allowed=METHODS, default=("mv", "wls"), several=True)
+    add_out_option(campaign, "campaign")
+    campaign.add_argument("--runs", type=int, default=100,
+                          help="seeds per grid point and estimator, from --seed on (default 100)")
     campaign.add_argument("--grid", help='conditions, e.g. "mach=0.6,0.9 altitude_m=3000,6000 noise_scale=0.5,1,2"')
-    campaign.add_argument("--estimators", default="mv,wls", help="comma-separated methods (default mv,wls)")
     campaign.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    campaign.add_argument("--dask", metavar="ADDRESS", help="run on a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")
-    campaign.add_argument("--resume", action="store_true", help="continue the campaign in --out, running only missing tasks")
+    campaign.add_argument("--dask", metavar="ADDRESS",
+                          help="run on a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")
+    campaign.add_argument("--resume", action="store_true",
+                          help="continue the campaign in --out, running only missing tasks")
     campaign.set_defaults(func=run_campaign_command)

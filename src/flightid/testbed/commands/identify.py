@@ -1,12 +1,14 @@
 """``flightid identify``: run an identifier on a CSV of recorded states and inputs.
 
 The CSV has a header row; a time column (``--time``, default ``time``), the state columns and the
-input columns. Row k holds y(k) and u(k); the last row's inputs are not used. The matrices are
-printed with the standard errors of the identified entries.
+input columns, in SI units: rates in rad/s, angles and surface deflections in rad (as the truth
+model and history.csv). Row k holds y(k) and u(k); the last row's inputs are not used. The
+matrices are printed with the standard errors of the identified entries.
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
@@ -15,23 +17,50 @@ import numpy as np
 
 from flightid.errors import InputError
 from flightid.files import read_text
+from flightid.identification.registry import METHODS
+from flightid.testbed.commands.options import add_estimator_option, estimators
+from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
 
 
 def add_parsers(subparsers) -> None:
     parser = subparsers.add_parser("identify", help="identify [A B] from a CSV of states and inputs",
-                                   description=__doc__)
-    parser.add_argument("--csv", required=True, help="CSV file with a header row")
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--csv", required=True, help="CSV file with a header row (rad/s, rad)")
     parser.add_argument("--time", default="time", help="name of the time column (default: time)")
     parser.add_argument("--states", default="p,r,beta,phi", help="state columns (default: p,r,beta,phi)")
     parser.add_argument("--inputs", default="aileron,rudder", help="input columns (default: aileron,rudder)")
-    parser.add_argument("--method", default="mv", help="mv, wls, ekf, sa, bcls or iv (default: mv)")
-    parser.add_argument("--noise-std", default="0.035,0.017,0.009,0.017",
-                        help="measurement-noise sigma per state, comma separated")
+    add_estimator_option(parser, allowed=METHODS, default=("mv",), several=False)
+    parser.add_argument("--noise-std-deg", default=",".join(f"{s:g}" for s in DEFAULT_NOISE_STD_DEG),
+                        help="measurement-noise sigma per state, deg/s for rates and deg for angles, comma "
+                             f"separated (default {','.join(f'{s:g}' for s in DEFAULT_NOISE_STD_DEG)})")
     parser.add_argument("--ell", type=int, default=None, help="identification period (default: the method's)")
     parser.add_argument("--unknown-rows", default="1,3", help="1-based rows of [A B] to identify (default: 1,3)")
     parser.add_argument("--theta0-json", default=None,
-                        help="JSON file with the initial [A B] as a list of rows; the known rows are taken from it (without it they are zero, so give it for real data)")
+                        help="the initial [A B]: a truth-model JSON (flightid linearize --json) or a JSON list of "
+                             "rows; the known rows are taken from it (without it they are zero, so give it for "
+                             "real data)")
     parser.set_defaults(func=run)
+
+
+def read_theta0(path: str, n: int, m: int) -> np.ndarray:
+    """[A B] (n, n+m) from a truth-model JSON file or a JSON list of rows."""
+    from flightid.aircraft.truth_model import TruthModel
+
+    text = read_text(path, what="initial [A B]")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise InputError(f"{path}: line {error.lineno}: not valid JSON ({error.msg})") from None
+    if isinstance(data, dict):
+        theta0 = TruthModel.from_dict(data, source=path).theta
+    else:
+        try:
+            theta0 = np.array(data, dtype=float)
+        except (ValueError, TypeError):
+            raise InputError(f"{path}: expected a truth-model JSON or a list of {n} rows of {n + m} numbers") from None
+    if theta0.shape != (n, n + m):
+        raise InputError(f"{path}: [A B] has shape {theta0.shape}. Expected ({n}, {n + m}).")
+    return theta0
 
 
 def _floats(text: str, what: str, count: int | None = None) -> np.ndarray:
@@ -61,7 +90,7 @@ def read_csv(path: str, time: str, columns: list[str]) -> tuple[np.ndarray, np.n
             if not row:
                 continue
             values = []
-            for name, i in zip([time] + columns, index):
+            for name, i in zip([time] + columns, index, strict=True):
                 cell = row[i].strip() if i < len(row) else ""
                 try:
                     values.append(float(cell))
@@ -76,30 +105,21 @@ def read_csv(path: str, time: str, columns: list[str]) -> tuple[np.ndarray, np.n
 
 
 def run(args) -> int:
-    from flightid.identification import ParameterStructure, identify
+    from flightid.identification.recorded import identify
+    from flightid.identification.structure import ParameterStructure
 
     states = [s.strip() for s in args.states.split(",") if s.strip()]
     inputs = [s.strip() for s in args.inputs.split(",") if s.strip()]
     n, m = len(states), len(inputs)
-    sigma = _floats(args.noise_std, "noise-std", n)
+    sigma = np.radians(_floats(args.noise_std_deg, "noise-std-deg", n))
     rows = [int(r) - 1 for r in _floats(args.unknown_rows, "unknown-rows")]
     if any(not 0 <= r < n for r in rows):
         raise InputError(f"--unknown-rows {args.unknown_rows!r}: rows must be in 1..{n}.")
     _, data = read_csv(args.csv, args.time, states + inputs)
     y, u = data[:, :n], data[:-1, n:]
-    if args.theta0_json:
-        try:
-            with open(args.theta0_json) as handle:
-                theta0 = np.array(json.load(handle), dtype=float)
-        except (OSError, ValueError, TypeError) as error:
-            raise InputError(f"{args.theta0_json}: expected a JSON list of {n} rows of {n + m} numbers "
-                             f"({error}).") from None
-        if theta0.shape != (n, n + m):
-            raise InputError(f"{args.theta0_json}: [A B] has shape {theta0.shape}. Expected ({n}, {n + m}).")
-    else:
-        theta0 = np.zeros((n, n + m))
+    theta0 = read_theta0(args.theta0_json, n, m) if args.theta0_json else np.zeros((n, n + m))
     structure = ParameterStructure.rows_unknown(theta0, rows, state_names=states, input_names=inputs)
-    result = identify(y, u, structure, method=args.method, noise_std=sigma, theta0=theta0, ell=args.ell)
+    result = identify(y, u, structure, method=estimators(args)[0], noise_std=sigma, theta0=theta0, ell=args.ell)
     std = np.full((n, n + m), np.nan)
     std[structure.mask] = result.std
     print(f"method {result.method}: {result.estimate.updates} updates, {result.estimate.skipped} skipped; "

@@ -7,52 +7,44 @@ from pathlib import Path
 
 import numpy as np
 
-from flightid.aircraft import AIRFRAMES, FC2, SUPPORTED_AIRCRAFT, FlightCondition, TruthModel, build_truth_model
+from flightid.aircraft.condition import FlightCondition
+from flightid.testbed.commands.options import add_out_option, add_truth_model_options, out_folder
 
 
-def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
-    """The options that say which truth model to build (shared by several commands)."""
-    group = parser.add_argument_group("truth model")
-    group.add_argument("--aircraft", default="f16", help=f"JSBSim aircraft ({', '.join(SUPPORTED_AIRCRAFT)})")
-    group.add_argument("--mach", type=float, default=FC2.mach, help="trim Mach number (default: FC2, 0.9)")
-    group.add_argument("--altitude-m", type=float, default=FC2.altitude_m, help="trim altitude, m (default: FC2, 3000)")
-    group.add_argument("--dt", type=float, default=0.2, help="sample time of the discrete model, s (default 0.2)")
-    group.add_argument("--airframe", choices=AIRFRAMES, default="bare",
-                       help="bare: surfaces follow the commands (default); augmented: as shipped, with stability loops")
+def truth_model_from_args(args: argparse.Namespace):
+    """The truth model the truth-model options name (the one factory, :func:`build_truth_model`)."""
+    from flightid.aircraft.truth_model import build_truth_model  # (JSBSim and SciPy: imported to run)
 
-
-def condition_from_args(args: argparse.Namespace) -> FlightCondition:
-    return FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m)
-
-
-def truth_model_from_args(args: argparse.Namespace) -> TruthModel:
-    return build_truth_model(condition=condition_from_args(args), aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+    return build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
+                             aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
 
 
 def format_matrix(name: str, matrix: np.ndarray, rows, columns) -> str:
     lines = [f"{name}:", "          " + "".join(f"{c:>11}" for c in columns)]
-    for label, row in zip(rows, matrix):
+    for label, row in zip(rows, matrix, strict=True):
         lines.append(f"  {label:<8}" + "".join(f"{v:11.5f}" for v in row))
     return "\n".join(lines)
 
 
-def describe_truth_model(truth: TruthModel) -> str:
+def describe_truth_model(truth) -> str:
     trim = truth.trim
     lines = [
-        f"{truth.aircraft} ({truth.airframe} airframe) trimmed at {truth.condition.label}, JSBSim {truth.jsbsim_version}",
+        f"{truth.aircraft} ({truth.airframe} airframe) trimmed at {truth.condition.label}, "
+        f"JSBSim {truth.jsbsim_version}",
         f"  trim: Mach {trim.mach:.3f}, {trim.altitude_m:.1f} m, TAS {trim.true_airspeed_m_s:.1f} m/s, "
         f"alpha {np.degrees(trim.alpha_rad):.2f} deg, throttle {trim.throttle:.3f}, gear up",
-        f"  states {', '.join(f'{s} [{u}]' for s, u in zip(truth.state_names, truth.state_units))}; "
-        f"inputs {', '.join(f'{i} [{u}]' for i, u in zip(truth.input_names, truth.input_units))}",
+        f"  states {', '.join(f'{s} [{u}]' for s, u in zip(truth.state_names, truth.state_units, strict=True))}; "
+        f"inputs {', '.join(f'{i} [{u}]' for i, u in zip(truth.input_names, truth.input_units, strict=True))}",
         "",
         format_matrix("continuous A", truth.A_continuous, truth.state_names, truth.state_names),
         format_matrix("continuous B", truth.B_continuous, truth.state_names, truth.input_names),
-        format_matrix(f"discrete A (zero-order hold, T = {truth.dt:g} s)", truth.A, truth.state_names, truth.state_names),
+        format_matrix(f"discrete A (zero-order hold, T = {truth.dt:g} s)", truth.A, truth.state_names,
+                      truth.state_names),
         format_matrix("discrete B", truth.B, truth.state_names, truth.input_names),
         "",
         "lateral modes:",
     ]
-    lines += ["  " + mode.describe() for mode in truth.modes()]
+    lines += ["  " + mode.describe() for mode in truth.modes().values()]
     return "\n".join(lines)
 
 
@@ -69,8 +61,8 @@ def run_validate(args: argparse.Namespace) -> int:
     from flightid.testbed.plots import plot_validation
 
     truth = truth_model_from_args(args)
+    out = out_folder(args)
     cases = validate_truth_model(truth, amplitudes_deg=tuple(args.amplitudes_deg), duration_s=args.duration)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"Truth model ({truth.condition.label}, {truth.airframe}) against nonlinear JSBSim, doublets from trim,")
     print(f"{args.duration:g} s each. Normalised RMS error (RMS of the difference / RMS of the JSBSim response):\n")
@@ -78,7 +70,8 @@ def run_validate(args: argparse.Namespace) -> int:
     for case in cases:
         worst = float(np.max(case.nrmse))
         verdict = "close" if worst < 0.1 else "fair" if worst < 0.3 else "linear model no longer holds"
-        print(f"  {case.surface:<8}{case.amplitude_deg:>8g}°" + "".join(f"{v:9.3f}" for v in case.nrmse) + f"   {verdict}")
+        print(f"  {case.surface:<8}{case.amplitude_deg:>8g}°" + "".join(f"{v:9.3f}" for v in case.nrmse)
+              + f"   {verdict}")
     figure = plot_validation(cases, state_names=truth.state_names, path=out / "validation.png")
     truth.save(out / "truth_model.json")
     print(f"\nwrote {figure} and {out / 'truth_model.json'}")
@@ -101,6 +94,7 @@ def add_parsers(subparsers) -> None:
     add_truth_model_options(validate)
     validate.add_argument("--amplitudes-deg", type=float, nargs="+", default=[1.0, 5.0, 15.0],
                           help="doublet amplitudes, degrees of surface deflection (default 1 5 15)")
-    validate.add_argument("--duration", type=float, default=10.0, help="length of each case, s (default 10)")
-    validate.add_argument("--out", default="runs/validate", help="folder for the plot and model (default runs/validate)")
+    validate.add_argument("--duration", type=float, default=10.0, metavar="SECONDS",
+                          help="length of each case, s (default 10)")
+    add_out_option(validate, "validate")
     validate.set_defaults(func=run_validate)

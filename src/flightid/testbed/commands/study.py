@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import time
-from pathlib import Path
 
 from flightid.errors import InputError
-from flightid.testbed.commands.linearize import add_truth_model_options, truth_model_from_args
+from flightid.testbed.commands.options import (
+    add_estimator_option,
+    add_out_option,
+    add_truth_model_options,
+    estimators,
+    out_folder,
+)
+from flightid.testbed.variants import VARIANTS
+
+#: Report times, s, kept where they fit the run (the run's end is always one).
+HORIZONS_S = (20.0, 60.0, 300.0)
+VARIANT_NAMES = tuple(VARIANTS)
 
 
 def _floats(text: str, option: str) -> tuple[float, ...]:
@@ -17,21 +26,32 @@ def _floats(text: str, option: str) -> tuple[float, ...]:
         raise InputError(f"{option} {text!r}: expected comma-separated numbers") from None
 
 
+def horizons(args: argparse.Namespace) -> tuple[float, ...]:
+    """``--horizons``, or the default report times that fit ``--duration``, ending with it."""
+    if args.horizons:
+        return _floats(args.horizons, "--horizons")
+    return tuple(h for h in HORIZONS_S if h < args.duration) + (args.duration,)
+
+
 def run_study_command(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from flightid.testbed.study import VARIANTS, StudyConfig, run_study, write_study
+    from flightid.aircraft.condition import FlightCondition
+    from flightid.aircraft.truth_model import build_truth_model
+    from flightid.testbed.study import StudyConfig, run_study, write_study
 
     config = StudyConfig(
-        runs=args.runs, duration_s=args.duration, horizons_s=_floats(args.horizons, "--horizons"),
-        noise_scales=_floats(args.noise_scales, "--noise-scales"),
-        variants=tuple(args.methods.split(",")) if args.methods else tuple(VARIANTS),
-        rudder_amplitude_deg=args.rudder_deg, first_seed=args.seed, workers=args.workers)
+        runs=args.runs, duration_s=args.duration, horizons_s=horizons(args),
+        noise_scales=_floats(args.noise_scales, "--noise-scales"), variants=tuple(estimators(args)),
+        rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers)
     config.check()
-    truth = truth_model_from_args(args)
-    out = args.out or Path("runs") / f"study-{time.strftime('%Y%m%d-%H%M%S')}"
+    out = out_folder(args)
+    truth = build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
+                              aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
     with tqdm(total=config.runs * len(config.noise_scales), desc="study", unit="run", leave=False) as bar:
         result = run_study(truth, config, progress=lambda: bar.update(1))
+    if result is None:
+        return 0                        # interrupted before the first noise level finished: nothing to report
     paths = write_study(result, out)
     print(paths[0].read_text())
     print(f"wrote {out}/: " + ", ".join(p.name for p in paths))
@@ -45,13 +65,18 @@ def add_parsers(subparsers) -> None:
         "and method at fixed horizons, the paper's most-accurate count, scatter against the filters' predicted "
         "standard deviations, and the mean-square error against updates with its slope.")
     add_truth_model_options(study)
+    add_estimator_option(study, allowed=VARIANT_NAMES, default=VARIANT_NAMES, several=True)
+    add_out_option(study, "study")
     study.add_argument("--runs", type=int, default=200, help="noise seeds per noise level (default 200)")
-    study.add_argument("--duration", type=float, default=300.0, help="simulated seconds per run (default 300)")
-    study.add_argument("--horizons", default="20,60,300", help="report times, s (default 20,60,300)")
-    study.add_argument("--noise-scales", default="0.5,1,2", help="noise levels as multiples of the default (default 0.5,1,2)")
-    study.add_argument("--methods", help="comma-separated: mv, mv_nobr (no bias reduction), wls, ekf, sa, bcls, iv (default all)")
-    study.add_argument("--rudder-deg", type=float, default=2.0, help="rudder square-wave amplitude, deg (default 2)")
+    study.add_argument("--duration", type=float, default=300.0, metavar="SECONDS",
+                       help="simulated seconds per run (default 300)")
+    study.add_argument("--horizons", metavar="SECONDS,...",
+                       help=f"report times, s (default {','.join(f'{h:g}' for h in HORIZONS_S)} where they fit "
+                            "the run, and its end)")
+    study.add_argument("--noise-scales", default="0.5,1,2",
+                       help="noise levels as multiples of the default (default 0.5,1,2)")
+    study.add_argument("--rudder-amplitude-deg", type=float, default=2.0,
+                       help="rudder square-wave amplitude, deg (default 2)")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
     study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    study.add_argument("--out", type=Path, help="output folder (default runs/study-<time>)")
     study.set_defaults(func=run_study_command)

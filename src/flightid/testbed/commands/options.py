@@ -1,0 +1,146 @@
+"""Options the commands share, spelled one way everywhere, and the scenario they make.
+
+A value comes from the ``--config`` file unless a flag gives it; without ``--config``, from the
+scenario's defaults (the paper's FC2 experiment on the JSBSim F-16). Option names carry their
+unit where it is not SI (``--noise-std-deg``); seconds and metres need none.
+
+This module is light to import (no numba, SciPy or JSBSim): ``flightid --help`` and argument
+errors answer at once, and each command imports the library when it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+
+from flightid.aircraft.condition import FC2
+from flightid.errors import InputError
+from flightid.testbed.faults import Faults
+from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario, section_from_table
+
+DEFAULTS = Scenario()
+
+
+def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
+                       duration_s: float = DEFAULTS.flight.duration_s) -> None:
+    """Which scenario to fly: its file, the plant, the flight condition, the run's length and noise
+    (``duration_s``: the command's own default length, when it is not the scenario's)."""
+    flight = DEFAULTS.flight
+    group = parser.add_argument_group("scenario (a flag overrides the --config file; without one, the defaults)")
+    if config:
+        group.add_argument("--config", type=Path, metavar="TOML",
+                           help="scenario file (a run folder's config.toml re-runs it)")
+    group.add_argument("--plant", choices=PLANTS,
+                       help=f"jsbsim: the nonlinear F-16; linear: the truth model itself (default {flight.plant})")
+    group.add_argument("--mach", type=float, help=f"trim Mach number (default {flight.mach:g}, FC2)")
+    group.add_argument("--altitude-m", type=float, help=f"trim altitude, m (default {flight.altitude_m:g}, FC2)")
+    group.add_argument("--duration", type=float, metavar="SECONDS",
+                       help=f"simulated seconds (default {duration_s:g})")
+    group.add_argument("--seed", type=int, help=f"measurement-noise seed (default {flight.seed})")
+    group.add_argument("--noise-scale", type=float,
+                       help="multiply the noise standard deviations "
+                            f"({', '.join(f'{s:g}' for s in DEFAULTS.noise.std)} deg/s, deg/s, deg, deg; default 1)")
+    group.add_argument("--excitation", choices=EXCITATION_KINDS,
+                       help=f"designed input for identification (default {DEFAULTS.excitation.kind}; "
+                            "none: the paper's inputs only)")
+    group.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
+                       help="a [faults] setting, e.g. outlier_rate=0.02 or aileron_effectiveness=0.5 (repeatable)")
+
+
+def add_estimator_option(parser: argparse.ArgumentParser, *, allowed: Sequence[str], default: Sequence[str],
+                         several: bool) -> None:
+    """``--estimator``: one method, or (``several``) a list, repeatable or comma-separated."""
+    what = "methods, repeatable or comma-separated" if several else "method"
+    parser.add_argument("--estimator", action="append", default=[], metavar="METHOD",
+                        help=f"identifier {what}: {', '.join(allowed)} (default {','.join(default)})")
+    parser.set_defaults(estimator_allowed=tuple(allowed), estimator_default=tuple(default),
+                        estimator_several=several)
+
+
+def add_out_option(parser: argparse.ArgumentParser, command: str) -> None:
+    parser.add_argument("--out", type=Path, metavar="FOLDER",
+                        help=f"output folder (default runs/{command}-<date>-<time>)")
+    parser.set_defaults(out_command=command)
+
+
+def estimators(args: argparse.Namespace) -> list[str]:
+    """The methods ``--estimator`` names (each checked), or the command's default."""
+    names = [name.strip() for value in args.estimator for name in value.split(",") if name.strip()]
+    names = names or list(args.estimator_default)
+    unknown = [name for name in names if name not in args.estimator_allowed]
+    if unknown:
+        raise InputError(f"--estimator: unknown {', '.join(unknown)}; expected some of: "
+                         f"{', '.join(args.estimator_allowed)}")
+    if not args.estimator_several and len(names) > 1:
+        raise InputError(f"--estimator: one method here, got {','.join(names)} (flightid compare flies several)")
+    return names
+
+
+def out_folder(args: argparse.Namespace) -> Path:
+    """``--out``, or a new timestamped folder under runs/; a path that is a file is refused."""
+    out = args.out or Path("runs") / f"{args.out_command}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file; expected a folder (new or existing)")
+    return out
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The ``--config`` scenario (or the default one) with the flags given on top of it."""
+    scenario = Scenario.load(args.config) if getattr(args, "config", None) else Scenario()
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"--duration {args.duration}: expected a number of seconds > 0")
+    flight = {key: value for key, value in (("plant", args.plant), ("duration_s", args.duration),
+                                            ("seed", args.seed), ("mach", args.mach),
+                                            ("altitude_m", args.altitude_m)) if value is not None}
+    sections: dict[str, dict] = {"flight": flight}
+    if args.noise_scale is not None:
+        sections["noise"] = {"scale": args.noise_scale}
+    if args.excitation is not None:
+        sections["excitation"] = {"kind": args.excitation}
+    if getattr(args, "estimator_several", True) is False and args.estimator:
+        sections["estimator"] = {"method": estimators(args)[0], "options": {}}
+    telemetry = {}
+    if getattr(args, "mavlink", None) is not None:
+        telemetry["mavlink"] = args.mavlink
+        telemetry["realtime"] = 1.0 if args.realtime is None else args.realtime
+    elif getattr(args, "realtime", None) is not None:
+        telemetry["realtime"] = args.realtime
+    if getattr(args, "tlog", None):
+        telemetry["tlog"] = str(args.tlog)
+    sections["telemetry"] = telemetry
+    scenario = scenario.replace(**sections)
+    return with_faults(scenario, args.fault) if args.fault else scenario
+
+
+def with_faults(scenario: Scenario, settings: list[str]) -> Scenario:
+    """``--fault KEY=VALUE`` settings on top of the scenario's [faults] table (TOML values)."""
+    table = dataclasses.asdict(scenario.faults)
+    for setting in settings:
+        key, equals, text = setting.partition("=")
+        if not equals or not key:
+            raise InputError(f"--fault {setting}: expected KEY=VALUE, e.g. outlier_rate=0.02")
+        try:
+            table[key] = tomllib.loads(f"value = {text}")["value"]
+        except tomllib.TOMLDecodeError:
+            table[key] = text                       # a bare word, such as a state name
+    faults = section_from_table(Faults, table, "--fault")
+    return dataclasses.replace(scenario, faults=faults)
+
+
+def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
+    """Which truth model to build (linearize, validate, study)."""
+    from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
+
+    group = parser.add_argument_group("truth model")
+    group.add_argument("--aircraft", default="f16", help=f"JSBSim aircraft ({', '.join(SUPPORTED_AIRCRAFT)})")
+    group.add_argument("--mach", type=float, default=FC2.mach, help=f"trim Mach number (default {FC2.mach:g}, FC2)")
+    group.add_argument("--altitude-m", type=float, default=FC2.altitude_m,
+                       help=f"trim altitude, m (default {FC2.altitude_m:g}, FC2)")
+    group.add_argument("--dt", type=float, default=DEFAULTS.timing.dt_s,
+                       help=f"sample time of the discrete model, s (default {DEFAULTS.timing.dt_s:g})")
+    group.add_argument("--airframe", choices=AIRFRAMES, default="bare",
+                       help="bare: surfaces follow the commands (default); augmented: as shipped, with stability loops")
