@@ -37,6 +37,7 @@ def test_design_and_control_law_kernels_as_python():
     _, _, F_x, F_u, K = design[0]
     rng = np.random.default_rng(0)
     assert_same(*both(_control_law, F_x, F_u, K, rng.normal(size=4), rng.normal(size=4), rng.normal(size=2),
+                      rng.normal(size=2),
                       np.array([0.1, 0.2])))
 
 

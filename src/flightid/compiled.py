@@ -191,7 +191,7 @@ def all_finite(first, second):
     for value in first.ravel():
         if not math.isfinite(value):
             return False
-    for value in second.ravel():  # noqa: SIM110 - a loop numba compiles, where all() of a generator is slow
+    for value in second.ravel():
         if not math.isfinite(value):
             return False
     return True

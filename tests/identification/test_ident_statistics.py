@@ -2,7 +2,10 @@
 
 60 noise seeds, the same inputs, 300 s (750 identifications at ell = 2, estimates from 50 % of
 truth), noise 2, 1, 0.5, 1 deg on p, r, beta, phi. A standard error is the run-to-run standard
-deviation over sqrt(runs); "within 3 standard errors" is per parameter.
+deviation over sqrt(runs); "within 3 standard errors" is per parameter. The known rows are exact
+here, so the paper's claims are checked with MV keeping their correlations (known_rows="correlated",
+SPEC section 2); the library's default drops them, which leaves a larger but still small share of
+the raw bias.
 """
 
 import numpy as np
@@ -22,8 +25,10 @@ def monte_carlo(fc2):
     Y = noisy(x, SIGMA, RUNS, seed=20240601)
     q_true = fc2.unknowns(theta)
     configs = {
-        "mv": dict(method="mv"),
-        "mv_plain": dict(method="mv", bias_reduction=False),
+        "mv": dict(method="mv", known_rows="correlated"),
+        "mv_plain": dict(method="mv", known_rows="correlated", bias_reduction=False),
+        "mv_independent": dict(method="mv"),
+        "mv_independent_plain": dict(method="mv", bias_reduction=False),
         "wls": dict(method="wls", ell=2),      # the same disjoint pairs as MV
     }
     errors = {}
@@ -53,3 +58,12 @@ def test_bias_reduction_cuts_the_bias_of_insensitive_parameters(monte_carlo, fc2
     plain, se_p = _bias_and_se(monte_carlo["mv_plain"][:, j])
     # The bias must drop by more than 3 standard errors of the difference.
     assert abs(plain) - abs(reduced) > 3 * np.hypot(se_r, se_p)
+
+
+def test_with_independent_known_rows_the_correction_removes_most_of_the_bias(monte_carlo):
+    reduced, _ = _bias_and_se(monte_carlo["mv_independent"])
+    plain, se = _bias_and_se(monte_carlo["mv_independent_plain"])
+    resolved = np.abs(plain) > 10 * se             # the biases these runs measure well (9 of 12)
+    assert resolved.sum() >= 6
+    # (Measured: at most a fifth of each remains; the largest left is 4.3 standard errors, against 87.)
+    assert np.all(np.abs(reduced[resolved]) < 0.25 * np.abs(plain[resolved]))

@@ -29,11 +29,22 @@ def test_state_filter_on_true_matrices_beats_raw_measurements(theta_true, flight
     assert state.updates == 300
 
 
-def test_nan_measurement_is_skipped_and_counted():
-    filt = StateFilter(noise_std=[0.1, 0.1], process_noise_std=[0.01, 0.01])
+def test_missing_channels_are_left_out_and_counted():
+    filt = StateFilter(noise_std=[0.1, 0.2], process_noise_std=[0.01, 0.01])
     state = filt.initial(x0=[1.0, 0.0])
-    after = filt.update(state, A=A, B=B, u_previous=[0.0], y=[np.nan, 0.0])
-    np.testing.assert_allclose(after.x, A @ state.x)                 # predict only
+    # One channel missing: the update uses the other, as the textbook filter with H = [0 1].
+    partial = filt.update(state, A=A, B=B, u_previous=[0.0], y=[np.nan, 0.3])
+    H, R = np.array([[0.0, 1.0]]), np.array([[0.2**2]])
+    P_pred = A @ state.P @ A.T + filt.Q
+    K = P_pred @ H.T @ np.linalg.inv(H @ P_pred @ H.T + R)
+    np.testing.assert_allclose(partial.x, A @ state.x + K @ (np.array([0.3]) - H @ A @ state.x), rtol=1e-12)
+    I_KH = np.eye(2) - K @ H
+    np.testing.assert_allclose(partial.P, I_KH @ P_pred @ I_KH.T + K @ R @ K.T, rtol=1e-12)
+    np.testing.assert_allclose(partial.gain, np.hstack([np.zeros((2, 1)), K]), rtol=1e-12)   # none of y[0]
+    assert partial.updates == 1 and partial.partial == 1 and partial.skipped == 0
+    # Every channel missing: predict only.
+    after = filt.update(state, A=A, B=B, u_previous=[0.0], y=[np.nan, np.nan])
+    np.testing.assert_allclose(after.x, A @ state.x)
     assert after.skipped == 1 and after.updates == 0 and np.all(np.isfinite(after.P)) and np.trace(after.P) > 0
     np.testing.assert_array_equal(after.gain, 0.0)                   # y(k) entered nothing
     with pytest.raises(InputError, match=r"`A` \(2, 3\).*Expected \(2, 2\)"):

@@ -50,12 +50,25 @@ def test_outliers_are_rejected_by_the_gate(truth):
     assert relative(gated) < relative(open_loop_gate)
 
 
-def test_stuck_sensor_holds_its_reading(truth):
+def test_stuck_sensor_is_detected_and_treated_as_missing(truth):
     result = fly(truth, stuck_state="r", stuck_start_s=20.0, stuck_end_s=30.0)
     t, r = result.column("time_s"), result.column("measured_r")
     window = (t >= 20) & (t < 30)
-    assert np.ptp(r[window]) == 0.0 and np.ptp(r[(t >= 30) & (t < 40)]) > 0
-    assert result.completed
+    assert np.ptp(r[window]) == 0.0 and np.ptp(r[(t >= 30) & (t < 40)]) > 0   # what the sensor said
+    assert result.completed and result.counts.stuck_detections == 1
+    found = [e.time_s for e in result.events if e.text.startswith("r sensor stuck at")]
+    assert len(found) == 1 and 20.0 < found[0] <= 21.0                      # within a second
+    assert any(29.9 < e.time_s < 30.5 and "moving again" in e.text for e in result.events)
+    # While stuck the channel is missing: no identified pair holds it (an identification every 0.4 s
+    # otherwise), and the summary counts it.
+    identified = result.column("identified") > 0
+    assert not identified[(t > found[0] + 0.2) & (t < 30.0)].any() and identified[(t > 31) & (t < 40)].any()
+    assert result.summary()["counts"]["stuck_detections"] == 1
+    assert result.counts.missing_measurements >= 40
+
+
+def test_no_stuck_sensor_is_found_in_a_fault_free_flight(truth):
+    assert fly(truth, duration=60.0).counts.stuck_detections == 0
 
 
 def test_aileron_failure_is_detected_and_tracked(truth):
@@ -136,10 +149,12 @@ def test_fly_fault_option(tmp_path, capsys):
 
 
 def test_fault_table_command(tmp_path, capsys):
-    assert main(["faults", "--plant", "linear", "--duration", "40", "--estimator", "mv", "--out", str(tmp_path)]) == 0
+    # The default plant, JSBSim: every case, the stuck sensor found.
+    assert main(["faults", "--duration", "40", "--estimator", "mv", "--out", str(tmp_path)]) == 0
     table = (tmp_path / "faults.md").read_text()
-    assert "aileron effectiveness 50 %" in table and "outliers" in table
+    assert "aileron effectiveness 50 %" in table and "outliers" in table and "turbulence" in table
     rows = [line for line in table.splitlines()[2:] if line.startswith("| ")]
-    # One run per fault the linear plant can fly (not JSBSim's turbulence), each saying its plant.
-    assert len(rows) == len(fault_cases("linear")) == len(FAULT_CASES) - 1
-    assert all("| linear | mv | yes |" in row for row in rows)
+    assert len(rows) == len(FAULT_CASES) and all("| jsbsim | mv | yes |" in row for row in rows)
+    stuck = next(row for row in rows if "stuck 30-40 s" in row)
+    assert stuck.rstrip(" |").split("|")[-1].strip() == "1"               # stuck detections
+    assert len(fault_cases("linear")) == len(FAULT_CASES) - 1            # no JSBSim turbulence there

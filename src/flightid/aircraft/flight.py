@@ -9,7 +9,6 @@ the trim the lateral model was linearised about.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -131,7 +130,6 @@ class JSBSimFlight:
         """Hold aileron and rudder at ``surfaces_rad`` for ``duration_s`` of JSBSim steps.
 
         ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
-        Returns False when the state stopped being finite (the run should end).
         """
         fdm = self.fdm
         aileron_rad, rudder_rad = float(surfaces_rad[0]), float(surfaces_rad[1])
@@ -143,7 +141,6 @@ class JSBSimFlight:
             self.steps += 1
             if on_substep is not None:
                 on_substep(self)
-        return math.isfinite(fdm["attitude/phi-rad"]) and math.isfinite(fdm["position/h-sl-meters"])
 
     def _engage_hold(self, hold: LongitudinalHold) -> None:
         """Set the hold system's references (the trim point) and gains, and engage it."""

@@ -92,7 +92,7 @@ class ControlCommand:
     u : ndarray, shape (m,)
         The command sent to the surfaces [rad], clipped.
     u_unsaturated : ndarray, shape (m,)
-        ``u_1 + u_2`` before clipping.
+        ``u_1 + u_2`` (plus a surface excitation) before clipping.
     saturated : ndarray of bool, shape (m,)
         Which inputs were clipped.
     u_feedforward : ndarray, shape (m,)
@@ -169,6 +169,7 @@ class ModelFollowingController:
         if not (np.isfinite(condition_limit) and condition_limit >= 1.0):
             raise InputError(f"`condition_limit` is {condition_limit!r}. Expected a finite number >= 1.")
         self.condition_limit = float(condition_limit)
+        self._no_excitation = frozen(np.zeros(m))
 
     def adapt(self, *, A_hat, B_hat, previous=None):
         """Gains of the law for the latest plant estimate, or the last good ones.
@@ -233,8 +234,8 @@ class ModelFollowingController:
         F_x, F_u, K = map(read_only, (F_x, F_u, K))
         return ControllerGains(feedforward_state=F_x, feedforward_input=F_u, feedback=K, A_p=A_p, B_p=B_p)
 
-    def command(self, gains, *, x_plant, x_model, u_model, check_inputs=True):
-        """Control ``u_p = F_x x_m + F_u u_m + K (x_m - x_p)``, clipped to the limits.
+    def command(self, gains, *, x_plant, x_model, u_model, excitation=None, check_inputs=True):
+        """Control ``u_p = F_x x_m + F_u u_m + K (x_m - x_p) (+ excitation)``, clipped to the limits.
 
         Parameters
         ----------
@@ -246,6 +247,9 @@ class ModelFollowingController:
             Reference-model state.
         u_model : array_like, shape (m,)
             Pilot (reference-model) input.
+        excitation : array_like, shape (m,), optional
+            A designed input added at the surfaces, after the law and before the limits (the
+            flight-test way; the feedback opposes part of it).
         check_inputs : bool
             Check the gains' type and the vectors' shapes and finiteness (False: float arrays
             right by construction, as in the closed loop's every sample).
@@ -261,16 +265,18 @@ class ModelFollowingController:
             x_plant = as_array(x_plant, name="x_plant", shape=(n,), finite=True)
             x_model = as_array(x_model, name="x_model", shape=(n,), finite=True)
             u_model = as_array(u_model, name="u_model", shape=(m,), finite=True)
+            if excitation is not None:
+                excitation = as_array(excitation, name="excitation", shape=(m,), finite=True)
         law = _control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model,
-                           u_model, self._limits)
+                           u_model, self._no_excitation if excitation is None else excitation, self._limits)
         u_1, u_2, u, clipped, saturated = map(read_only, law)
         return ControlCommand(u=clipped, u_unsaturated=u, saturated=saturated, u_feedforward=u_1, u_feedback=u_2)
 
 
 @jit
-def _control_law(F_x, F_u, K, x_p, x_m, u_m, limits):
-    """(u_1, u_2, u_1 + u_2, that clipped to +-limits, which were clipped) of the law (module
-    docstring), as loops: it runs every sample, where small BLAS calls cost more than the sums."""
+def _control_law(F_x, F_u, K, x_p, x_m, u_m, excitation, limits):
+    """(u_1, u_2, u_1 + u_2 + excitation, that clipped to +-limits, which were clipped) of the law
+    (module docstring), as loops: it runs every sample, where small BLAS calls cost more than the sums."""
     m, n = K.shape
     u_1, u_2, u, clipped = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     saturated = np.empty(m, dtype=np.bool_)
@@ -283,7 +289,7 @@ def _control_law(F_x, F_u, K, x_p, x_m, u_m, limits):
         for j in range(m):
             feedforward += F_u[i, j] * u_m[j]
         u_1[i], u_2[i] = feedforward, feedback
-        u[i] = feedforward + feedback
+        u[i] = feedforward + feedback + excitation[i]
         # (Written so that a NaN stays NaN, as np.clip keeps it: the run must not hide it.)
         clipped[i] = math.copysign(limits[i], u[i]) if abs(u[i]) > limits[i] else u[i]
         saturated[i] = clipped[i] != u[i]

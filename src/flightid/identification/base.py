@@ -374,8 +374,10 @@ class RecursiveEstimator:
             return replace(estimate, skipped=estimate.skipped + 1)
         if input_noise_cross_covariance is not None:
             s = self.structure
-            input_noise_cross_covariance = as_array(input_noise_cross_covariance, "input_noise_cross_covariance",
-                                                    (s.n_inputs, s.n_states), finite=True)
+            cross = as_array(input_noise_cross_covariance, "input_noise_cross_covariance", (s.n_inputs, s.n_states))
+            if not all_finite(cross, y_next):
+                raise InputError("`input_noise_cross_covariance` has non-finite entries; expected finite values.")
+            input_noise_cross_covariance = cross
         pair = RegressionPair(phi, y_next, *regression_terms(self.structure, phi, y_next),
                               input_noise_cross_covariance)
         if self._numpy_step:

@@ -33,7 +33,10 @@ import numpy as np
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
 
-__all__ = ["ExtendedKalman"]
+__all__ = ["DEFAULT_STATE_PROCESS_FRACTION", "ExtendedKalman"]
+
+#: The state process noise sigma_w as a fraction of the measurement noise sigma, by default.
+DEFAULT_STATE_PROCESS_FRACTION = 0.01
 
 
 class ExtendedKalman(RecursiveEstimator):
@@ -57,7 +60,8 @@ class ExtendedKalman(RecursiveEstimator):
                  ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         n, p = structure.n_states, structure.n_unknowns
-        w = 0.01 * self.noise_std if state_process_std is None else np.asarray(state_process_std, float)
+        w = (DEFAULT_STATE_PROCESS_FRACTION * self.noise_std if state_process_std is None
+             else np.asarray(state_process_std, float))
         if w.ndim == 0:
             w = np.full(n, float(w))
         check_shape(w, "state_process_std", (n,))

@@ -7,6 +7,7 @@ numba compiles them:
 
     M       = P + Q                                                     (26)
     R_omega = R + Ah R Ah^T + E{C_eta M C_eta^T}                        (16), exact form
+              (times the row coupling: 0 between known and identified rows, known_rows="independent")
     S       = C M C^T + R_omega,   K = M C^T S^-1                       (14)
     q+      = q + K (z - C q) (+ P+ g)                                  (9), (21)
     P+      = (I - K C) M (I - K C)^T + K R_omega K^T                   (15), Joseph form
@@ -35,7 +36,8 @@ __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa"]
 
 
 @jit
-def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction, use_cross):
+def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
+             use_cross):
     """(ok, nis, q+, P+, nu) of one MV update; ok False: S or R_omega not SPD. (Scratch arrays are
     made here: that is cheaper than handing a workspace tuple through numba's dispatcher.)"""
     p = q.shape[0]
@@ -71,6 +73,9 @@ def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, Q, use_Q,
             for b in range(p):
                 if cols[b] == cols[a]:
                     Rw[rows[a], rows[b]] += noise_var[cols[a]] * M[a, b]
+    for i in range(n):
+        for l in range(n):
+            Rw[i, l] *= coupling[i, l]
     # U = M C^T (p, n): column i sums the unknowns of row i.
     U[:, :] = 0.0
     for a in range(p):
@@ -171,17 +176,17 @@ def fixed_arguments(config):
     index arrays, the noise and the options), made once per estimator from its
     :class:`~flightid.identification.minimum_variance.MinimumVarianceConfig`."""
     s, Q = config.structure, config.process_noise
-    return (s.theta_known, s.rows, s.cols, s.n_states, config.noise_var, Q if Q is not None else _NO_Q,
-            Q is not None, config.corrects, config.closed_loop_correction)
+    return (s.theta_known, s.rows, s.cols, s.n_states, config.noise_var, config.row_coupling,
+            Q if Q is not None else _NO_Q, Q is not None, config.corrects, config.closed_loop_correction)
 
 
 def mv_step(q, P, C, z, cross, fixed):
     """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite.
     ``cross`` is E{u eta^T} (m, n) of a closed loop, or None."""
-    theta_known, rows, cols, n, noise_var, Q, use_Q, corrects, closed_loop = fixed
+    theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, closed_loop = fixed
     use_cross = closed_loop and cross is not None
     ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, theta_known, rows, cols, n,
-                                         noise_var, Q, use_Q, corrects, use_cross)
+                                         noise_var, coupling, Q, use_Q, corrects, use_cross)
     return (q_out, P_out, nu, nis) if ok else None
 
 
@@ -236,8 +241,8 @@ def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
 
 
 @jit
-def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var, Q, use_Q, bias_reduction,
-                  use_cross, q_out, P_out, status):
+def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q,
+                  bias_reduction, use_cross, q_out, P_out, status):
     """MV update of R runs at once: q (p, R), P (p, p, R), c (p, R) the non-zeros of C, z (n, R),
     cross (m, n, R) E{u eta^T}; good[r] False for a run whose pair is not finite (its c and z
     zero). status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S or R_omega not SPD)."""
@@ -277,6 +282,11 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
                 if cols[b] == cols[a]:
                     for r in range(R):
                         Rw[rows[a], rows[b], r] += v * M[a, b, r]
+    for i in range(n):
+        for l in range(n):
+            if coupling[i, l] == 0.0:
+                for r in range(R):
+                    Rw[i, l, r] = 0.0
     U = np.zeros((p, n, R))
     for a in range(p):
         for k in range(p):
@@ -412,8 +422,8 @@ def _mv_block(config, q, P, c, z, cross, good):
     status = np.empty(q.shape[1], dtype=np.int64)
     use_cross = config.closed_loop_correction and cross is not None
     _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, good, s.theta_known, s.rows, s.cols,
-                  s.n_states, config.noise_var, Q if Q is not None else _NO_Q, Q is not None, config.corrects,
-                  use_cross, q_out, P_out, status)
+                  s.n_states, config.noise_var, config.row_coupling, Q if Q is not None else _NO_Q, Q is not None,
+                  config.corrects, use_cross, q_out, P_out, status)
     return q_out, P_out, status
 
 

@@ -14,6 +14,14 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     R_omega = E{e e^T} = R + E{A R A^T}, cross terms between known and unknown entries included:
     R_omega = R + Ah R Ah^T + E{C_eta (E{q q^T} - qh qh^T) C_eta^T}. The matching bias correction
     is g_k = sigma_{c_k}^2 (R_omega^-1 Ah)_{r_k c_k} with Ah the full current A.
+``known_rows="independent"`` (default) or ``"correlated"``
+    With the exact R_omega, the equation errors of the known rows (r and phi for FC2) correlate
+    with the identified rows' through A R A^T. ``"correlated"`` keeps those cross terms (SPEC
+    section 2: the known rows then carry information); ``"independent"`` drops them, so the known
+    rows carry neither information nor their own model error into the estimates. Known rows are
+    never exactly right outside a simulation of the linear model: on the nonlinear aircraft they
+    are the trim model's, and after a 50 % aileron failure the r row's aileron entry is wrong too,
+    which with the cross terms kept left b11 9 % off on noise-free data (docs/closed_loop_bias.md).
 ``noise_model="literal"``
     The paper's split: omega = E{C_eta E{q q^T} C_eta^T} from the unknowns only (13b),
     R_eq = R + A_s R A_s^T from the known entries A_s only, no cross terms; the correction is
@@ -74,6 +82,7 @@ __all__ = ["MinimumVariance", "MinimumVarianceConfig", "equation_error_covarianc
 
 SECOND_MOMENTS = ("conditional", "prior")
 NOISE_MODELS = ("exact", "literal")
+KNOWN_ROWS = ("independent", "correlated")
 
 
 def equation_error_covariance(structure, R, noise_var, weights, A_part, X):
@@ -105,17 +114,23 @@ class MinimumVarianceConfig:
     second_moment: str = "conditional"
     process_noise: np.ndarray | None = None
     closed_loop_correction: bool = True
+    known_rows: str = "independent"
 
     def __post_init__(self):
         if self.second_moment not in SECOND_MOMENTS:
             raise InputError(f"`second_moment` is {self.second_moment!r}. Expected one of {SECOND_MOMENTS}.")
         if self.noise_model not in NOISE_MODELS:
             raise InputError(f"`noise_model` is {self.noise_model!r}. Expected one of {NOISE_MODELS}.")
+        if self.known_rows not in KNOWN_ROWS:
+            raise InputError(f"`known_rows` is {self.known_rows!r}. Expected one of {KNOWN_ROWS}.")
         s, var = self.structure, read_only(np.array(self.noise_var, dtype=float))
         unknown_var = read_only(unknown_noise_variances(s, var))
         derived = {"noise_var": var, "R": read_only(np.diag(var)),
                    "column_weights": read_only(column_noise_weights(s, var)), "unknown_noise_var": unknown_var,
                    "known_state_matrix": read_only(s.theta_known[:, :s.n_states].copy()),
+                   # 1 where two rows' equation errors may correlate in R_omega (all, or none across
+                   # identified and known rows)
+                   "row_coupling": read_only(_row_coupling(s, self.known_rows)),
                    # (21) is zero when no identified regressor is noisy (sigma = 0 on their columns)
                    "corrects": bool(self.bias_reduction and unknown_var.any())}
         for name, value in derived.items():
@@ -125,6 +140,13 @@ class MinimumVarianceConfig:
     def default_form(self) -> bool:
         """Exact R_omega and the conditional second moment: the form the compiled kernels run."""
         return self.noise_model == "exact" and self.second_moment == "conditional"
+
+
+def _row_coupling(structure: ParameterStructure, known_rows: str) -> np.ndarray:
+    identified = structure.mask.any(axis=1)
+    if known_rows == "correlated":
+        return np.ones((structure.n_states,) * 2)
+    return (identified[:, None] == identified[None, :]).astype(float)
 
 
 class MVStep(NamedTuple):
@@ -171,7 +193,7 @@ def mv_update(config: MinimumVarianceConfig, q, P, C, z, *, T=None, noise_var=No
     # Second moment of q in omega (13b): conditional qh qh^T + M, or the prior T (29, 30).
     if config.noise_model == "exact":
         X = M if config.second_moment == "conditional" else T - qq
-        R_omega = equation_error_covariance(s, R, var, weights, A_hat, X)
+        R_omega = equation_error_covariance(s, R, var, weights, A_hat, X) * config.row_coupling
     else:
         X = qq + M if config.second_moment == "conditional" else T
         R_omega = equation_error_covariance(s, R, var, weights, config.known_state_matrix, X)
@@ -208,6 +230,11 @@ class MinimumVariance(RecursiveEstimator):
         Extend the correction (21) to the input columns when an update is given the closed
         loop's ``input_noise_cross_covariance`` (docs/closed_loop_bias.md); False is the paper's
         form, which assumes the inputs independent of the measurement noise.
+    known_rows : {"independent", "correlated"}, optional
+        Whether the exact R_omega keeps the correlation of the known rows' equation errors with
+        the identified rows' (module docstring). Default "independent", but "correlated" with
+        ``estimate_noise``: the on-line noise estimate needs the known rows' information while the
+        estimates are far off (with independent rows it diverged from a start at 50 %).
     estimate_noise : bool, default False
     noise_prior_weight : float, default 1.0
     noise_floor : float, default 1e-12
@@ -242,7 +269,8 @@ class MinimumVariance(RecursiveEstimator):
 
     def __init__(self, *, structure, noise_std, bias_reduction: bool = True, ell: int | None = None,
                  process_noise=None, second_moment: str = "conditional", noise_model: str = "exact",
-                 closed_loop_correction: bool = True, estimate_noise: bool = False,
+                 closed_loop_correction: bool = True, known_rows: str | None = None,
+                 estimate_noise: bool = False,
                  noise_prior_weight: float = 1.0, noise_floor: float = 1e-12, noise_window: float = 300.0,
                  compiled: bool | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
@@ -261,10 +289,15 @@ class MinimumVariance(RecursiveEstimator):
             raise InputError(f"`noise_prior_weight` must be > 0, got {noise_prior_weight!r}.")
         if not noise_window >= 1:
             raise InputError(f"`noise_window` must be >= 1, got {noise_window!r}.")
+        if known_rows is None:
+            known_rows = "correlated" if estimate_noise else "independent"
+        elif estimate_noise and known_rows != "correlated":
+            raise InputError("`estimate_noise=True` needs known_rows='correlated' (the noise estimate diverges "
+                             "without the known rows' information while the estimates are far off).")
         self.config = MinimumVarianceConfig(
             structure=structure, noise_var=self.noise_var, bias_reduction=bool(bias_reduction),
             noise_model=noise_model, second_moment=second_moment, process_noise=Q,
-            closed_loop_correction=bool(closed_loop_correction))
+            closed_loop_correction=bool(closed_loop_correction), known_rows=known_rows)
         self.estimate_noise = bool(estimate_noise)
         self.noise_prior_weight = float(noise_prior_weight)
         self.noise_floor = float(noise_floor)
@@ -287,6 +320,7 @@ class MinimumVariance(RecursiveEstimator):
             "noise_model": c.noise_model,
             "random_walk": c.process_noise is not None,
             "closed_loop_correction": c.closed_loop_correction,
+            "known_rows": c.known_rows,
             "estimate_noise": self.estimate_noise,
         }
 

@@ -6,10 +6,12 @@
     P(k|k)   = (I - Ks) P- (I - Ks)^T + Ks R Ks^T (Joseph form)
 
 Q = diag(process_noise_std^2) stands for the model error of Ah, Bh (the plant (1) itself has no
-process noise); with Q = 0 and consistent Ah, Bh the gain would go to zero. A measurement with a
-NaN or infinite entry is skipped: the filter only predicts. With a ``gate`` the innovation is
-tested against its predicted covariance, nu^T S^-1 nu > gate (chi-square with n degrees of
-freedom): such a measurement (a spike, a sensor fault) is rejected and counted, not absorbed.
+process noise); with Q = 0 and consistent Ah, Bh the gain would go to zero. A channel reading NaN
+or infinity (a dropout, a sensor the monitor found stuck) is left out of the update, which then
+uses the others (H = the rows of I that were measured); with none left the filter only predicts.
+With a ``gate`` the innovation is tested against its predicted covariance, nu^T S^-1 nu > gate
+(chi-square with n degrees of freedom, kept when channels are missing, which makes it more
+lenient then): such a measurement (a spike, a sensor fault) is rejected and counted, not absorbed.
 """
 
 from __future__ import annotations
@@ -29,8 +31,9 @@ __all__ = ["StateFilter", "StateEstimate"]
 
 @dataclass(frozen=True, eq=False)
 class StateEstimate:
-    """x(k|k) (n,) and its covariance P (n, n); ``updates`` measurement updates, ``skipped``
-    predict-only steps (missing measurements), ``rejected`` measurements the gate refused.
+    """x(k|k) (n,) and its covariance P (n, n); ``updates`` measurement updates (``partial`` of them
+    with some channels missing), ``skipped`` predict-only steps (every channel missing),
+    ``rejected`` measurements the gate refused.
 
     ``gain`` is the Ks(k) of the last step (n, n), zero when it only predicted: how much of the
     measurement noise of y(k) entered x(k|k) (a closed loop passes it on to its commands).
@@ -42,6 +45,7 @@ class StateEstimate:
     skipped: int = 0
     rejected: int = 0
     gain: np.ndarray | None = None
+    partial: int = 0
 
 
 class StateFilter:
@@ -105,20 +109,22 @@ class StateFilter:
             A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
         outcome, x, P, K = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
                                         math.inf if gate is None else float(gate))
-        updates, skipped, rejected = state.updates, state.skipped, state.rejected
+        updates, skipped, rejected, partial = state.updates, state.skipped, state.rejected, state.partial
         if outcome == UPDATED:
-            return StateEstimate(x, P, updates + 1, skipped, rejected, K)
+            return StateEstimate(x, P, updates + 1, skipped, rejected, K, partial)
+        if outcome == PARTIAL:
+            return StateEstimate(x, P, updates + 1, skipped, rejected, K, partial + 1)
         if outcome == SKIPPED:
-            return StateEstimate(x, P, updates, skipped + 1, rejected, K)
+            return StateEstimate(x, P, updates, skipped + 1, rejected, K, partial)
         if outcome == REJECTED:
-            return StateEstimate(x, P, updates, skipped, rejected + 1, K)
+            return StateEstimate(x, P, updates, skipped, rejected + 1, K, partial)
         raise InnovationCovarianceError(
             f"The state filter's innovation covariance P- + R is not positive definite (Cholesky failed); "
             f"its diagonal is {np.diag(P + self.R).tolist()}.")
 
 
 #: Outcomes of :func:`_filter_step`.
-UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE = 0, 1, 2, 3
+UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE, PARTIAL = 0, 1, 2, 3, 4
 
 
 @jit
@@ -133,17 +139,54 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate):
     n = x.shape[0]
     x_pred = affine(A, x, B, u)                                           # xh- = Ah xh + Bh u(k-1)
     P_pred = symmetric_part(plus(product(product(A, P), A.T), Q, 1.0))    # P- = Ah P Ah^T + Q
-    no_gain = np.zeros((n, n))
-    if not math.isfinite(y.sum()):                                        # NaN/Inf: predict only
-        return SKIPPED, x_pred, P_pred, no_gain
+    if math.isfinite(y.sum()):                                            # every channel measured
+        return _measurement_update(x_pred, P_pred, y, R, gate)
+    gain = np.zeros((n, n))
+    measured = np.empty(n, dtype=np.int64)                                # channels with a reading
+    d = 0
+    for i in range(n):
+        if math.isfinite(y[i]):
+            measured[d] = i
+            d += 1
+    if d == 0:                                                            # nothing measured: predict only
+        return SKIPPED, x_pred, P_pred, gain
+    H = np.zeros((d, n))                                                  # the measured rows of I
+    for j in range(d):
+        H[j, measured[j]] = 1.0
+    S_inv, L, L_inv = np.empty((d, d)), np.empty((d, d)), np.empty((d, d))
+    R_d = product(product(H, R), H.T)
+    if not cholesky_inverse(plus(product(product(H, P_pred), H.T), R_d, 1.0), d, L, L_inv, S_inv):   # (H P- H^T + R)^-1
+        return NOT_POSITIVE_DEFINITE, x_pred, P_pred, gain
+    innovation = np.empty((d, 1))
+    for j in range(d):
+        innovation[j, 0] = y[measured[j]] - x_pred[measured[j]]
+    if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
+        return REJECTED, x_pred, P_pred, gain
+    K = product(product(P_pred, H.T), S_inv)                              # Ks = P- H^T (H P- H^T + R)^-1
+    I_KH = plus(np.eye(n), product(K, H), -1.0)
+    P_new = plus(product(product(I_KH, P_pred), I_KH.T), product(product(K, R_d), K.T), 1.0)   # Joseph form
+    correction = product(K, innovation)
+    for i in range(n):
+        x_pred[i] += correction[i, 0]                                     # (24)
+    for j in range(d):
+        for i in range(n):
+            gain[i, measured[j]] = K[i, j]
+    return PARTIAL, x_pred, symmetric_part(P_new), gain
+
+
+@jit
+def _measurement_update(x_pred, P_pred, y, R, gate):
+    """(outcome, x, P, Ks) of the update with every channel measured (H = I: the common case,
+    without the selection's products)."""
+    n = x_pred.shape[0]
     S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
     if not cholesky_inverse(plus(P_pred, R, 1.0), n, L, L_inv, S_inv):   # (P- + R)^-1
-        return NOT_POSITIVE_DEFINITE, x_pred, P_pred, no_gain
+        return NOT_POSITIVE_DEFINITE, x_pred, P_pred, np.zeros((n, n))
     innovation = np.empty((n, 1))
     for i in range(n):
         innovation[i, 0] = y[i] - x_pred[i]
     if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
-        return REJECTED, x_pred, P_pred, no_gain
+        return REJECTED, x_pred, P_pred, np.zeros((n, n))
     K = product(P_pred, S_inv)                                            # Ks = P- (P- + R)^-1
     I_K = plus(np.eye(n), K, -1.0)
     P_new = plus(product(product(I_K, P_pred), I_K.T), product(product(K, R), K.T), 1.0)   # Joseph form

@@ -30,28 +30,34 @@ from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario, truth_for
 from flightid.testbed.parallel import process_pool
 from flightid.testbed.scenario import Scenario
+from flightid.testbed.variants import VARIANTS
 
-#: Grid keys and the scenario key each sets.
-GRID_KEYS = {"mach": ("flight", "mach"), "altitude_m": ("flight", "altitude_m"), "noise_scale": ("noise", "scale")}
-#: Times (s) at which each run's mean relative parameter error is kept (convergence plots).
-CHECKPOINTS_S = (5.0, 10.0, 20.0, 40.0, 60.0, 120.0, 300.0, 600.0)
+#: Grid keys, the scenario key each sets and the type of its values.
+GRID_KEYS = {"mach": ("flight", "mach", float), "altitude_m": ("flight", "altitude_m", float),
+             "noise_scale": ("noise", "scale", float), "plant": ("flight", "plant", str),
+             "excitation": ("excitation", "kind", str)}
 #: What identifies a row's scenario, first in every row.
 IDENTITY_COLUMNS = ["task", "seed", "estimator", "estimator_options", "plant", "mach", "altitude_m", "noise_scale",
                     "excitation", "fingerprint"]
 
 
-def parse_grid(text: str | None) -> dict[str, list[float]]:
-    """``"mach=0.6,0.9 noise_scale=1,2"`` -> {"mach": [0.6, 0.9], "noise_scale": [1.0, 2.0]}."""
+def parse_grid(text: str | None) -> dict[str, list]:
+    """``"mach=0.6,0.9 plant=linear,jsbsim"`` -> {"mach": [0.6, 0.9], "plant": ["linear", "jsbsim"]}."""
     grid = {}
     for item in (text or "").split():
         key, _, values = item.partition("=")
         if key not in GRID_KEYS:
             raise InputError(f"--grid: unknown key {key!r}; expected some of: {', '.join(GRID_KEYS)}")
+        kind = GRID_KEYS[key][2]
         try:
-            grid[key] = [float(v) for v in values.split(",")]
+            grid[key] = [kind(v) for v in values.split(",")]
         except ValueError:
             raise InputError(f"--grid: {item!r}: expected {key}=number,number,...") from None
     return grid
+
+
+def _label(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 @dataclass(frozen=True)
@@ -61,18 +67,20 @@ class Task:
     task: str
     seed: int
     estimator: str
-    point: tuple[tuple[str, float], ...]
+    point: tuple[tuple[str, float | str], ...]
 
     def scenario(self, base: Scenario) -> Scenario:
-        sections: dict[str, dict] = {"flight": {"seed": self.seed}, "estimator": {"method": self.estimator}}
+        """The base scenario with this task's seed, estimator variant (:data:`VARIANTS`) and grid point."""
+        method, options = VARIANTS[self.estimator]
+        sections: dict[str, dict] = {"flight": {"seed": self.seed},
+                                     "estimator": {"method": method, "options": dict(options)}}
         for key, value in self.point:
-            section, field = GRID_KEYS[key]
+            section, field, _ = GRID_KEYS[key]
             sections.setdefault(section, {})[field] = value
         return base.replace(**sections)
 
 
-def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[str],
-                   first_seed: int = 0) -> list[Task]:
+def campaign_tasks(*, runs: int, grid: dict[str, list], estimators: list[str], first_seed: int = 0) -> list[Task]:
     """Seeds x grid points x estimators, each with a stable identifier (its row key in results.csv)."""
     keys = list(grid)
     tasks = []
@@ -80,7 +88,7 @@ def campaign_tasks(*, runs: int, grid: dict[str, list[float]], estimators: list[
         point = tuple(zip(keys, values, strict=True))
         for estimator in estimators:
             for seed in range(first_seed, first_seed + runs):
-                label = "-".join([f"s{seed}", estimator] + [f"{k}{v:g}" for k, v in point])
+                label = "-".join([f"s{seed}", estimator] + [f"{k}{_label(v)}" for k, v in point])
                 tasks.append(Task(task=label, seed=seed, estimator=estimator, point=point))
     return tasks
 
@@ -108,17 +116,11 @@ def run_task(task: Task, base: Scenario) -> dict:
            "completed": int(summary["completed"]), "end_reason": summary["end_reason"],
            "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
            "saturation_fraction": summary["saturation_fraction"], "wall_time_s": summary["wall_time_s"]}
-    time_s = result.column("time_s")
-    estimates = result.history[:, [result.columns.index(n) for n in result.parameter_names]]
-    relative = (estimates - result.true_parameters) / np.abs(result.true_parameters)   # signed
-    for t in CHECKPOINTS_S:
-        index = np.searchsorted(time_s, t - 1e-9)
-        row[f"mean_abs_relative_error_at_{t:g}s"] = (float(np.abs(relative[index]).mean()) if index < len(time_s)
-                                                     else math.nan)
-    for name, value, error in zip(result.parameter_names, estimates[-1], relative[-1], strict=True):
+    final = result.final_parameters
+    for name, value, true in zip(result.parameter_names, final, result.true_parameters, strict=True):
         row[f"final_{name}"] = float(value)
-        row[f"relative_error_{name}"] = float(error)
-    return row
+        row[f"relative_error_{name}"] = float((value - true) / abs(true))   # signed, against the trim model
+    return {**row, **result.evaluation().row()}
 
 
 class ResultsTable:
@@ -247,36 +249,45 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
                 future.cancel()
 
 
+def _floats(group: list[dict], key: str) -> np.ndarray:
+    return np.array([float(row[key]) if row.get(key) not in (None, "", "None") else np.nan for row in group])
+
+
 def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
-    """Per grid point and estimator: runs, completed, median tracking ratio, per-parameter bias
-    and RMS of the relative error. Rows sorted, so the table does not depend on completion order."""
+    """Per grid point and estimator: runs, completed, the median tracking ratio and the medians of
+    the identification figures at the end (evaluation.py): the worst sensitive relative error
+    against the reachable model beside its bound, the fraction of runs with all eight sensitive
+    parameters within 10 %, the median scale-aware error. Rows sorted, so the table does not
+    depend on completion order."""
     rows = table.rows
     if not rows:
         return "no finished runs\n", []
-    names = [c[len("final_"):] for c in rows[0] if c.startswith("final_")]
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
-        key = tuple(float(row[k]) for k in grid_keys) + (row["estimator"],)
+        key = tuple(GRID_KEYS[k][2](row[k]) for k in grid_keys) + (row["estimator"],)
         groups.setdefault(key, []).append(row)
-    header = [*grid_keys, "estimator", "runs", "completed", "tracking ratio (median)", "mean |rel. error| (median)",
-              "mean |bias|", "mean RMS error"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    header = [*grid_keys, "estimator", "runs", "completed", "tracking ratio", "worst sensitive error vs reachable",
+              "its bound", "8 sensitive within 10 %", "scale-aware error"]
+    lines = ["Medians over the runs of each cell, at the end of the runs; errors against the reachable model "
+             "(evaluation.py).", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     records = []
     for key in sorted(groups):
         group = groups[key]
-        ratio = np.array([float(r["tracking_ratio"]) if r["tracking_ratio"] not in ("", "None") else np.nan
-                          for r in group])
-        errors = np.array([[float(r[f"relative_error_{n}"]) for n in names] for r in group])
         record = {**dict(zip(grid_keys, key[:-1], strict=True)), "estimator": key[-1], "runs": len(group),
-                  "completed": sum(int(r["completed"]) for r in group),
-                  "tracking_ratio_median": float(np.nanmedian(ratio)) if np.isfinite(ratio).any() else math.nan,
-                  "mean_relative_error_median": float(np.median(np.abs(errors).mean(axis=1))),
-                  "relative_bias": dict(zip(names, errors.mean(axis=0).tolist(), strict=True)),
-                  "rms_relative_error": dict(zip(names, np.sqrt(np.mean(errors**2, axis=0)).tolist(), strict=True))}
+                  "completed": sum(int(r["completed"]) for r in group)}
+        for name, column in (("tracking_ratio_median", "tracking_ratio"),
+                             ("worst_sensitive_error_median", "worst_sensitive_error"),
+                             ("worst_sensitive_bound_median", "worst_sensitive_bound"),
+                             ("median_scaled_error_median", "median_scaled_error")):
+            values = _floats(group, column)
+            record[name] = float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+        within = _floats(group, "sensitive_within_10pct")
+        record["sensitive_within_10pct_fraction"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
         records.append(record)
-        lines.append("| " + " | ".join([f"{v:g}" for v in key[:-1]] + [
+        lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
             key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
-            f"{100 * record['mean_relative_error_median']:.1f}%",
-            f"{100 * np.mean(np.abs(list(record['relative_bias'].values()))):.1f}%",
-            f"{100 * np.mean(list(record['rms_relative_error'].values())):.1f}%"]) + " |")
+            f"{100 * record['worst_sensitive_error_median']:.1f} %",
+            f"{100 * record['worst_sensitive_bound_median']:.1f} %",
+            f"{100 * record['sensitive_within_10pct_fraction']:.0f} %",
+            f"{record['median_scaled_error_median']:.3f}"]) + " |")
     return "\n".join(lines) + "\n", records

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,15 +28,16 @@ import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel, build_truth_model
 from flightid.arrays import read_only
-from flightid.compiled import is_positive_definite
+from flightid.compiled import affine, is_positive_definite, jit
 from flightid.control.model_following import ModelFollowingController
 from flightid.control.reference import HandlingQualities, ReferenceModel
-from flightid.errors import EstimatorError, FlightIdError
+from flightid.errors import EstimatorError, FlightIdError, InputError
 from flightid.identification.base import ParameterEstimate, RecursiveEstimator
 from flightid.identification.registry import make_estimator
 from flightid.identification.state_filter import StateFilter
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
+from flightid.testbed.experiment import Experiment
 from flightid.testbed.faults import FaultInjector
 from flightid.testbed.monitor import Monitor
 from flightid.testbed.pilot import pilot_inputs
@@ -103,6 +105,7 @@ class LoopParts:
     pilot: np.ndarray
     faults: FaultInjector
     monitor: Monitor
+    experiment: Experiment
 
 
 def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Plant | None = None,
@@ -113,6 +116,8 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
     dt = scenario.timing.dt_s
     n_samples = int(round(scenario.flight.duration_s / dt))
     n_states = truth.A.shape[0]
+    check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, ParameterStructure.fc2(
+        truth.theta).names)))
     # The filters need a positive noise level even for a noise-free run.
     noise_std = np.maximum(np.asarray(scenario.noise.std_si), 1e-9)
     structure = ParameterStructure.fc2(truth.theta, state_names=truth.state_names, input_names=truth.input_names)
@@ -145,21 +150,45 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
                            frequency_hz=pilot.frequency_hz),
         faults=FaultInjector(scenario.faults, n_samples=n_samples, dt=dt,
                              noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed),
-        monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt),
+        monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt, noise_std=noise_std,
+                        state_names=truth.state_names),
+        experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
+                              noise_var=noise_std**2),
     )
 
 
+#: Memory a run may take for its history and noise, as a fraction of the machine's.
+MEMORY_FRACTION = 0.5
+
+
+def check_memory(scenario: Scenario, *, n_samples: int, n_columns: int) -> None:
+    """Refuse a run whose history would not fit in memory (one line, before anything is allocated)."""
+    needed = (n_samples + 1) * (n_columns + 16) * 8
+    try:
+        available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") * MEMORY_FRACTION
+    except (ValueError, OSError, AttributeError):   # not a POSIX machine: no limit known
+        return
+    if needed > available:
+        fits = available / ((n_columns + 16) * 8) * scenario.timing.dt_s
+        raise InputError(f"flight.duration_s = {scenario.flight.duration_s:g} s needs {needed / 2**30:.1f} GiB of "
+                         f"history; this machine holds about {fits:.3g} s "
+                         f"(half its {available / MEMORY_FRACTION / 2**30:.0f} GiB)")
+
+
 def history_columns(truth: TruthModel, parameter_names) -> list[str]:
-    """The columns of history.csv (and of :attr:`RunResult.history`), in order."""
+    """The columns of history.csv (and of :attr:`RunResult.history`), in order (docs/run_folder.md)."""
     return (["time_s"]
             + [f"true_{s}" for s in truth.state_names]
             + [f"measured_{s}" for s in truth.state_names]
             + [f"estimated_{s}" for s in truth.state_names]
             + [f"model_{s}" for s in truth.state_names]
             + [f"pilot_{i}" for i in truth.input_names]
+            + [f"excitation_{i}" for i in truth.input_names]
             + [f"control_{i}" for i in truth.input_names]
             + [f"saturated_{i}" for i in truth.input_names]
-            + list(parameter_names))
+            + ["identified"]
+            + list(parameter_names)
+            + [f"std_{name}" for name in parameter_names])
 
 
 class ClosedLoop:
@@ -186,7 +215,7 @@ class ClosedLoop:
         run = _Run(self.parts, self.columns, observers)
         completed, end_reason = run.fly(progress)
         return RunResult(
-            scenario=self.scenario, truth=self.truth, parameter_names=self.parts.structure.names,
+            scenario=self.scenario, truth=self.truth, structure=self.parts.structure,
             true_parameters=self.parts.true_parameters, columns=self.columns,
             history=run.history[: run.counts.samples], counts=dataclasses.replace(run.counts),
             estimator_options={"method": self.scenario.estimator.method, **self.parts.identifier.options},
@@ -207,6 +236,8 @@ class _Run:
         self.events: list[Event] = []
         self.on_substep = dispatch_substeps(substep_listeners(self.observers))
         self.estimate = parts.initial_estimate
+        self._std_of = self._std_value = None
+        self._noise_var = parts.state_filter.noise_std**2
 
     # ------------------------------------------------------------------ the sample loop
     def fly(self, progress) -> tuple[bool, str]:
@@ -214,11 +245,13 @@ class _Run:
         x = p.plant.lateral_state()
         x_model = np.zeros(x.shape[0])
         y = p.faults.measure(x + p.noise[0], 0)
-        state = p.state_filter.initial(x0=np.where(np.isfinite(y), y, 0.0))
+        # x(0|0) is y(0) itself: all of eta(0) in it (gain I).
+        state = dataclasses.replace(p.state_filter.initial(x0=np.where(np.isfinite(y), y, 0.0)), gain=np.eye(len(y)))
         onsets = sorted(p.scenario.faults.events())     # told to observers when they happen
         gains = self._adapt(None)
-        y_previous = u_previous = y_used = None
+        y_previous = u_previous = y_used = x_previous = cross_previous = None
         identify_every, adapt_every = p.identifier.ell, p.scenario.timing.adaptation_every
+        experiment = p.experiment
         k = 0
         try:
             for k in range(n + 1):
@@ -228,23 +261,29 @@ class _Run:
                     return False, INTERRUPTED
                 while onsets and onsets[0][0] <= time_s + 1e-9:
                     self._event(time_s, onsets.pop(0)[1])
-                identified = False
+                updates = self.estimate.updates
                 if k > 0:
                     y, y_used, state = self._measure_and_filter(k, x, u_previous, state)
                     if k % identify_every == 0:
-                        self._identify(k, y_previous, u_previous, y_used)
-                        identified = True
+                        self._identify(k, y_previous, u_previous, y_used, cross_previous)
+                        if experiment.watching:
+                            self._watch_experiment(k, x_previous, u_previous)
                     if k % adapt_every == 0:
                         gains = self._adapt(gains, time_s)
-                u_model = p.pilot[k]
+                excitation = experiment.at(k)
+                u_model = p.pilot[k] + excitation if experiment.at_reference else p.pilot[k]
                 # The loop's own arrays, right by construction: no argument checks on every sample.
                 command = p.controller.command(gains, x_plant=state.x, x_model=x_model, u_model=u_model,
+                                               excitation=None if experiment.at_reference else excitation,
                                                check_inputs=False)
-                saturated = bool(command.saturated.any())
+                applied, u_previous = p.faults.actuate(command.u, k)
+                saturated = any(command.saturated.tolist())
                 if saturated:
                     self.counts.saturated_samples += 1
-                row = read_only(np.concatenate([[time_s], x, y, state.x, x_model, u_model, command.u,
-                                                command.saturated, self.estimate.q], out=self.history[k]))
+                identified = self.estimate.updates > updates
+                row = read_only(np.concatenate([[time_s], x, y, state.x, x_model, p.pilot[k], excitation, applied,
+                                                command.saturated, [identified], self.estimate.q, self._std()],
+                                               out=self.history[k]))
                 self.counts.samples += 1
                 record = SampleRecord(k, time_s, row, saturated, identified, self.estimate.q,
                                       float(x[0] - x_model[0]))
@@ -254,8 +293,9 @@ class _Run:
                     progress(k, n)
                 if k == n:
                     break
-                applied, u_previous = p.faults.actuate(command.u, k)
-                y_previous = y_used if k > 0 else y
+                if (k + 1) % identify_every == 0:            # u(k) starts the next identified pair
+                    cross_previous = self._input_noise_cross_covariance(gains, state, command, u_previous)
+                y_previous, x_previous = (y_used if k > 0 else y), state.x
                 x = p.plant.step(surfaces_rad=applied, on_substep=self.on_substep)
                 x_model = p.reference.step(x_model, u_model, check_inputs=False)
                 if p.plant.end_reason:
@@ -271,33 +311,42 @@ class _Run:
 
     # ------------------------------------------------------------------ stages
     def _measure_and_filter(self, k: int, x, u_previous, state):
-        """Measure, run the gated state filter (24) and apply the monitor's decision.
+        """Measure, screen for stuck sensors, run the gated state filter (24) and apply the monitor's
+        decisions.
 
-        Returns (y, the y the identifier may use, the new state estimate).
+        Returns (the reading y(k) as the sensors gave it, the y the identifier may use, the new
+        state estimate).
         """
         p = self.parts
-        y = p.faults.measure(x + p.noise[k], k)
-        new = p.state_filter.update(state, A=self.estimate.A, B=self.estimate.B, u_previous=u_previous, y=y,
-                                    gate=p.monitor.gate(k), check_inputs=False)
+        reading = p.faults.measure(x + p.noise[k], k)
+        A, B = self.estimate.A, self.estimate.B
+        screening = p.monitor.screen(reading, predicted_change=lambda: affine(A, state.x, B, u_previous) - state.x)
+        self.counts.stuck_detections += screening.newly_stuck
+        for text in screening.events:
+            self._event(k * self.dt, text)
+        y = screening.y
+        new = p.state_filter.update(state, A=A, B=B, u_previous=u_previous, y=y, gate=p.monitor.gate(k),
+                                    check_inputs=False)
         rejected = new.rejected > state.rejected
         decision = p.monitor.after_filter(k, rejected=rejected)
         if decision.change_detected:
             self.counts.change_detections += 1
             self.estimate = self.estimate.widened(relative_std=CHANGE_INFLATION, absolute_std=CHANGE_INFLATION_FLOOR)
             self._event(k * self.dt, decision.event)
-        if new.skipped > state.skipped:                               # a NaN or Inf in y(k)
+        if new.skipped > state.skipped or new.partial > state.partial:   # a dropout or a stuck sensor
             self.counts.missing_measurements += 1
         if rejected:
             # A gated-out sample is as good as missing for the identifier too.
             self.counts.rejected_measurements += 1
-            return y, np.full_like(y, np.nan), new
-        return y, y, new
+            return reading, np.full_like(y, np.nan), new
+        return reading, y, new
 
-    def _identify(self, k: int, y_previous, u_previous, y_used) -> None:
+    def _identify(self, k: int, y_previous, u_previous, y_used, cross) -> None:
         """One identification, with the estimator-fault reset and the divergence watch."""
         p, good = self.parts, self.estimate
         try:
-            self.estimate = p.identifier.update(good, y=y_previous, u=u_previous, y_next=y_used)
+            self.estimate = p.identifier.update(good, y=y_previous, u=u_previous, y_next=y_used,
+                                                input_noise_cross_covariance=cross)
             # (update raises on non-finite values itself.)
             fault = None if is_positive_definite(self.estimate.P) else "covariance not positive definite"
         except EstimatorError as error:
@@ -317,6 +366,25 @@ class _Run:
                 self.counts.divergence_warnings += 1
                 self._event(k * self.dt, warning)
 
+    def _input_noise_cross_covariance(self, gains, state, command, u_seen) -> np.ndarray:
+        """E{u(k) eta(k)^T} = -K Ks(k) R: the feedback carries the filter's share of eta(k) into u(k)
+        (docs/closed_loop_bias.md); nothing of it on a clipped surface or one the identifier is told
+        is elsewhere (a stuck rudder)."""
+        return feedback_noise_covariance(gains.feedback, state.gain, self._noise_var, command.saturated,
+                                         u_seen, command.u)
+
+    def _watch_experiment(self, k: int, x_previous, u_previous) -> None:
+        event = self.parts.experiment.after_identification(k, phi_estimated=np.concatenate((x_previous, u_previous)),
+                                                           q=self.estimate.q, dt=self.dt)
+        if event:
+            self._event(k * self.dt, event)
+
+    def _std(self) -> np.ndarray:
+        """sqrt(diag P) of the current estimate (computed once per estimate)."""
+        if self._std_of is not self.estimate:
+            self._std_of, self._std_value = self.estimate, np.sqrt(np.diagonal(self.estimate.P))
+        return self._std_value
+
     def _adapt(self, gains, time_s: float = 0.0):
         """Controller gains from the latest estimate (the previous ones kept when refused)."""
         gains = self.parts.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=gains)
@@ -331,6 +399,23 @@ class _Run:
         self.events.append(event)
         for observer in self.observers:
             observer.on_event(event)
+
+
+@jit
+def feedback_noise_covariance(K, Ks, noise_var, saturated, u_seen, u_command):
+    """E{u eta^T} = -K Ks R (m, n) for R = diag(noise_var), zero on the rows of the inputs that were
+    clipped or that the identifier is told are elsewhere (as loops: every other sample)."""
+    m, n = K.shape
+    out = np.zeros((m, n))
+    for i in range(m):
+        if saturated[i] or u_seen[i] != u_command[i]:
+            continue
+        for j in range(n):
+            total = 0.0
+            for l in range(n):
+                total += K[i, l] * Ks[l, j]
+            out[i, j] = -total * noise_var[j]
+    return out
 
 
 def run_scenario(scenario: Scenario, *, truth: TruthModel | None = None, observers: tuple = (),

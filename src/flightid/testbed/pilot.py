@@ -23,6 +23,8 @@ def pilot_inputs(*, times_s: np.ndarray, aileron_amplitude_rad: float, rudder_am
     The paper excites the aileron only; a rudder input (zero by default) excites the
     rudder-column parameters too.
     """
-    aileron = [square_wave(t, amplitude=aileron_amplitude_rad, frequency_hz=frequency_hz) for t in times_s]
-    rudder = [square_wave(t, amplitude=rudder_amplitude_rad, frequency_hz=frequency_hz / 2) for t in times_s]
+    phase = 2.0 * np.pi * frequency_hz * np.asarray(times_s, dtype=float)
+    # (as square_wave, for every sample at once)
+    aileron = np.where(np.cos(phase) >= 0.0, aileron_amplitude_rad, -aileron_amplitude_rad)
+    rudder = np.where(np.cos(phase / 2) >= 0.0, rudder_amplitude_rad, -rudder_amplitude_rad)
     return np.column_stack([aileron, rudder])

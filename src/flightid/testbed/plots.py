@@ -162,36 +162,32 @@ def plot_rmse_against_noise(result, *, path: Path) -> Path:
 
 
 def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
-    """Bias and RMS error against the noise level per estimator, and convergence against time."""
+    """Per estimator: the median worst sensitive error against the reachable model over time, beside
+    the median bound (dashed), and the tracking ratio of each run."""
     plt = _pyplot()
-    figure, (bias_axis, rms_axis, time_axis) = plt.subplots(1, 3, figsize=(14, 4))
-    estimators = sorted({r["estimator"] for r in records})
-    for estimator in estimators:
-        mine = [r for r in records if r["estimator"] == estimator]
-        by_noise: dict[float, list[dict]] = {}
-        for record in mine:
-            by_noise.setdefault(float(record.get("noise_scale", 1.0)), []).append(record)
-        noise = sorted(by_noise)
-        bias = [np.mean([np.mean(np.abs(list(r["relative_bias"].values()))) for r in by_noise[s]]) for s in noise]
-        rms = [np.mean([np.mean(list(r["rms_relative_error"].values())) for r in by_noise[s]]) for s in noise]
-        bias_axis.plot(noise, 100 * np.array(bias), "o-", label=estimator)
-        rms_axis.plot(noise, 100 * np.array(rms), "o-", label=estimator)
-        columns = [c for c in rows[0] if c.startswith("mean_abs_relative_error_at_")]
-        times = [float(c[len("mean_abs_relative_error_at_"):-1]) for c in columns]
-        values = np.array([[float(r[c]) for c in columns] for r in rows if r["estimator"] == estimator])
-        keep = np.isfinite(values).all(axis=0)
-        time_axis.plot(np.array(times)[keep], 100 * np.median(values[:, keep], axis=0), "o-", label=estimator)
-    for axis, title in ((bias_axis, "mean |bias| of the final estimates"),
-                        (rms_axis, "mean RMS error of the final estimates")):
-        axis.set_xlabel("noise scale (x default)")
-        axis.set_ylabel("% of |true value|")
-        axis.set_yscale("log")
-        axis.set_title(title, fontsize=9)
-    time_axis.set_xlabel("time (s)")
-    time_axis.set_ylabel("median mean |relative error| (%)")
-    time_axis.set_yscale("log")
-    time_axis.set_title("convergence", fontsize=9)
-    time_axis.legend(fontsize=7)
+    figure, (error_axis, tracking_axis) = plt.subplots(1, 2, figsize=(12, 4))
+    estimators = sorted({r["estimator"] for r in rows})
+    columns = [c for c in rows[0] if c.startswith("worst_sensitive_error_at_")]
+    times = np.array([float(c[len("worst_sensitive_error_at_"):-1]) for c in columns])
+    for index, estimator in enumerate(estimators):
+        mine = [r for r in rows if r["estimator"] == estimator]
+        errors = np.array([[float(r[c]) for c in columns] for r in mine])
+        bounds = np.array([[float(r[c.replace("error", "bound")]) for c in columns] for r in mine])
+        reached = np.isfinite(errors).any(axis=0)
+        color = f"C{index}"
+        error_axis.plot(times[reached], 100 * np.nanmedian(errors[:, reached], axis=0), "o-", color=color,
+                        label=estimator)
+        error_axis.plot(times[reached], 100 * np.nanmedian(bounds[:, reached], axis=0), ":", color=color)
+        tracking = np.array([float(r["tracking_ratio"]) for r in mine if r["tracking_ratio"] not in ("", "None")])
+        tracking_axis.plot(np.full(len(tracking), index), tracking, "o", color=color, alpha=0.5)
+    error_axis.set_xlabel("time (s)")
+    error_axis.set_ylabel("worst of the 8 sensitive parameters (%)")
+    error_axis.set_yscale("log")
+    error_axis.set_title("median relative error against the reachable model (dotted: its bound)", fontsize=9)
+    error_axis.legend(fontsize=7)
+    tracking_axis.set_xticks(range(len(estimators)), estimators)
+    tracking_axis.set_ylabel("roll-rate RMS error / model RMS after 15 s")
+    tracking_axis.set_title("tracking, each run", fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

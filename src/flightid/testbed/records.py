@@ -15,6 +15,8 @@ import numpy as np
 from flightid.aircraft.flight import AircraftState
 from flightid.aircraft.truth_model import TruthModel
 from flightid.identification.base import ParameterEstimate
+from flightid.identification.structure import ParameterStructure
+from flightid.testbed.evaluation import Evaluation, evaluate
 from flightid.testbed.scenario import Scenario
 
 #: Roll-rate tracking is scored after this time (the paper: "reasonable after 15 s").
@@ -98,6 +100,7 @@ class Counts:
     estimator_resets: int = 0
     divergence_warnings: int = 0
     change_detections: int = 0
+    stuck_detections: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return dataclasses.asdict(self)
@@ -113,7 +116,7 @@ class RunResult:
 
     scenario: Scenario
     truth: TruthModel
-    parameter_names: tuple[str, ...]
+    structure: ParameterStructure
     true_parameters: np.ndarray
     columns: list[str]
     history: np.ndarray
@@ -125,8 +128,16 @@ class RunResult:
     events: list[Event] = field(default_factory=list)
     wall_time_s: float = 0.0
 
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return self.structure.names
+
     def column(self, name: str) -> np.ndarray:
         return self.history[:, self.columns.index(name)]
+
+    def evaluation(self) -> Evaluation:
+        """The run's identification scored against the trim and reachable models and the bound."""
+        return evaluate(self)
 
     @property
     def final_parameters(self) -> np.ndarray:
@@ -141,6 +152,7 @@ class RunResult:
         error_rms = _rms((self.column("true_p") - model)[after])
         model_rms = _rms(model[after])
         saturated = self.history[:, [self.columns.index(c) for c in self.columns if c.startswith("saturated_")]]
+        scored = self.evaluation().summary() if len(time_s) > 1 else {"parameters": {}, "identification": {}}
         return {
             "completed": self.completed,
             "end_reason": self.end_reason,
@@ -157,7 +169,10 @@ class RunResult:
                 "true": true.tolist(),
                 "final": final.tolist(),
                 "relative_error": (np.abs(final - true) / np.abs(true)).tolist(),
+                **scored["parameters"],
             },
+            "identification": scored["identification"],
+            "excitation": {"kind": self.scenario.excitation.kind, "enters": self.scenario.excitation.enters},
             "tracking": {
                 "roll_rate_rms_error_after_15s": error_rms,
                 "roll_rate_model_rms": model_rms,

@@ -35,10 +35,10 @@ experiment (section 8.2)::
     rudder_amplitude_deg = 0.0  # the paper excites the aileron only
 
     [excitation]              # designed input for identification (flightid.identification.excitation)
-    kind = "none"             # none (the paper's inputs only), multisine, doublet, 3211
+    kind = "multisine"        # none (the paper's inputs only), multisine, doublet, 3211
     enters = "reference"      # reference: through the reference model's input; surface: added to the command
-    amplitude_deg = [2.0, 8.0]  # aileron, rudder
-    band_hz = [0.1, 2.0]      # multisine harmonics within this band
+    amplitude_deg = [3.0, 15.0]  # aileron, rudder (peaks)
+    band_hz = [0.1, 1.2]      # multisine harmonics within this band
     period_s = 20.0           # the multisine's window (its base frequency is 1 / period_s)
     start_s = 0.0
     end_s = inf
@@ -185,10 +185,10 @@ EXCITATION_ENTRIES = ("reference", "surface")
 class Excitation:
     """A designed input that makes the flight informative (SPEC section 11)."""
 
-    kind: str = "none"
+    kind: str = "multisine"
     enters: str = "reference"
-    amplitude_deg: tuple[float, ...] = (2.0, 8.0)
-    band_hz: tuple[float, ...] = (0.1, 2.0)
+    amplitude_deg: tuple[float, ...] = (3.0, 15.0)
+    band_hz: tuple[float, ...] = (0.1, 1.2)
     period_s: float = 20.0
     start_s: float = 0.0
     end_s: float = math.inf

@@ -31,7 +31,7 @@ from flightid.testbed.parallel import process_pool
 from flightid.testbed.pilot import square_wave
 from flightid.testbed.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
 from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
-from flightid.testbed.variants import VARIANTS
+from flightid.testbed.variants import OPEN_LOOP_VARIANTS as VARIANTS
 
 #: The paper's insensitive parameters and others its text singles out (section 8.2).
 INSENSITIVE = ("a13", "b11", "a33", "b12")

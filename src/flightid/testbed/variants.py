@@ -1,8 +1,10 @@
-"""Named estimator variants the studies compare: a method and its options (light to import)."""
+"""Named estimator variants the studies and campaigns compare: a method and its options (light to import)."""
 
-#: label -> (method, options).
+#: label -> (method, options). ``mv_paper``: the bias correction of eq. (21) as the paper has it,
+#: without its closed-loop extension; ``mv_nobr``: no bias correction at all.
 VARIANTS = {
     "mv": ("mv", {}),
+    "mv_paper": ("mv", {"closed_loop_correction": False}),
     "mv_nobr": ("mv", {"bias_reduction": False}),
     "wls": ("wls", {}),
     "ekf": ("ekf", {}),
@@ -10,3 +12,9 @@ VARIANTS = {
     "bcls": ("bcls", {}),
     "iv": ("iv", {}),
 }
+
+#: The open-loop study's variants. Its known rows are the truth model's, exactly, so MV keeps their
+#: equation errors' correlation with the identified rows' (known_rows="correlated", SPEC section 2),
+#: the information they carry; mv_paper is mv there (no feedback, no closed-loop term).
+OPEN_LOOP_VARIANTS = {label: (method, {**options, "known_rows": "correlated"} if method == "mv" else options)
+                      for label, (method, options) in VARIANTS.items() if label != "mv_paper"}

@@ -1,4 +1,5 @@
-"""``flightid study``: Monte Carlo evidence for the identifiers on the linear FC2 truth model."""
+"""``flightid study``: Monte Carlo evidence for the identifiers, open loop on the linear FC2 truth
+model, or (``--closed-loop``) in the adaptive loop on both plants, with and without excitation."""
 
 from __future__ import annotations
 
@@ -12,11 +13,11 @@ from flightid.testbed.commands.options import (
     estimators,
     out_folder,
 )
-from flightid.testbed.variants import VARIANTS
+from flightid.testbed.variants import OPEN_LOOP_VARIANTS, VARIANTS
 
 #: Report times, s, kept where they fit the run (the run's end is always one).
 HORIZONS_S = (20.0, 60.0, 300.0)
-VARIANT_NAMES = tuple(VARIANTS)
+CLOSED_LOOP_ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
 
 
 def _floats(text: str, option: str) -> tuple[float, ...]:
@@ -33,7 +34,16 @@ def horizons(args: argparse.Namespace) -> tuple[float, ...]:
     return tuple(h for h in HORIZONS_S if h < args.duration) + (args.duration,)
 
 
+def _names(text: str, option: str) -> tuple[str, ...]:
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    if not names:
+        raise InputError(f"{option} {text!r}: expected comma-separated names")
+    return names
+
+
 def run_study_command(args: argparse.Namespace) -> int:
+    if args.closed_loop:
+        return run_closed_loop_study_command(args)
     from tqdm import tqdm
 
     from flightid.aircraft.condition import FlightCondition
@@ -41,7 +51,7 @@ def run_study_command(args: argparse.Namespace) -> int:
     from flightid.testbed.study import StudyConfig, run_study, write_study
 
     config = StudyConfig(
-        runs=args.runs, duration_s=args.duration, horizons_s=horizons(args),
+        runs=args.runs or 200, duration_s=args.duration, horizons_s=horizons(args),
         noise_scales=_floats(args.noise_scales, "--noise-scales"), variants=tuple(estimators(args)),
         rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers)
     config.check()
@@ -58,6 +68,37 @@ def run_study_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_closed_loop_study_command(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from flightid.files import write_text_atomic
+    from flightid.testbed.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
+    from flightid.testbed.run_folder import write_json_atomic
+    from flightid.testbed.scenario import Scenario
+
+    if args.resume and args.out is None:
+        raise InputError("--resume: give --out, the folder of the study to continue")
+    estimators = [e for v in args.estimator for e in v.split(",") if e] or list(CLOSED_LOOP_ESTIMATORS)
+    config = ClosedLoopStudyConfig(runs=args.runs or 100, duration_s=args.duration,
+                                   plants=_names(args.plants, "--plants"),
+                                   excitations=_names(args.excitations, "--excitations"), estimators=tuple(estimators),
+                                   first_seed=args.seed, workers=args.workers)
+    config.check()
+    out = out_folder(args)
+    base = Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m})
+    total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
+    with tqdm(total=total, desc="closed-loop study", unit="run", leave=False) as bar:
+        table = run_closed_loop_study(base, config, out=out, resume=args.resume,
+                                      progress=lambda done, _: bar.update(done - bar.n))
+    title = f"Closed-loop identification study, {base.flight.condition.label}"
+    report, figures = closed_loop_report(table, title=title)
+    write_text_atomic(out / "closed_loop.md", report)
+    write_json_atomic(out / "closed_loop.json", figures)
+    print(report)
+    print(f"{len(table.rows)} of {total} runs in {out}/results.csv; report in {out}/closed_loop.md")
+    return 0
+
+
 def add_parsers(subparsers) -> None:
     study = subparsers.add_parser(
         "study", help="Monte Carlo study of every identifier on the linear FC2 truth model (open loop)",
@@ -65,9 +106,10 @@ def add_parsers(subparsers) -> None:
         "and method at fixed horizons, the paper's most-accurate count, scatter against the filters' predicted "
         "standard deviations, and the mean-square error against updates with its slope.")
     add_truth_model_options(study)
-    add_estimator_option(study, allowed=VARIANT_NAMES, default=VARIANT_NAMES, several=True)
+    add_estimator_option(study, allowed=tuple(VARIANTS), default=tuple(OPEN_LOOP_VARIANTS), several=True)
     add_out_option(study, "study")
-    study.add_argument("--runs", type=int, default=200, help="noise seeds per noise level (default 200)")
+    study.add_argument("--runs", type=int, default=None,
+                       help="noise seeds per noise level (default 200), or per cell with --closed-loop (default 100)")
     study.add_argument("--duration", type=float, default=300.0, metavar="SECONDS",
                        help="simulated seconds per run (default 300)")
     study.add_argument("--horizons", metavar="SECONDS,...",
@@ -79,4 +121,12 @@ def add_parsers(subparsers) -> None:
                        help="rudder square-wave amplitude, deg (default 2)")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
     study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")
+    closed.add_argument("--closed-loop", action="store_true",
+                        help="fly the adaptive loop instead (default estimators "
+                             f"{','.join(CLOSED_LOOP_ESTIMATORS)})")
+    closed.add_argument("--plants", default="linear,jsbsim", help="plants of the cells (default linear,jsbsim)")
+    closed.add_argument("--excitations", default="none,multisine",
+                        help="excitation kinds of the cells (default none,multisine)")
+    closed.add_argument("--resume", action="store_true", help="continue the study in --out")
     study.set_defaults(func=run_study_command)

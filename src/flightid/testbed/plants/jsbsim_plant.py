@@ -41,17 +41,16 @@ class JSBSimPlant(Plant):
 
     def step(self, *, surfaces_rad, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
         callback = None if on_substep is None else (lambda flight: on_substep(flight.state()))
-        finite = self.flight.step(surfaces_rad=surfaces_rad, duration_s=self.dt, on_substep=callback)
+        self.flight.step(surfaces_rad=surfaces_rad, duration_s=self.dt, on_substep=callback)
         x = self.flight.lateral_state()
         fdm = self.flight.fdm
-        if not (finite and math.isfinite(x.sum())):
+        bank, altitude = fdm["attitude/phi-rad"], fdm["position/h-sl-meters"]
+        if not math.isfinite(float(x[0] + x[1] + x[2]) + bank + altitude):
             self.end_reason = f"non-finite JSBSim state at t = {self.flight.time_s:.1f} s"
-        elif abs(fdm["attitude/phi-rad"]) > MAX_BANK_RAD:
-            self.end_reason = (f"left the envelope: bank {math.degrees(fdm['attitude/phi-rad']):.0f} deg "
-                               f"at t = {self.flight.time_s:.1f} s")
-        elif abs(fdm["position/h-sl-meters"] - self.truth.condition.altitude_m) > MAX_ALTITUDE_ERROR_M:
-            self.end_reason = (f"left the envelope: altitude {fdm['position/h-sl-meters']:.0f} m "
-                               f"at t = {self.flight.time_s:.1f} s")
+        elif abs(bank) > MAX_BANK_RAD:
+            self.end_reason = f"left the envelope: bank {math.degrees(bank):.0f} deg at t = {self.flight.time_s:.1f} s"
+        elif abs(altitude - self.truth.condition.altitude_m) > MAX_ALTITUDE_ERROR_M:
+            self.end_reason = f"left the envelope: altitude {altitude:.0f} m at t = {self.flight.time_s:.1f} s"
         return x
 
     def state(self) -> AircraftState:

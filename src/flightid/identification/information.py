@@ -1,0 +1,126 @@
+"""What the data allow: the reachable model and the Cramér–Rao bounds of an identification (SPEC 11).
+
+All of these take the *true* flown trajectory (states x(k), applied inputs u(k)), which only a
+simulation has; they score an estimator against what no estimator could beat on that flight.
+
+- The **reachable model**: the noise-free least-squares fit of the pairs (x(k), u(k)) -> x(k+1)
+  the identifier used (:func:`reachable_fit`). On the linear plant it is the truth model; on the
+  nonlinear aircraft it is the best linear model of the manoeuvre flown, which moves away from the
+  trim linearisation as the amplitude grows.
+- The **equation-error bound** (:func:`equation_error_information`): for z(k) = C(k) q + e(k) with
+  e(k) = eta(k+1) - A eta(k) and known regressors, the Fisher information of the pairs. Disjoint
+  pairs are independent, Cov(e) = R + A R A^T; consecutive pairs (k, k+1) share eta(k+1), so
+  Cov(e(k), e(k+1)) = -R A^T and the information is that of the block-tridiagonal covariance,
+  accumulated by its block LDL^T recursion
+
+      D_0 = S_0,   L_j = S_1^T D_{j-1}^-1,   D_j = S_0 - L_j S_1,   C~_j = C_j - L_j C~_{j-1}
+      I  += C~_j^T D_j^-1 C~_j                       (S_0 = R + A R A^T, S_1 = -R A^T)
+
+- The **filter-error bound** (:func:`filter_error_information`, the output-error form with the
+  process noise the EKF assumes): the information of the one-step predictions of a steady-state
+  Kalman filter on (A, B), through their sensitivities to q
+
+      s(k+1) = A (I - K) s(k) + C(x(k), u(k)),    I += s^T (P + R)^-1 s
+
+  With K -> 0 it is output error; the filter's gain keeps it finite on an unstable spiral. An
+  estimator that filters the regressors through the model (the EKF on [x; q]) can beat the
+  equation-error bound toward this one.
+
+``bound_std`` turns an information into standard deviations: sqrt(diag I^-1), infinite while I is
+singular (a parameter not yet excited).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
+
+__all__ = ["bound_std", "equation_error_information", "filter_error_information", "reachable_fit"]
+
+
+def reachable_fit(structure: ParameterStructure, phi: np.ndarray, x_next: np.ndarray) -> np.ndarray:
+    """The noise-free least-squares fit q (p,) of the pairs phi (N, n+m) -> x_next (N, n).
+
+    Each unknown belongs to one row of [A B], so the rows are fitted each on their own (no
+    weighting could change an exact fit's rows into one another). NaN where a row's regressors
+    do not determine it yet.
+    """
+    q = np.full(structure.n_unknowns, np.nan)
+    z = pseudo_measurement(structure, phi, x_next)                      # (N, n)
+    for row in structure.rows_with_unknowns.tolist():
+        mine = np.flatnonzero(structure.rows == row)
+        regressors = phi[:, structure.cols[mine]]                         # (N, unknowns of the row)
+        if len(regressors) >= len(mine) and np.linalg.matrix_rank(regressors) == len(mine):
+            q[mine] = np.linalg.lstsq(regressors, z[:, row], rcond=None)[0]
+    return q
+
+
+def equation_error_information(structure: ParameterStructure, phi: np.ndarray, pair_starts: np.ndarray, *,
+                               noise_var: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """Cumulative Fisher information (N, p, p) after each pair, module docstring.
+
+    Parameters
+    ----------
+    phi : ndarray (N, n+m)
+        The true regressors [x(k); u(k)] of the pairs, in order.
+    pair_starts : ndarray of int (N,)
+        k of each pair: where two follow each other (k, k+1) their equation errors correlate.
+    noise_var : ndarray (n,)
+        sigma^2 of the measurement noise.
+    A : ndarray (n, n)
+        The state matrix of the equation error (the reachable one).
+    """
+    C = regressor(structure, phi)                                        # (N, n, p)
+    R = np.diag(noise_var)
+    S0, S1 = R + A @ R @ A.T, -R @ A.T
+    p = structure.n_unknowns
+    information = np.zeros((len(C), p, p))
+    total = np.zeros((p, p))
+    D = C_tilde = None
+    for j in range(len(C)):
+        if j and pair_starts[j] == pair_starts[j - 1] + 1:
+            L = S1.T @ np.linalg.inv(D)
+            D = S0 - L @ S1
+            C_tilde = C[j] - L @ C_tilde
+        else:
+            D, C_tilde = S0, C[j]
+        total = total + C_tilde.T @ np.linalg.solve(D, C_tilde)
+        information[j] = total
+    return information
+
+
+def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np.ndarray, x: np.ndarray,
+                             u: np.ndarray, *, noise_var: np.ndarray, process_var: np.ndarray) -> np.ndarray:
+    """Fisher information (p, p) of a steady-state Kalman filter's predictions on (A, B) over the
+    trajectory x (N+1, n), u (N, m), module docstring. ``process_var`` (n,) is the filter's Q."""
+    n = A.shape[0]
+    R = np.diag(noise_var)
+    # Steady-state prediction covariance P of x(k+1|k), the filter's gain K = P (P + R)^-1.
+    P = scipy.linalg.solve_discrete_are(A.T, np.eye(n), np.diag(process_var), R)
+    K = P @ np.linalg.inv(P + R)
+    S_inv = np.linalg.inv(P + R)
+    closed = A @ (np.eye(n) - K)
+    C = regressor(structure, np.hstack([x[:-1], u]))                     # (N, n, p)
+    s = np.zeros((n, structure.n_unknowns))
+    information = np.zeros((structure.n_unknowns,) * 2)
+    for C_k in C:
+        s = closed @ s + C_k
+        information += s.T @ S_inv @ s
+    return information
+
+
+def bound_std(information: np.ndarray) -> np.ndarray:
+    """sqrt(diag I^-1) for one information (p, p) or a stack (..., p, p); inf while singular."""
+    information = np.asarray(information, dtype=float)
+    out = np.full(information.shape[:-1], np.inf)
+    flat_info, flat_out = information.reshape(-1, *information.shape[-2:]), out.reshape(-1, information.shape[-1])
+    for i, matrix in enumerate(flat_info):
+        try:
+            factor = np.linalg.cholesky(matrix)
+        except np.linalg.LinAlgError:
+            continue
+        inverse_factor = scipy.linalg.solve_triangular(factor, np.eye(len(matrix)), lower=True)
+        flat_out[i] = np.sqrt(np.sum(inverse_factor**2, axis=0))       # diag((L L^T)^-1)
+    return out

@@ -1,0 +1,198 @@
+"""The closed-loop identification study (``flightid study --closed-loop``), SPEC section 11.
+
+Seeds x plant {linear, jsbsim} x excitation {none, multisine} x estimator, each a closed-loop run
+of the default scenario at one flight condition, flown as a campaign (resumable, in a process
+pool) and reported against the reachable model and the equation-error bound
+(:mod:`flightid.testbed.evaluation`): per parameter, the fraction of seeds within 10 % of the
+reachable model at each checkpoint; the median worst sensitive error beside the median worst
+bound; the median scale-aware error; the error over the bound; tracking; and what the excitation
+costs (surface and sideslip RMS over the same estimator without it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flightid.errors import InputError
+from flightid.testbed.campaign import ResultsTable, campaign_tasks, run_campaign
+from flightid.testbed.evaluation import CHECKPOINTS_S
+from flightid.testbed.experiment import SENSITIVE_PARAMETERS
+from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
+from flightid.testbed.variants import VARIANTS
+
+#: The estimators of the study: MV, MV with the paper's correction only, and its peers.
+ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
+#: A parameter is "within" when its relative error against the reachable model is below this.
+WITHIN = 0.1
+#: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
+BOUND_FACTOR = 1.5
+
+
+@dataclass(frozen=True)
+class ClosedLoopStudyConfig:
+    """What one closed-loop study flies (the base scenario gives everything else)."""
+
+    runs: int = 100
+    duration_s: float = 300.0
+    plants: tuple[str, ...] = PLANTS
+    excitations: tuple[str, ...] = ("none", "multisine")
+    estimators: tuple[str, ...] = ESTIMATORS
+    first_seed: int = 0
+    workers: int = 2
+
+    def check(self) -> None:
+        if self.runs < 1:
+            raise InputError(f"study --closed-loop: runs = {self.runs}; expected at least 1")
+        for name, values, allowed in (("plant", self.plants, PLANTS),
+                                      ("excitation", self.excitations, EXCITATION_KINDS),
+                                      ("estimator", self.estimators, tuple(VARIANTS))):
+            unknown = [v for v in values if v not in allowed]
+            if unknown or not values:
+                raise InputError(f"study --closed-loop: {name} {unknown or values}; expected some of: "
+                                 f"{', '.join(allowed)}")
+
+
+def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out: Path, resume: bool = False,
+                          progress=None) -> ResultsTable:
+    """Fly the study as a campaign into ``out`` (``results.csv``, one row per run)."""
+    config.check()
+    base = base.replace(flight={"duration_s": config.duration_s, "seed": config.first_seed})
+    grid = {"plant": list(config.plants), "excitation": list(config.excitations)}
+    tasks = campaign_tasks(runs=config.runs, grid=grid, estimators=list(config.estimators),
+                           first_seed=config.first_seed)
+    return run_campaign(base, tasks, out=out, workers=config.workers, resume=resume, progress=progress)
+
+
+def _values(rows: list[dict], key: str) -> np.ndarray:
+    return np.array([float(r[key]) if r.get(key) not in (None, "", "None") else np.nan for r in rows])
+
+
+def _median(rows: list[dict], key: str) -> float:
+    values = _values(rows, key)
+    return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+
+
+def _percent(value: float) -> str:
+    return "-" if not math.isfinite(value) else f"{100 * value:.0f} %"
+
+
+def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
+    """The rows by (plant, excitation, estimator)."""
+    grouped: dict[tuple[str, str, str], list[dict]] = {}
+    for row in rows:
+        grouped.setdefault((row["plant"], row["excitation"], row["estimator"]), []).append(row)
+    return dict(sorted(grouped.items()))
+
+
+def cell_figures(rows: list[dict]) -> dict:
+    """The medians and fractions of one cell (module docstring)."""
+    figures = {"runs": len(rows), "completed": int(np.nansum(_values(rows, "completed"))),
+               "tracking_ratio": _median(rows, "tracking_ratio"),
+               "median_scaled_error": _median(rows, "median_scaled_error"),
+               "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),
+               "sideslip_rms_deg": _median(rows, "sideslip_rms_deg")}
+    for t in CHECKPOINTS_S:
+        at = f"at_{t:g}s"
+        figures[f"worst_error_{at}"] = _median(rows, f"worst_sensitive_error_{at}")
+        figures[f"worst_bound_{at}"] = _median(rows, f"worst_sensitive_bound_{at}")
+        within = _values(rows, f"sensitive_within_10pct_{at}")
+        figures[f"all_within_{at}"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
+    names = [c[len("reachable_"):] for c in rows[0] if c.startswith("reachable_")]
+    over = np.array([_values(rows, f"error_over_bound_{n}") for n in names if n in SENSITIVE_PARAMETERS])
+    figures["median_error_over_bound"] = float(np.nanmedian(over)) if np.isfinite(over).any() else math.nan
+    figures["within"] = {name: {t: _fraction_within(rows, name, t) for t in CHECKPOINTS_S} for name in names}
+    return figures
+
+
+def _fraction_within(rows: list[dict], name: str, t: float) -> float:
+    errors = _values(rows, f"relative_error_vs_reachable_{name}_at_{t:g}s")
+    return float(np.mean(errors[np.isfinite(errors)] < WITHIN)) if np.isfinite(errors).any() else math.nan
+
+
+def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
+    """The markdown report and its figures, by cell."""
+    by_cell = {cell: cell_figures(rows) for cell, rows in cells(table.rows).items()}
+    checkpoints = [t for t in CHECKPOINTS_S
+                   if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
+    lines = [f"# {title}", "",
+             "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
+             "least-squares fit of the flown trajectory, flightid/testbed/evaluation.py); the bound is the "
+             "equation-error Cramér–Rao bound of the identifier's pairs with the known noise levels. "
+             "\"worst\": the largest of the eight sensitive parameters "
+             f"({', '.join(SENSITIVE_PARAMETERS)}). Scale-aware error: a parameter's error times its regressor's "
+             "RMS over the RMS of its row's state change, the median over the 12 parameters.", "",
+             "## Accuracy against the bound, and tracking", "",
+             "| plant | excitation | estimator | runs | " + " | ".join(f"worst error / bound at {t:g} s"
+                                                                  for t in checkpoints)
+             + " | 8 within 10 % at the end | scale-aware error | error / bound | tracking |",
+             "|---|---|---|---:|" + "---:|" * len(checkpoints) + "---:|---:|---:|---:|"]
+    for (plant, excitation, estimator), f in by_cell.items():
+        pairs = [f"{_percent(f[f'worst_error_at_{t:g}s'])} / {_percent(f[f'worst_bound_at_{t:g}s'])}"
+                 for t in checkpoints]
+        last = checkpoints[-1]
+        lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} | " + " | ".join(pairs)
+                     + f" | {_percent(f[f'all_within_at_{last:g}s'])} | {f['median_scaled_error']:.3f} | "
+                       f"{f['median_error_over_bound']:.2f} | {f['tracking_ratio']:.3f} |")
+    lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
+              "without excitation)", "", "| plant | excitation | estimator | aileron deg | rudder deg | sideslip deg | "
+              "extra aileron | extra rudder | extra sideslip |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+    for (plant, excitation, estimator), f in by_cell.items():
+        quiet = by_cell.get((plant, "none", estimator))
+        costs = ("aileron_rms_deg", "rudder_rms_deg", "sideslip_rms_deg")
+        extra = [f[k] - quiet[k] if quiet else math.nan for k in costs]
+        lines.append(f"| {plant} | {excitation} | {estimator} | {f['aileron_rms_deg']:.2f} | "
+                     f"{f['rudder_rms_deg']:.2f} | "
+                     f"{f['sideslip_rms_deg']:.2f} | " + " | ".join(f"{e:+.2f}" for e in extra) + " |")
+    for (plant, excitation, estimator), f in by_cell.items():
+        if estimator != "mv":
+            continue
+        lines += ["", f"## MV, {plant} plant, excitation {excitation}: fraction of seeds within 10 % of the reachable "
+                  "model", "", "| parameter | " + " | ".join(f"{t:g} s" for t in checkpoints) + " |",
+                  "|---|" + "---:|" * len(checkpoints)]
+        for name, fractions in f["within"].items():
+            mark = " (sensitive)" if name in SENSITIVE_PARAMETERS else ""
+            lines.append(f"| {name}{mark} | " + " | ".join(_percent(fractions[t]) for t in checkpoints) + " |")
+        lines.append("| **all 8 sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
+                                                            for t in checkpoints) + " |")
+    lines += ["", "## The floors of issue 11", ""] + floor_checks(by_cell, checkpoints)
+    return "\n".join(lines) + "\n", {"|".join(cell): figures for cell, figures in by_cell.items()}
+
+
+def floor_checks(by_cell: dict, checkpoints: list[float]) -> list[str]:
+    """One line per floor: what was measured, and whether it holds."""
+    lines = []
+
+    def verdict(ok: bool) -> str:
+        return "holds" if ok else "**does not hold**"
+
+    at60 = "at_60s" if 60.0 in checkpoints else None
+    for (plant, excitation, estimator), f in by_cell.items():
+        if estimator == "mv" and excitation != "none" and at60:
+            ok = f[f"worst_bound_{at60}"] <= 0.15 and f["tracking_ratio"] <= 0.15
+            lines.append(f"- {plant}, {excitation}: worst sensitive bound at 60 s {_percent(f[f'worst_bound_{at60}'])} "
+                         f"(floor 15 %), tracking {f['tracking_ratio']:.3f} (floor 0.15): {verdict(ok)}.")
+    last = f"at_{checkpoints[-1]:g}s"
+    for (plant, excitation, estimator), f in by_cell.items():
+        if estimator != "mv":
+            continue
+        wls = by_cell.get((plant, excitation, "wls"))
+        if wls:
+            ok = f[f"worst_error_{last}"] <= wls[f"worst_error_{last}"]
+            lines.append(f"- {plant}, {excitation}: MV's median worst sensitive error "
+                         f"{_percent(f[f'worst_error_{last}'])}, WLS's {_percent(wls[f'worst_error_{last}'])} "
+                         f"(MV no worse): {verdict(ok)}.")
+        if excitation != "none":
+            ratio = f[f"worst_error_{last}"] / f[f"worst_bound_{last}"]
+            lines.append(f"- {plant}, {excitation}: MV's median worst sensitive error over the median worst bound "
+                         f"{ratio:.2f} (floor {BOUND_FACTOR}): {verdict(ratio <= BOUND_FACTOR)}.")
+            if plant == "jsbsim":
+                fraction = f[f"all_within_{last}"]
+                lines.append(f"- jsbsim, {excitation}: all eight sensitive parameters within 10 % of the reachable "
+                             f"model in {_percent(fraction)} of the seeds at {checkpoints[-1]:g} s (floor 70 %; "
+                             f"at 20 s {_percent(f.get('all_within_at_20s', math.nan))}, at 60 s "
+                             f"{_percent(f.get('all_within_at_60s', math.nan))}): {verdict(fraction >= 0.7)}.")
+    return lines

@@ -1,0 +1,197 @@
+"""How well a run identified: against the trim model, the reachable model and the bound (SPEC 11).
+
+Tracking alone hides identification failure (an adaptive loop follows its model with wrong
+parameters), so every run is also scored by its parameters:
+
+- ``reachable``: the noise-free least-squares fit of the flown trajectory (true states, applied
+  deflections, the identifier's own pairs), at each checkpoint and at the end;
+- ``bound_std``: the equation-error Cramér–Rao bound of those pairs with the known noise levels
+  (at each checkpoint), and ``filter_error_bound_std``, the output-error form the EKF can beat the
+  equation-error one toward (at the end);
+- the **scale-aware error** ``scaled_error``: a parameter's error times the RMS of its regressor,
+  over the RMS of its row's state change x_i(k+1) - x_i(k): how much of a step of that state the
+  error mispredicts. It is not dominated by parameters whose value is near zero (a31 = 0.0018),
+  as relative errors are; the headline figures use it, and relative errors on the eight
+  sensitive parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightid.identification.information import (
+    bound_std,
+    equation_error_information,
+    filter_error_information,
+    reachable_fit,
+)
+from flightid.identification.kalman import DEFAULT_STATE_PROCESS_FRACTION
+from flightid.identification.structure import ParameterStructure
+from flightid.testbed.experiment import SENSITIVE_PARAMETERS
+
+#: Times (s) at which estimates, the reachable model and the bound are kept.
+CHECKPOINTS_S = (20.0, 60.0, 120.0, 300.0)
+#: A parameter is identifiable when its bound is below this fraction of its (reachable) value.
+IDENTIFIABLE_FRACTION = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """A run's identification scored (arrays (checkpoints, p) at ``times_s``, the last being the end).
+
+    Attributes
+    ----------
+    names : tuple of str
+    sensitive : ndarray of bool (p,)
+    times_s : ndarray
+        The checkpoints the run reached, and its end.
+    trim : ndarray (p,)
+        The truth model's values (the trim linearisation).
+    estimate, estimator_std, reachable, bound_std : ndarray (checkpoints, p)
+        The estimate and sqrt(diag P) it reported; the reachable model; the equation-error bound.
+    filter_error_bound_std : ndarray (p,)
+        The output-error (filter-error) bound at the end, about the reachable model.
+    scale : ndarray (p,)
+        RMS of the row's state change over RMS of the regressor: the error that mispredicts a
+        typical step entirely.
+    surface_rms_deg, sideslip_rms_deg : ndarray (m,), float
+        RMS of the applied deflections and of the sideslip over the run.
+    """
+
+    names: tuple[str, ...]
+    sensitive: np.ndarray
+    times_s: np.ndarray
+    trim: np.ndarray
+    estimate: np.ndarray
+    estimator_std: np.ndarray
+    reachable: np.ndarray
+    bound_std: np.ndarray
+    filter_error_bound_std: np.ndarray
+    scale: np.ndarray
+    surface_rms_deg: np.ndarray
+    sideslip_rms_deg: float
+
+    def relative_error(self, *, against: str = "reachable") -> np.ndarray:
+        reference = self.reachable if against == "reachable" else self.trim
+        return np.abs(self.estimate - reference) / np.abs(reference)
+
+    @property
+    def scaled_error(self) -> np.ndarray:
+        """The scale-aware error against the reachable model (module docstring)."""
+        return np.abs(self.estimate - self.reachable) / self.scale
+
+    @property
+    def relative_bound(self) -> np.ndarray:
+        return self.bound_std / np.abs(self.reachable)
+
+    @property
+    def error_over_bound(self) -> np.ndarray:
+        return np.abs(self.estimate - self.reachable) / self.bound_std
+
+    @property
+    def identifiable(self) -> np.ndarray:
+        return self.relative_bound < IDENTIFIABLE_FRACTION
+
+    def worst_sensitive(self, values: np.ndarray) -> np.ndarray:
+        """The largest of ``values`` (checkpoints, p) over the sensitive parameters, per checkpoint."""
+        return np.max(values[:, self.sensitive], axis=1)
+
+    def summary(self) -> dict:
+        """The ``parameters`` additions and the ``identification`` table of ``summary.json`` (final values)."""
+        end = -1
+        return {
+            "parameters": {
+                "sensitive": [n for n, s in zip(self.names, self.sensitive, strict=True) if s],
+                "reachable": self.reachable[end].tolist(),
+                "relative_error_vs_reachable": self.relative_error()[end].tolist(),
+                "estimator_std": self.estimator_std[end].tolist(),
+                "bound_std": self.bound_std[end].tolist(),
+                "filter_error_bound_std": self.filter_error_bound_std.tolist(),
+                "identifiable": self.identifiable[end].tolist(),
+                "scaled_error": self.scaled_error[end].tolist(),
+                "error_over_bound": self.error_over_bound[end].tolist(),
+            },
+            "identification": {
+                "checkpoints_s": self.times_s.tolist(),
+                "worst_sensitive_relative_error_vs_reachable": self.worst_sensitive(self.relative_error()).tolist(),
+                "worst_sensitive_relative_error_vs_trim": self.worst_sensitive(
+                    self.relative_error(against="trim")).tolist(),
+                "worst_sensitive_relative_bound": self.worst_sensitive(self.relative_bound).tolist(),
+                "median_scaled_error": np.median(self.scaled_error, axis=1).tolist(),
+                "surface_rms_deg": self.surface_rms_deg.tolist(),
+                "sideslip_rms_deg": self.sideslip_rms_deg,
+            },
+        }
+
+
+    def row(self) -> dict[str, float]:
+        """Flat figures for a results table: per checkpoint of :data:`CHECKPOINTS_S` (NaN where the
+        run was shorter), the worst sensitive relative error against the reachable model, its
+        bound, whether the sensitive ones are all within 10 %, the median scale-aware error, and
+        each parameter's relative error and relative bound; at the end, each parameter's reachable
+        value, scale-aware error and error over bound; the excitation's cost."""
+        relative, relative_bound = self.relative_error(), self.relative_bound
+        reached = {float(t): i for i, t in enumerate(self.times_s)}
+        row = {}
+        for t in CHECKPOINTS_S:
+            i = reached.get(t)
+            figures = {"worst_sensitive_error": self.worst_sensitive(relative),
+                       "worst_sensitive_bound": self.worst_sensitive(relative_bound),
+                       "sensitive_within_10pct": np.all(relative[:, self.sensitive] < 0.1, axis=1),
+                       "median_scaled_error": np.median(self.scaled_error, axis=1),
+                       **{f"relative_error_vs_reachable_{n}": relative[:, j] for j, n in enumerate(self.names)},
+                       **{f"relative_bound_{n}": relative_bound[:, j] for j, n in enumerate(self.names)}}
+            row.update({f"{key}_at_{t:g}s": float(values[i]) if i is not None else np.nan
+                        for key, values in figures.items()})
+        for j, name in enumerate(self.names):
+            row[f"reachable_{name}"] = float(self.reachable[-1, j])
+            row[f"scaled_error_{name}"] = float(self.scaled_error[-1, j])
+            row[f"error_over_bound_{name}"] = float(self.error_over_bound[-1, j])
+        row.update(sensitive_within_10pct=int(np.all(relative[-1, self.sensitive] < 0.1)),
+                   median_scaled_error=float(np.median(self.scaled_error[-1])),
+                   worst_sensitive_error=float(self.worst_sensitive(relative)[-1]),
+                   worst_sensitive_bound=float(self.worst_sensitive(relative_bound)[-1]),
+                   aileron_rms_deg=float(self.surface_rms_deg[0]), rudder_rms_deg=float(self.surface_rms_deg[1]),
+                   sideslip_rms_deg=self.sideslip_rms_deg)
+        return row
+
+
+def evaluate(result) -> Evaluation:
+    """Score a :class:`~flightid.testbed.records.RunResult` (module docstring)."""
+    structure: ParameterStructure = result.structure
+    truth, columns = result.truth, result.columns
+    states = [f"true_{s}" for s in truth.state_names]
+    x = result.history[:, [columns.index(c) for c in states]]
+    u = result.history[:, [columns.index(f"control_{i}") for i in truth.input_names]]
+    time_s = result.column("time_s")
+    ends = np.flatnonzero(result.column("identified") > 0)           # pair (k - 1, k) absorbed at k
+    ends = ends[ends > 0]
+    phi, x_next = np.hstack([x[ends - 1], u[ends - 1]]), x[ends]
+    times = np.array([t for t in CHECKPOINTS_S if t < time_s[-1] - 1e-9] + [time_s[-1]])
+    rows = np.searchsorted(time_s, times - 1e-9)                      # the history row at each time
+    in_pairs = np.searchsorted(ends, rows, side="right")              # pairs absorbed by then
+    reachable = np.array([reachable_fit(structure, phi[:count], x_next[:count]) for count in in_pairs])
+    final = reachable[-1]
+    theta = structure.theta_from(np.where(np.isfinite(final), final, result.true_parameters))
+    n = structure.n_states
+    noise_var = np.asarray(result.scenario.noise.std_si) ** 2
+    information = equation_error_information(structure, phi, ends - 1, noise_var=noise_var, A=theta[:, :n])
+    bound = np.array([bound_std(information[count - 1]) if count else np.full(structure.n_unknowns, np.inf)
+                      for count in in_pairs])
+    filter_error = bound_std(filter_error_information(
+        structure, theta[:, :n], theta[:, n:], x, u[:-1], noise_var=noise_var,
+        process_var=(DEFAULT_STATE_PROCESS_FRACTION**2) * noise_var))
+    step_rms = np.sqrt(np.mean((x_next - phi[:, :n]) ** 2, axis=0))  # per state
+    regressor_rms = np.sqrt(np.mean(phi**2, axis=0))
+    scale = step_rms[structure.rows] / regressor_rms[structure.cols]
+    estimates = result.history[:, [columns.index(name) for name in structure.names]]
+    stds = result.history[:, [columns.index(f"std_{name}") for name in structure.names]]
+    return Evaluation(
+        names=structure.names, sensitive=np.isin(structure.names, SENSITIVE_PARAMETERS), times_s=times,
+        trim=result.true_parameters, estimate=estimates[rows], estimator_std=stds[rows], reachable=reachable,
+        bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
+        surface_rms_deg=np.degrees(np.sqrt(np.mean(u**2, axis=0))),
+        sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
+    )
