@@ -9,18 +9,21 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flightid.testbed.scenario import Scenario
 
 pytestmark = pytest.mark.jsbsim
+SRC = Path(__file__).resolve().parents[2] / "src"
+#: Interrupts sent at random moments by the test below, and how many fly at once.
+INTERRUPTS, AT_ONCE = 20, 4
 
 
-def start_long_flight(out: Path) -> subprocess.Popen:
-    src = Path(__file__).resolve().parents[2] / "src"
-    env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    return subprocess.Popen([sys.executable, "-m", "flightid.cli", "fly", "--duration", "3000", "--out", str(out)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def start_long_flight(out: Path, *, plant: str = "jsbsim") -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.Popen([sys.executable, "-m", "flightid.cli", "fly", "--plant", plant, "--duration", "3000",
+                             "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for_rows(path: Path, rows: int, timeout_s: float = 60.0) -> None:
@@ -28,7 +31,7 @@ def wait_for_rows(path: Path, rows: int, timeout_s: float = 60.0) -> None:
     while time.monotonic() < deadline:
         if path.exists() and path.read_text().count("\n") > rows:
             return
-        time.sleep(0.05)
+        time.sleep(0.01)
     raise AssertionError(f"{path} did not reach {rows} rows in {timeout_s} s")
 
 
@@ -39,26 +42,60 @@ def read_history(path: Path) -> list[dict]:
     return rows
 
 
+def assert_interrupted_cleanly(process: subprocess.Popen, out: Path, number: int) -> None:
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 128 + number, err
+    assert "Traceback" not in err and "SystemError" not in err, err
+    rows = read_history(out / "history.csv")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and summary["end_reason"] == "interrupted"
+    # The final summary covers exactly what history.csv holds, sample by sample.
+    assert summary["duration_s"] == pytest.approx(float(rows[-1]["time_s"]))
+    np.testing.assert_allclose(np.diff([float(r["time_s"]) for r in rows]), 0.2, atol=1e-6)
+    assert not list(out.glob("*.tmp"))
+
+
 @pytest.mark.parametrize("how", ["kill", "interrupt"])
 def test_interrupted_run_folder_stays_readable(tmp_path, how):
     out = tmp_path / "run"
     process = start_long_flight(out)
     try:
         wait_for_rows(out / "history.csv", 30)
-        process.send_signal(signal.SIGKILL if how == "kill" else signal.SIGINT)
-        process.wait(timeout=60)
+        if how == "kill":
+            process.send_signal(signal.SIGKILL)
+            process.wait(timeout=60)
+        else:
+            process.send_signal(signal.SIGINT)
+            assert_interrupted_cleanly(process, out, signal.SIGINT)
     finally:
         if process.poll() is None:
             process.kill()
     assert Scenario.load(out / "config.toml").flight.duration_s == 3000.0
-    rows = read_history(out / "history.csv")
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["completed"] is False
-    if how == "interrupt":
-        assert process.returncode == 130
-        assert "interrupted" in summary["end_reason"]
-        # The final summary covers exactly what history.csv holds.
-        assert summary["duration_s"] == pytest.approx(float(rows[-1]["time_s"]))
-    else:
-        assert summary["end_reason"] == "running"
-    assert not list(out.glob("*.tmp"))
+    if how == "kill":
+        read_history(out / "history.csv")
+        assert json.loads((out / "summary.json").read_text()) == {"completed": False, "end_reason": "running"}
+
+
+def test_every_interrupt_at_a_random_moment_ends_cleanly(tmp_path):
+    # Ctrl-C (SIGINT) and SIGTERM alternately, each at a random moment of the flight (inside the
+    # compiled kernels as often as not): every one ends at a sample boundary, exit 130 or 143.
+    rng = np.random.default_rng(2026)
+    for first in range(0, INTERRUPTS, AT_ONCE):
+        flights = []
+        for i in range(first, first + AT_ONCE):
+            out = tmp_path / f"run{i}"
+            flights.append((start_long_flight(out), out, signal.SIGINT if i % 2 == 0 else signal.SIGTERM,
+                            float(rng.uniform(0.0, 0.8))))
+        try:
+            for _process, out, _, _ in flights:
+                wait_for_rows(out / "history.csv", 1)
+            started = time.monotonic()
+            for process, _, number, delay in sorted(flights, key=lambda f: f[3]):
+                time.sleep(max(0.0, started + delay - time.monotonic()))
+                process.send_signal(number)
+            for process, out, number, _ in flights:
+                assert_interrupted_cleanly(process, out, number)
+        finally:
+            for process, *_ in flights:
+                if process.poll() is None:
+                    process.kill()

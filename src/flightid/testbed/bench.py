@@ -135,6 +135,10 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
     for method in ("mv", "wls", "ekf"):
         rate = _single_run_rate(make_estimator(method, structure=structure, noise_std=sigma, ell=1), q0, y, u, updates)
         rows.append((f"{method} single run ({1e6 / rate:.0f} us per update)", rate, rate / baseline))
+    # The second compiled layout's reason: one run through the runs-last (batch) kernel instead.
+    one = BatchedEstimator(make_estimator("mv", structure=structure, noise_std=sigma, ell=1))
+    rate = _batched_rate(one, q0, y[None], u[None], updates)
+    rows.append((f"mv single run, runs-last kernel ({1e6 / rate:.0f} us per update)", rate, rate / baseline))
     for method in ("mv", "wls"):
         for runs in batch_runs:
             batch = BatchedEstimator(make_estimator(method, structure=structure, noise_std=sigma, ell=1))
@@ -144,7 +148,7 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
     return rows
 
 
-def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
+def closed_loop_table(*, duration_s: float = 60.0, rounds: int = 15) -> list[tuple]:
     """JSBSim stepping alone against the whole closed loop on JSBSim, same simulated time."""
     scenario = Scenario().replace(flight={"duration_s": duration_s})
     truth = truth_for(scenario)
@@ -163,7 +167,7 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     def loop():
         ClosedLoop(scenario, truth=truth).run()
 
-    alone, hold, closed = interleaved_times([jsbsim_alone, jsbsim_with_hold, loop], rounds=15)
+    alone, hold, closed = interleaved_times([jsbsim_alone, jsbsim_with_hold, loop], rounds=rounds)
 
     def ratio(times):   # the median of the rounds' ratios: a round's load falls on both alike
         return statistics.median(a / t for a, t in zip(alone, times, strict=True))
@@ -176,10 +180,14 @@ def closed_loop_table(*, duration_s: float = 60.0) -> list[tuple]:
     ]
 
 
-def scaling_table(*, updates: int = 200) -> list[tuple]:
-    """MV cost per update against the number of unknowns, single run and 1000 runs batched."""
+#: (states, inputs, every row unknown) of the scaling table: 12, 24, 48 and 96 unknowns.
+SCALING_SIZES = ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True))
+
+
+def scaling_table(*, updates: int = 200, sizes=SCALING_SIZES) -> list[tuple]:
+    """MV cost per update against the number of unknowns, single run and 10 to 1000 runs batched."""
     rows = []
-    for n, m, all_rows in ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True)):
+    for n, m, all_rows in sizes:
         structure, theta, y, u, sigma = _structure_and_data(n, m, all_rows=all_rows, samples=updates + 1)
         q0 = 0.5 * structure.unknowns(theta)
         mv = MinimumVariance(structure=structure, noise_std=sigma, ell=1)
@@ -195,7 +203,7 @@ def format_tables(identifiers, closed_loop, scaling) -> str:
     lines = [f"machine: {machine_info()}", "", "1. Identifier updates (FC2, 12 unknowns), medians",
              f"  {'what':<60}{'run-updates/s':>15}{'x filterpy':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in identifiers]
-    lines += ["", "2. Closed loop on JSBSim against JSBSim alone, 60 s simulated, medians",
+    lines += ["", "2. Closed loop on JSBSim against JSBSim alone (the default scenario), medians",
               f"  {'what':<60}{'steps/s':>15}{'x JSBSim':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in closed_loop]
     lines += ["", "3. MV cost per run-update (microseconds) against unknowns and runs",

@@ -41,24 +41,35 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
 
 
 def comparison_table(summaries: dict) -> str:
-    """Final relative error per parameter and method, the most accurate method, and the win count."""
+    """Per parameter: the trim and reachable values and the bound, and each method's scale-aware
+    error (error x regressor RMS / RMS step of its row, evaluation.py), the smallest in bold and
+    counted; then each method's worst sensitive relative error against the reachable model beside
+    the bound, its median scale-aware error and its tracking."""
     methods = list(summaries)
     first = summaries[methods[0]]["parameters"]
-    errors = np.array([summaries[m]["parameters"]["relative_error"] for m in methods])
-    best = np.argmin(errors, axis=0)
-    lines = ["| parameter | true | " + " | ".join(methods) + " | most accurate |",
-             "|---|---:|" + "---:|" * len(methods) + "---|"]
+    scaled = np.array([summaries[m]["parameters"]["scaled_error"] for m in methods])
+    best = np.argmin(scaled, axis=0)
+    lines = ["Scale-aware error of each parameter at the end (error x regressor RMS / RMS step of its row; the "
+             "reachable model and the bound are the first method's run).", "",
+             "| parameter | trim | reachable | bound | " + " | ".join(methods) + " | most accurate |",
+             "|---|---:|---:|---:|" + "---:|" * len(methods) + "---|"]
     for j, name in enumerate(first["names"]):
-        cells = [f"**{100 * errors[i, j]:.1f}%**" if i == best[j] else f"{100 * errors[i, j]:.1f}%"
-                 for i in range(len(methods))]
-        lines.append(f"| {name} | {first['true'][j]:.4f} | " + " | ".join(cells) + f" | {methods[best[j]]} |")
+        cells = [f"**{scaled[i, j]:.4f}**" if i == best[j] else f"{scaled[i, j]:.4f}" for i in range(len(methods))]
+        lines.append(f"| {name} | {first['true'][j]:.4f} | {first['reachable'][j]:.4f} | {first['bound_std'][j]:.4f} | "
+                     + " | ".join(cells) + f" | {methods[best[j]]} |")
     wins = [int(np.sum(best == i)) for i in range(len(methods))]
-    lines.append("| **most accurate on** | | " + " | ".join(f"{w} of {len(first['names'])}" for w in wins) + " | |")
-    tracking = []
-    for m in methods:
-        ratio = summaries[m]["tracking"].get("roll_rate_relative_rms_error_after_15s")
-        tracking.append("-" if ratio is None else f"{ratio:.3f}")
-    lines.append("| roll-rate RMS error / model RMS (after 15 s) | | " + " | ".join(tracking) + " | |")
-    lines.append("| completed | | " + " | ".join("yes" if summaries[m]["completed"] else "no" for m in methods)
-                 + " | |")
+    lines.append("| **most accurate on** | | | | " + " | ".join(f"{w} of {len(first['names'])}" for w in wins) + " | |")
+
+    def row(label, values):
+        lines.append(f"| {label} | | | | " + " | ".join(values) + " | |")
+
+    row("worst sensitive error vs reachable (its bound)", [
+        f"{100 * s['identification']['worst_sensitive_relative_error_vs_reachable'][-1]:.1f} % "
+        f"({100 * s['identification']['worst_sensitive_relative_bound'][-1]:.1f} %)" for s in summaries.values()])
+    row("median scale-aware error", [f"{s['identification']['median_scaled_error'][-1]:.4f}"
+                                     for s in summaries.values()])
+    row("roll-rate RMS error / model RMS (after 15 s)", [
+        "-" if s["tracking"].get("roll_rate_relative_rms_error_after_15s") is None
+        else f"{s['tracking']['roll_rate_relative_rms_error_after_15s']:.3f}" for s in summaries.values()])
+    row("completed", ["yes" if s["completed"] else "no" for s in summaries.values()])
     return "\n".join(lines)

@@ -99,10 +99,11 @@ def fault_cases(plant: str) -> list[tuple[str, dict]]:
 
 def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
     """Fly every case of :data:`FAULT_CASES` the base scenario's plant can fly, with each method;
-    one row per run (stopping early at a Ctrl-C or SIGTERM)."""
+    one row per run (stopping early at a Ctrl-C or SIGTERM). ``progress(done, total)`` after each."""
     rows = []
     truth = truth_for(base)
-    for label, faults in fault_cases(base.flight.plant):
+    cases = fault_cases(base.flight.plant)
+    for label, faults in cases:
         for method in methods:
             if interruption.requested():
                 return rows
@@ -111,7 +112,7 @@ def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=
             rows.append({"fault": label, "plant": base.flight.plant, "estimator": method,
                          **fault_metrics(result, faults)})
             if progress:
-                progress()
+                progress(len(rows), len(cases) * len(methods))
     return rows
 
 

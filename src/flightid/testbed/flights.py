@@ -9,7 +9,7 @@ from pathlib import Path
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.testbed.loop import ClosedLoop
-from flightid.testbed.plots import plot_parameters, plot_roll_rate
+from flightid.testbed.plots import plot_parameters, plot_roll_rate, plot_surfaces
 from flightid.testbed.records import RunResult
 from flightid.testbed.run_folder import RunRecorder
 from flightid.testbed.scenario import Scenario
@@ -40,4 +40,5 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
     results = {label: result}
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")
+    plot_surfaces(result, path=out / "surfaces.png")
     return result, summary

@@ -40,27 +40,58 @@ def plot_validation(cases, *, state_names, path: Path) -> Path:
     return path
 
 
+def robust_limits(series, *, reference: float, quantile: float = 0.05, margin: float = 0.25) -> tuple[float, float]:
+    """y-limits that show most of every series and the reference without letting one estimator's
+    large transient flatten the others: the ``quantile`` and ``1 - quantile`` of all values,
+    widened to include ``reference``, plus ``margin`` of the span on each side."""
+    values = np.concatenate([np.asarray(v, dtype=float).ravel() for v in series])
+    values = values[np.isfinite(values)]
+    low, high = (np.quantile(values, [quantile, 1.0 - quantile]) if values.size else (reference, reference))
+    low, high = min(low, reference), max(high, reference)
+    span = max(high - low, 0.05 * abs(reference), 1e-6)
+    return float(low - margin * span), float(high + margin * span)
+
+
 def plot_parameters(results: dict, *, path: Path) -> Path:
-    """Parameter estimates against time with the true values (the paper's fig. 2; figs. 4, 5 overlay methods)."""
+    """Parameter estimates against time (the paper's fig. 2; figs. 4, 5 overlay methods), each with
+    +-2 sigma from its estimator's own P (shaded); the trim model's value (dashed), the reachable
+    model's (dotted) and +-2 of its equation-error bound at the end (grey band). Robust y-limits:
+    a transient far off does not flatten the other lines."""
     plt = _pyplot()
     first = next(iter(results.values()))
     names = first.parameter_names
+    evaluation = first.evaluation()
     columns = 4
     rows = int(np.ceil(len(names) / columns))
-    figure, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 2.1 * rows), sharex=True, squeeze=False)
+    figure, axes = plt.subplots(rows, columns, figsize=(3.4 * columns, 2.3 * rows), sharex=True, squeeze=False)
     for index, name in enumerate(names):
         axis = axes.flat[index]
-        for label, result in results.items():
-            axis.plot(result.column("time_s"), result.column(name), lw=1.0, label=label)
-        axis.axhline(first.true_parameters[index], color="k", ls="--", lw=0.8, label="true")
-        axis.set_title(name, fontsize=9)
+        shown = []
+        for colour, (label, result) in enumerate(results.items()):
+            t, value, std = result.column("time_s"), result.column(name), result.column(f"std_{name}")
+            axis.plot(t, value, lw=1.0, color=f"C{colour}", label=label)
+            axis.fill_between(t, value - 2 * std, value + 2 * std, color=f"C{colour}", alpha=0.15, lw=0)
+            shown.append(value[len(value) // 10:])
+        reachable, bound = evaluation.reachable[-1, index], evaluation.bound_std[-1, index]
+        end = first.column("time_s")[-1]
+        axis.axhline(first.true_parameters[index], color="k", ls="--", lw=0.8, label="trim model")
+        if np.isfinite(reachable):
+            axis.axhline(reachable, color="0.3", ls=":", lw=1.0, label="reachable")
+            if np.isfinite(bound):
+                axis.fill_between([0.8 * end, end], reachable - 2 * bound, reachable + 2 * bound, color="0.5",
+                                  alpha=0.35, lw=0, label="reachable +-2 bound")
+        if np.isfinite(reachable) and np.isfinite(bound):
+            shown.append(np.array([reachable - 2 * bound, reachable + 2 * bound]))
+        axis.set_ylim(*robust_limits(shown, reference=first.true_parameters[index]))
+        axis.set_title(f"{name}{' (sensitive)' if evaluation.sensitive[index] else ''}", fontsize=9)
         axis.tick_params(labelsize=7)
     for axis in axes.flat[len(names):]:
         axis.set_visible(False)
     for axis in axes[-1]:
         axis.set_xlabel("time (s)", fontsize=8)
-    axes.flat[0].legend(fontsize=7)
-    figure.suptitle("Parameter estimates (dashed: FC2 truth model)", fontsize=10)
+    axes.flat[0].legend(fontsize=6)
+    figure.suptitle("Parameter estimates +-2 sigma (discrete [A B], per sample; dashed: trim model, dotted: "
+                    "reachable model, grey: +-2 bound)", fontsize=9)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -68,7 +99,7 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
 
 
 def plot_roll_rate(results: dict, *, path: Path) -> Path:
-    """Roll rate of the aircraft and of the reference model (the paper's fig. 3)."""
+    """Roll rate and bank of the aircraft and of the reference model (the paper's fig. 3)."""
     plt = _pyplot()
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     first = next(iter(results.values()))
@@ -76,13 +107,40 @@ def plot_roll_rate(results: dict, *, path: Path) -> Path:
     top.plot(t, np.degrees(first.column("model_p")), "k", lw=1.2, label="reference model")
     for label, result in results.items():
         top.plot(result.column("time_s"), np.degrees(result.column("true_p")), lw=0.9, label=f"aircraft ({label})")
-        bottom.plot(result.column("time_s"), np.degrees(result.column("true_phi")), lw=0.9, label=f"aircraft ({label})")
+        bottom.plot(result.column("time_s"), np.degrees(result.column("true_phi")), lw=0.9,
+                    label=f"aircraft ({label})")
     bottom.plot(t, np.degrees(first.column("model_phi")), "k", lw=1.2, label="reference model")
     top.set_ylabel("roll rate p (deg/s)")
     bottom.set_ylabel("bank phi (deg)")
     bottom.set_xlabel("time (s)")
     top.legend(fontsize=8, loc="upper right")
     top.set_title("Model following: aircraft against reference model", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def plot_surfaces(result, *, path: Path) -> Path:
+    """Aileron and rudder as applied to the aircraft (after excitation, faults and limits), the
+    designed excitation in them, and the surface limits, in degrees; sideslip below."""
+    plt = _pyplot()
+    truth = result.truth
+    figure, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
+    t = result.column("time_s")
+    for axis, name, limit in zip(axes[:2], truth.input_names, truth.input_limits_rad, strict=True):
+        axis.plot(t, np.degrees(result.column(f"control_{name}")), lw=0.9, label="applied")
+        axis.plot(t, np.degrees(result.column(f"excitation_{name}")), lw=0.8, alpha=0.8, label="excitation")
+        for sign in (-1, 1):
+            axis.axhline(sign * np.degrees(limit), color="r", ls="--", lw=0.7)
+        axis.set_ylabel(f"{name} (deg)")
+        axis.legend(fontsize=7, loc="upper right")
+    axes[2].plot(t, np.degrees(result.column("true_beta")), lw=0.9, label="aircraft")
+    axes[2].plot(t, np.degrees(result.column("model_beta")), "k", lw=0.9, label="reference model")
+    axes[2].set_ylabel("sideslip beta (deg)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(fontsize=7, loc="upper right")
+    axes[0].set_title("Surfaces (dashed red: limits) and sideslip", fontsize=10)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

@@ -169,7 +169,7 @@ class StudyResult:
 
 def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> StudyResult | None:
     """Run the Monte Carlo study (seeds in a process pool of ``config.workers``); None when a Ctrl-C
-    or SIGTERM stopped it (a partial Monte Carlo is no evidence)."""
+    or SIGTERM stopped it (a partial Monte Carlo is no evidence). ``progress(done, total)`` per run."""
     config.check()
     structure = ParameterStructure.fc2(truth.theta)
     x, u = open_loop_flight(truth, config)
@@ -185,7 +185,8 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
             for run in mapped:
                 runs.append(run)
                 if progress:
-                    progress()
+                    progress(len(runs) + config.runs * config.noise_scales.index(scale),
+                             config.runs * len(config.noise_scales))
                 if interruption.requested():
                     pool.shutdown(cancel_futures=True)
                     return None

@@ -13,17 +13,25 @@ def run_bench(args: argparse.Namespace) -> int:
         import filterpy  # noqa: F401  (the baseline of the identifier table)
     except ImportError:
         raise InputError("flightid bench compares against filterpy: pip install -e '.[bench]'") from None
-    from flightid.testbed.bench import closed_loop_table, format_tables, identifier_table, scaling_table
+    from flightid.testbed.bench import (
+        SCALING_SIZES,
+        closed_loop_table,
+        format_tables,
+        identifier_table,
+        scaling_table,
+    )
 
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
-    say("flightid bench: 1/3 identifier updates (about 15 s) ...")
-    identifiers = identifier_table()
-    say("flightid bench: 2/3 closed loop against JSBSim alone, 15 rounds (about 20 s) ...")
-    closed_loop = closed_loop_table()
-    say("flightid bench: 3/3 cost against unknowns and runs (about 10 s) ...")
-    scaling = scaling_table()
+    quick = {"updates": 40, "batch_runs": (100,)} if args.quick else {}
+    say(f"flightid bench: 1/3 identifier updates ({'a few' if args.quick else 'about 15'} s) ...")
+    identifiers = identifier_table(**quick)
+    rounds = "3 rounds of 5 s" if args.quick else "15 rounds of 60 s"
+    say(f"flightid bench: 2/3 closed loop against JSBSim alone ({rounds}) ...")
+    closed_loop = closed_loop_table(**({"duration_s": 5.0, "rounds": 3} if args.quick else {}))
+    say("flightid bench: 3/3 cost against unknowns and runs ...")
+    scaling = scaling_table(**({"updates": 20, "sizes": SCALING_SIZES[:2]} if args.quick else {}))
     print(format_tables(identifiers, closed_loop, scaling))
     return 0
 
@@ -33,4 +41,6 @@ def add_parsers(subparsers) -> None:
         "bench", help="speed benchmarks, as ratios against baselines measured in the same run",
         description="Identifier updates against filterpy, the closed loop against JSBSim alone, and MV cost against "
         "unknowns and runs. Medians of repeats. Needs the bench extra: pip install -e '.[bench]'.")
+    bench.add_argument("--quick", action="store_true",
+                       help="few repeats and short runs: to see that it works, not to measure (figures are noisy)")
     bench.set_defaults(func=run_bench)

@@ -8,6 +8,7 @@ import time
 from flightid.errors import InputError
 from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
+    ProgressBar,
     add_estimator_option,
     add_flight_options,
     add_out_option,
@@ -18,8 +19,6 @@ from flightid.testbed.commands.options import (
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from flightid.testbed.campaign import campaign_tasks, parse_grid, run_campaign, summarize
     from flightid.testbed.plots import plot_campaign
     from flightid.testbed.run_folder import write_json_atomic
@@ -36,12 +35,9 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     out = out_folder(args)
     tasks = campaign_tasks(runs=args.runs, grid=grid, estimators=methods, first_seed=base.flight.seed)
     started = time.perf_counter()
-    with tqdm(total=len(tasks), desc="campaign", unit="run", leave=False) as bar:
-        def progress(done: int, total: int) -> None:
-            bar.update(done - bar.n)
-
+    with ProgressBar(total=len(tasks), desc="campaign", unit="run") as bar:
         table = run_campaign(base, tasks, out=out, workers=args.workers, dask=args.dask, resume=args.resume,
-                             progress=progress)
+                             progress=lambda done, _: bar.to(done))
     wall = time.perf_counter() - started
     text, records = summarize(table, grid_keys=list(grid) or ["noise_scale"])
     (out / "summary.md").write_text(text)

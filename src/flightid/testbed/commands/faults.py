@@ -7,6 +7,7 @@ import json
 
 from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
+    ProgressBar,
     add_estimator_option,
     add_flight_options,
     add_out_option,
@@ -20,8 +21,6 @@ FAULT_RUN_S = 90.0
 
 
 def run_faults(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from flightid.files import write_text_atomic
     from flightid.testbed.fault_report import fault_cases, format_fault_table, run_fault_table
 
@@ -30,8 +29,8 @@ def run_faults(args: argparse.Namespace) -> int:
     base = scenario_from_args(args)
     methods = estimators(args)
     out = out_folder(args)
-    with tqdm(total=len(fault_cases(base.flight.plant)) * len(methods), desc="faults", unit="run", leave=False) as bar:
-        rows = run_fault_table(base, methods=methods, progress=lambda: bar.update(1))
+    with ProgressBar(total=len(fault_cases(base.flight.plant)) * len(methods), desc="faults", unit="run") as bar:
+        rows = run_fault_table(base, methods=methods, progress=lambda done, _: bar.to(done))
     table = format_fault_table(rows)
     print(table)
     out.mkdir(parents=True, exist_ok=True)

@@ -12,6 +12,7 @@ import math
 from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
     DEFAULTS,
+    ProgressBar,
     add_estimator_option,
     add_flight_options,
     add_out_option,
@@ -23,50 +24,60 @@ from flightid.testbed.scenario import Scenario
 
 
 def progress_bar(scenario: Scenario, label: str):
-    """A progress callable ``(k, n)`` for one run, drawing a bar on standard error; ``.close()`` ends it."""
-    from tqdm import tqdm
-
+    """A progress callable ``(k, n)`` for one run, a bar of simulated seconds; ``.close()`` ends it."""
     dt = scenario.timing.dt_s
-    bar = tqdm(total=scenario.flight.duration_s, desc=label, unit="sim s", leave=False,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
+    bar = ProgressBar(total=scenario.flight.duration_s, desc=label, unit="sim s",
+                      bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
 
     def update(k: int, n: int) -> None:
         if k % 5 == 0 or k == n:
-            bar.update(k * dt - bar.n)
+            bar.to(k * dt)
 
     update.close = bar.close
     return update
 
 
 def format_summary(summary: dict) -> str:
-    """The printed report of one run: the parameter table and the loop's figures."""
-    parameters = summary["parameters"]
-    tracking = summary["tracking"]
+    """The printed report of one run: the parameters against the trim and reachable models and the
+    bound, then the loop's figures (evaluation.py says what each is)."""
+    parameters, tracking, identification = summary["parameters"], summary["tracking"], summary["identification"]
+    sensitive = set(parameters.get("sensitive", ()))
     lines = [
         f"{summary['estimator']} on the {summary['plant']} plant, {summary['duration_s']:.1f} s, "
-        f"seed {summary['seed']}, "
-        f"noise {', '.join(f'{s:g}' for s in summary['noise_std_deg'])} (p, r deg/s; beta, phi deg)"
+        f"seed {summary['seed']}, noise {', '.join(f'{s:g}' for s in summary['noise_std_deg'])} "
+        f"(p, r deg/s; beta, phi deg), excitation {summary['excitation']['kind']}"
         + ("" if summary["completed"] else f"  -- NOT COMPLETED: {summary['end_reason']}"),
         "",
-        f"  {'parameter':<10}{'true':>11}{'final':>11}{'rel. error':>12}",
+        f"  {'parameter':<12}{'trim':>9}{'reachable':>11}{'final':>10}{'+-2 sigma':>11}{'bound':>9}"
+        f"{'error vs reachable':>20}{'scale-aware':>13}",
     ]
-    for name, true, final, error in zip(parameters["names"], parameters["true"], parameters["final"],
-                                        parameters["relative_error"], strict=True):
-        lines.append(f"  {name:<10}{true:11.4f}{final:11.4f}{100 * error:11.1f}%")
+    for i, name in enumerate(parameters["names"]):
+        mark = " *" if name in sensitive else ""
+        lines.append(f"  {name + mark:<12}{parameters['true'][i]:9.4f}{parameters['reachable'][i]:11.4f}"
+                     f"{parameters['final'][i]:10.4f}{2 * parameters['estimator_std'][i]:11.4f}"
+                     f"{parameters['bound_std'][i]:9.4f}{100 * parameters['relative_error_vs_reachable'][i]:19.1f}%"
+                     f"{parameters['scaled_error'][i]:13.4f}")
+    worst = identification["worst_sensitive_relative_error_vs_reachable"][-1]
+    lines += ["", f"  * the eight sensitive parameters: worst error vs reachable {100 * worst:.1f} % (its bound "
+              f"{100 * identification['worst_sensitive_relative_bound'][-1]:.1f} %), vs trim "
+              f"{100 * identification['worst_sensitive_relative_error_vs_trim'][-1]:.1f} %; median scale-aware "
+              f"error {identification['median_scaled_error'][-1]:.4f} (error x regressor RMS / RMS step of its row)"]
     relative = tracking.get("roll_rate_relative_rms_error_after_15s")
     counts = summary["counts"]
     degrees = 180.0 / math.pi
     lines += [
-        "",
         f"  roll-rate tracking after 15 s: RMS error {degrees * (tracking['roll_rate_rms_error_after_15s'] or 0):.3f} "
         f"deg/s, model RMS {degrees * (tracking['roll_rate_model_rms'] or 0):.3f} deg/s"
         + (f", ratio {relative:.3f}" if relative is not None else ""),
+        f"  surfaces RMS {', '.join(f'{v:.2f}' for v in identification['surface_rms_deg'])} deg (aileron, rudder), "
+        f"sideslip RMS {identification['sideslip_rms_deg']:.2f} deg; saturated "
+        f"{100 * summary['saturation_fraction']:.1f}% of samples",
         f"  identifications {counts['identifications']}, adaptations {counts['adaptations']} "
-        f"(kept previous gains {counts['kept_previous_gains']}), "
-        f"saturated {100 * summary['saturation_fraction']:.1f}% of samples",
+        f"(kept previous gains {counts['kept_previous_gains']})",
         f"  measurements missing {counts['missing_measurements']}, rejected by the gate "
-        f"{counts['rejected_measurements']}; estimator resets {counts['estimator_resets']}, "
-        f"change detections {counts['change_detections']}, divergence warnings {counts['divergence_warnings']}",
+        f"{counts['rejected_measurements']}; estimator resets {counts['estimator_resets']}, change detections "
+        f"{counts['change_detections']}, stuck sensors {counts['stuck_detections']}, divergence warnings "
+        f"{counts['divergence_warnings']}",
     ]
     if "telemetry" in summary:
         lines += ["", summary["telemetry"]["table"]]
@@ -85,7 +96,8 @@ def run_fly(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary(summary))
-    print(f"\nwrote {out}/: config.toml, history.csv, summary.json, parameters.png, roll_rate.png")
+    print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json, parameters.png, "
+          "roll_rate.png, surfaces.png")
     return 0
 
 

@@ -144,3 +144,29 @@ def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
                        help=f"sample time of the discrete model, s (default {DEFAULTS.timing.dt_s:g})")
     group.add_argument("--airframe", choices=AIRFRAMES, default="bare",
                        help="bare: surfaces follow the commands (default); augmented: as shipped, with stability loops")
+
+
+class ProgressBar:
+    """A progress bar on standard error, drawn from its first update: an error found before the
+    work starts still prints as one line. ``bar.to(done)`` moves it, ``bar.close()`` ends it."""
+
+    def __init__(self, *, total: float, desc: str, unit: str, bar_format: str | None = None) -> None:
+        self._options = {"total": total, "desc": desc, "unit": unit, "leave": False, "bar_format": bar_format}
+        self._bar = None
+
+    def to(self, done: float) -> None:
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(**self._options)
+        self._bar.update(done - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()

@@ -7,6 +7,7 @@ import argparse
 
 from flightid.errors import InputError
 from flightid.testbed.commands.options import (
+    ProgressBar,
     add_estimator_option,
     add_out_option,
     add_truth_model_options,
@@ -44,8 +45,6 @@ def _names(text: str, option: str) -> tuple[str, ...]:
 def run_study_command(args: argparse.Namespace) -> int:
     if args.closed_loop:
         return run_closed_loop_study_command(args)
-    from tqdm import tqdm
-
     from flightid.aircraft.condition import FlightCondition
     from flightid.aircraft.truth_model import build_truth_model
     from flightid.testbed.study import StudyConfig, run_study, write_study
@@ -58,8 +57,8 @@ def run_study_command(args: argparse.Namespace) -> int:
     out = out_folder(args)
     truth = build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
                               aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
-    with tqdm(total=config.runs * len(config.noise_scales), desc="study", unit="run", leave=False) as bar:
-        result = run_study(truth, config, progress=lambda: bar.update(1))
+    with ProgressBar(total=config.runs * len(config.noise_scales), desc="study", unit="run") as bar:
+        result = run_study(truth, config, progress=lambda done, _: bar.to(done))
     if result is None:
         return 0                        # interrupted before the first noise level finished: nothing to report
     paths = write_study(result, out)
@@ -69,8 +68,6 @@ def run_study_command(args: argparse.Namespace) -> int:
 
 
 def run_closed_loop_study_command(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from flightid.files import write_text_atomic
     from flightid.testbed.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
     from flightid.testbed.run_folder import write_json_atomic
@@ -87,9 +84,9 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
     out = out_folder(args)
     base = Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m})
     total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
-    with tqdm(total=total, desc="closed-loop study", unit="run", leave=False) as bar:
+    with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
-                                      progress=lambda done, _: bar.update(done - bar.n))
+                                      progress=lambda done, _: bar.to(done))
     title = f"Closed-loop identification study, {base.flight.condition.label}"
     report, figures = closed_loop_report(table, title=title)
     write_text_atomic(out / "closed_loop.md", report)

@@ -1,0 +1,169 @@
+"""What a new user meets in the first hour (issue 13): nothing silently wrong, one spelling, clear errors."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flightid.cli import build_parser, main
+from flightid.testbed.campaign import IDENTITY_COLUMNS
+from flightid.testbed.scenario import Scenario
+
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+def read_rows(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def one_line_error(capsys, *needles):
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+# --------------------------------------------------------------------- campaigns know their scenario
+def test_resume_into_another_scenario_is_refused_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["campaign", "--plant", "linear", "--runs", "2", "--duration", "4", "--estimator", "mv",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    before = {path.name: path.read_bytes() for path in out.iterdir()}
+    assert main(["campaign", "--plant", "jsbsim", "--runs", "3", "--duration", "4", "--estimator", "mv",
+                 "--resume", "--out", str(out)]) == 2
+    one_line_error(capsys, "flight.plant = 'linear' -> 'jsbsim'")
+    assert main(["campaign", "--plant", "linear", "--runs", "3", "--duration", "4", "--estimator", "mv",
+                 "--noise-scale", "3", "--resume", "--out", str(out)]) == 2
+    one_line_error(capsys, "noise.scale = 1.0 -> 3.0")
+    assert {path.name: path.read_bytes() for path in out.iterdir()} == before
+    # The same scenario resumes, and every row says what it ran.
+    assert main(["campaign", "--plant", "linear", "--runs", "3", "--duration", "4", "--estimator", "mv",
+                 "--resume", "--out", str(out)]) == 0
+    rows = read_rows(out / "results.csv")
+    assert sorted(int(r["seed"]) for r in rows) == [0, 1, 2]
+    for row in rows:
+        assert set(IDENTITY_COLUMNS) <= set(row)
+        assert row["plant"] == "linear" and float(row["noise_scale"]) == 1.0 and row["excitation"] == "multisine"
+    assert len({r["fingerprint"] for r in rows}) == 3           # each seed's scenario is its own
+
+
+def test_the_config_file_gives_what_no_flag_overrides(tmp_path, capsys):
+    config = Scenario().replace(flight={"plant": "linear", "duration_s": 3.0}, noise={"scale": 2.0}).save(
+        tmp_path / "config.toml")
+    assert main(["campaign", "--config", str(config), "--runs", "1", "--estimator", "mv",
+                 "--out", str(tmp_path / "c")]) == 0
+    row = read_rows(tmp_path / "c" / "results.csv")[0]
+    assert row["plant"] == "linear" and float(row["noise_scale"]) == 2.0
+    # A flag wins over the file.
+    assert main(["fly", "--config", str(config), "--noise-scale", "0.5", "--out", str(tmp_path / "f")]) == 0
+    summary = json.loads((tmp_path / "f" / "summary.json").read_text())
+    assert summary["plant"] == "linear" and summary["noise_std_deg"][0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("command", ["fly", "compare", "campaign", "faults"])
+def test_every_flying_command_has_the_same_default_plant_and_says_it(command, capsys):
+    parser = build_parser()
+    with pytest.raises(SystemExit):
+        parser.parse_args([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default jsbsim)" in text
+    for option in ("--mach", "--altitude-m", "--estimator", "--excitation", "--out"):
+        assert option in text
+
+
+# --------------------------------------------------------------------- no tracebacks
+def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
+    path = tmp_path / "taken"
+    path.write_text("x")
+    assert main(["fly", "--plant", "linear", "--duration", "1", "--out", str(path)]) == 2
+    one_line_error(capsys, "is a file")
+
+
+def test_a_duration_too_long_for_memory_is_one_line(tmp_path, capsys):
+    assert main(["fly", "--plant", "linear", "--duration", "1e9", "--out", str(tmp_path / "f")]) == 2
+    one_line_error(capsys, "GiB of history")
+
+
+def test_a_misspelled_option_shows_the_subcommand_usage(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["fly", "--durration", "5"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: flightid fly" in err and "--durration" in err
+
+
+# --------------------------------------------------------------------- defaults that work together
+def test_fly_and_compare_take_the_flight_condition(tmp_path, capsys):
+    assert main(["fly", "--plant", "linear", "--mach", "0.8", "--altitude-m", "2000", "--duration", "2",
+                 "--out", str(tmp_path / "f")]) == 0
+    summary = json.loads((tmp_path / "f" / "summary.json").read_text())
+    assert summary["condition"]["mach"] == 0.8 and summary["condition"]["altitude_m"] == 2000.0
+    assert main(["compare", "--plant", "linear", "--mach", "0.8", "--altitude-m", "2000", "--duration", "2",
+                 "--estimator", "mv", "--estimator", "wls", "--out", str(tmp_path / "c")]) == 0
+    runs = json.loads((tmp_path / "c" / "summary.json").read_text())["runs"]
+    assert set(runs) == {"mv", "wls"} and runs["wls"]["condition"]["mach"] == 0.8
+
+
+def test_study_takes_a_short_duration_without_horizons(tmp_path, capsys):
+    assert main(["study", "--runs", "2", "--duration", "10", "--noise-scales", "1", "--estimator", "mv",
+                 "--workers", "1", "--out", str(tmp_path / "s")]) == 0
+    assert "at 10 s" in (tmp_path / "s" / "study.md").read_text()
+
+
+@pytest.mark.jsbsim
+def test_validate_writes_a_new_timestamped_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "--amplitudes-deg", "1", "--duration", "2"]) == 0
+    folders = list((tmp_path / "runs").glob("validate-*"))
+    assert len(folders) == 1 and (folders[0] / "validation.png").exists()
+
+
+def test_the_parser_imports_no_heavy_library():
+    # `flightid --help` and argument errors answer without numba, SciPy, JSBSim's models, matplotlib
+    # or python-control (together seconds of imports).
+    code = ("import sys; from flightid.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numba', 'scipy', 'matplotlib', 'control', 'pymavlink') if m in sys.modules))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"PYTHONPATH": str(SRC), "PATH": ""})
+    assert run.returncode == 0 and run.stdout.strip() == "[]", run.stdout + run.stderr
+
+
+# --------------------------------------------------------------------- documented outputs
+def test_every_history_column_is_documented(tmp_path, capsys):
+    assert main(["fly", "--plant", "linear", "--duration", "2", "--out", str(tmp_path / "f")]) == 0
+    with open(tmp_path / "f" / "history.csv") as handle:
+        columns = next(csv.reader(handle))
+    documentation = (SRC.parent / "docs" / "run_folder.md").read_text()
+    missing = [c for c in columns if f"`{c}`" not in documentation]
+    assert not missing, missing
+
+
+def test_fly_draws_the_surfaces_with_units(tmp_path, capsys):
+    assert main(["fly", "--plant", "linear", "--duration", "4", "--out", str(tmp_path / "f")]) == 0
+    assert (tmp_path / "f" / "surfaces.png").stat().st_size > 10_000
+    assert "surfaces.png" in capsys.readouterr().out
+
+
+def test_robust_limits_keep_a_large_transient_from_flattening_the_rest():
+    from flightid.testbed.plots import robust_limits
+
+    t = np.linspace(0, 60, 301)
+    calm = [1.0 + 0.01 * np.sin(t), 1.0 + 0.02 * np.cos(t)]
+    wild = np.where(t < 5, -350.0, 1.0)                      # IV's transient in the issue
+    low, high = robust_limits([*calm, wild], reference=1.0)
+    assert -1.0 < low < 1.0 < high < 3.0
+
+
+def test_bench_says_what_it_is_doing(capsys):
+    pytest.importorskip("filterpy")
+    assert main(["bench", "--quick"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.count("flightid bench:") == 3
+    assert "x filterpy" in captured.out and "x JSBSim" in captured.out
