@@ -1,5 +1,6 @@
 """``flightid linearize`` / ``validate`` end to end, in-process."""
 
+import csv
 import json
 
 import pytest
@@ -20,10 +21,18 @@ def test_linearize_prints_modes_and_writes_json(tmp_path, capsys):
 
 
 def test_validate_prints_table_and_writes_plot(tmp_path, capsys):
-    assert main(["validate", "--out", str(tmp_path), "--amplitudes-deg", "1", "--duration", "5"]) == 0
+    assert main(["validate", "--out", str(tmp_path), "--amplitudes-deg", "1", "--duration", "5",
+                 "--excitation-scales", "0.5", "1.5", "--flight-duration", "20"]) == 0
     out = capsys.readouterr().out
     assert "aileron" in out and "rudder" in out and "close" in out
     assert (tmp_path / "validation.png").stat().st_size > 10_000
+    assert "farthest from trim" in out and "1.5/7.5" in out and "4.5/22.5" in out
+    rows = list(csv.DictReader((tmp_path / "reachable_vs_trim.csv").open()))
+    assert [float(r["scale"]) for r in rows] == [0.5, 1.5]
+    # a bigger manoeuvre: more sideslip, and a reachable model that is not the trim model's
+    assert float(rows[1]["sideslip_rms_deg"]) > 2 * float(rows[0]["sideslip_rms_deg"])
+    assert all(0 < float(r["difference_a11"]) < 1 and float(r["trim_a11"]) == pytest.approx(0.4373, abs=1e-4)
+               for r in rows)
 
 
 @pytest.mark.parametrize(

@@ -120,7 +120,7 @@ def test_study_takes_a_short_duration_without_horizons(tmp_path, capsys):
 @pytest.mark.jsbsim
 def test_validate_writes_a_new_timestamped_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["validate", "--amplitudes-deg", "1", "--duration", "2"]) == 0
+    assert main(["validate", "--amplitudes-deg", "1", "--duration", "2", "--excitation-scales"]) == 0
     folders = list((tmp_path / "runs").glob("validate-*"))
     assert len(folders) == 1 and (folders[0] / "validation.png").exists()
 

@@ -41,8 +41,8 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
 
 
 def comparison_table(summaries: dict) -> str:
-    """Per parameter: the trim and reachable values and the bound, and each method's scale-aware
-    error (error x regressor RMS / RMS step of its row, evaluation.py), the smallest in bold and
+    """Per parameter: the trim and reachable values, the bound on the same scale, and each method's
+    scale-aware error (error x regressor RMS / RMS step of its row, evaluation.py), the smallest in bold and
     counted; then each method's worst sensitive relative error against the reachable model beside
     the bound, its median scale-aware error and its tracking."""
     methods = list(summaries)
@@ -50,13 +50,13 @@ def comparison_table(summaries: dict) -> str:
     scaled = np.array([summaries[m]["parameters"]["scaled_error"] for m in methods])
     best = np.argmin(scaled, axis=0)
     lines = ["Scale-aware error of each parameter at the end (error x regressor RMS / RMS step of its row; the "
-             "reachable model and the bound are the first method's run).", "",
-             "| parameter | trim | reachable | bound | " + " | ".join(methods) + " | most accurate |",
+             "reachable model and the bound, on the same scale, are the first method's run).", "",
+             "| parameter | trim | reachable | bound (scale-aware) | " + " | ".join(methods) + " | most accurate |",
              "|---|---:|---:|---:|" + "---:|" * len(methods) + "---|"]
     for j, name in enumerate(first["names"]):
         cells = [f"**{scaled[i, j]:.4f}**" if i == best[j] else f"{scaled[i, j]:.4f}" for i in range(len(methods))]
-        lines.append(f"| {name} | {first['true'][j]:.4f} | {first['reachable'][j]:.4f} | {first['bound_std'][j]:.4f} | "
-                     + " | ".join(cells) + f" | {methods[best[j]]} |")
+        values = f"{first['true'][j]:.4f} | {first['reachable'][j]:.4f} | {first['scaled_bound'][j]:.4f}"
+        lines.append(f"| {name} | {values} | " + " | ".join(cells) + f" | {methods[best[j]]} |")
     wins = [int(np.sum(best == i)) for i in range(len(methods))]
     lines.append("| **most accurate on** | | | | " + " | ".join(f"{w} of {len(first['names'])}" for w in wins) + " | |")
 

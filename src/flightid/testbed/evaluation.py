@@ -111,6 +111,7 @@ class Evaluation:
                 "filter_error_bound_std": self.filter_error_bound_std.tolist(),
                 "identifiable": self.identifiable[end].tolist(),
                 "scaled_error": self.scaled_error[end].tolist(),
+                "scaled_bound": (self.bound_std[end] / self.scale).tolist(),
                 "error_over_bound": self.error_over_bound[end].tolist(),
             },
             "identification": {
@@ -124,7 +125,6 @@ class Evaluation:
                 "sideslip_rms_deg": self.sideslip_rms_deg,
             },
         }
-
 
     def row(self) -> dict[str, float]:
         """Flat figures for a results table: per checkpoint of :data:`CHECKPOINTS_S` (NaN where the

@@ -59,6 +59,8 @@ def run_linearize(args: argparse.Namespace) -> int:
 def run_validate(args: argparse.Namespace) -> int:
     from flightid.aircraft.validation import validate_truth_model
     from flightid.testbed.plots import plot_validation
+    from flightid.testbed.scenario import Scenario
+    from flightid.testbed.validity import reachable_against_trim, validity_table, write_validity_csv
 
     truth = truth_model_from_args(args)
     out = out_folder(args)
@@ -74,7 +76,22 @@ def run_validate(args: argparse.Namespace) -> int:
               + f"   {verdict}")
     figure = plot_validation(cases, state_names=truth.state_names, path=out / "validation.png")
     truth.save(out / "truth_model.json")
-    print(f"\nwrote {figure} and {out / 'truth_model.json'}")
+    if args.excitation_scales:
+        scenario = Scenario().replace(
+            flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
+                    "airframe": args.airframe, "duration_s": args.flight_duration},
+            timing={"dt_s": args.dt})
+        amplitude = "/".join(f"{a:g}" for a in scenario.excitation.amplitude_deg)
+        print(f"\nReachable model (noise-free fit of the flown trajectory) against the trim model: the default "
+              f"closed loop on JSBSim,\n{args.flight_duration:g} s, excitation ({scenario.excitation.kind}, "
+              f"{amplitude} deg aileron/rudder peaks) scaled; |reachable - trim| / |trim| of the sensitive "
+              "parameters:\n")
+        points = reachable_against_trim(scenario, truth=truth, scales=tuple(args.excitation_scales))
+        print(validity_table(points))
+        table = write_validity_csv(points, out / "reachable_vs_trim.csv")
+        print(f"\nwrote {figure}, {table} and {out / 'truth_model.json'}")
+    else:
+        print(f"\nwrote {figure} and {out / 'truth_model.json'}")
     return 0
 
 
@@ -90,11 +107,20 @@ def add_parsers(subparsers) -> None:
     validate = subparsers.add_parser(
         "validate", help="fly doublets on nonlinear JSBSim and on the truth model, and compare",
         description="Fly aileron and rudder doublets of growing amplitude on the nonlinear JSBSim aircraft and on "
-        "the linear truth model from trim, and report how well they agree per state and amplitude.")
+        "the linear truth model from trim, and report how well they agree per state and amplitude; then fly the "
+        "default closed loop with growing excitation and report how far the reachable model moves from the trim "
+        "model: the linear model's range of validity.")
     add_truth_model_options(validate)
     validate.add_argument("--amplitudes-deg", type=float, nargs="+", default=[1.0, 5.0, 15.0],
                           help="doublet amplitudes, degrees of surface deflection (default 1 5 15)")
     validate.add_argument("--duration", type=float, default=10.0, metavar="SECONDS",
                           help="length of each case, s (default 10)")
+    validate.add_argument("--excitation-scales", type=float, nargs="*", default=[0.0, 0.5, 1.0, 1.5],
+                          metavar="SCALE",
+                          help="multiples of the default scenario's excitation amplitude at which to fly the closed "
+                          "loop and set its reachable model against the trim model (default 0 0.5 1 1.5; none to "
+                          "skip)")
+    validate.add_argument("--flight-duration", type=float, default=60.0, metavar="SECONDS",
+                          help="length of each of those closed-loop flights, s (default 60)")
     add_out_option(validate, "validate")
     validate.set_defaults(func=run_validate)

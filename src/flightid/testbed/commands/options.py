@@ -147,11 +147,13 @@ def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
 
 
 class ProgressBar:
-    """A progress bar on standard error, drawn from its first update: an error found before the
-    work starts still prints as one line. ``bar.to(done)`` moves it, ``bar.close()`` ends it."""
+    """A progress bar on standard error when it is a terminal, drawn from its first update: an
+    error found before the work starts still prints as one line, and a log file gets no bar.
+    ``bar.to(done)`` moves it, ``bar.close()`` ends it."""
 
     def __init__(self, *, total: float, desc: str, unit: str, bar_format: str | None = None) -> None:
-        self._options = {"total": total, "desc": desc, "unit": unit, "leave": False, "bar_format": bar_format}
+        self._options = {"total": total, "desc": desc, "unit": unit, "leave": False, "bar_format": bar_format,
+                         "disable": None}
         self._bar = None
 
     def to(self, done: float) -> None:
