@@ -209,6 +209,28 @@ def test_non_finite_estimate_keeps_previous_gains(controller_and_gains, lateral_
     assert kept.kept_previous and "non-finite" in kept.reason
 
 
+def test_reversed_surface_keeps_previous_gains(lateral_continuous, lateral_discrete):
+    A, B = lateral_continuous
+    A_p, B_p = lateral_discrete
+    signs = np.zeros_like(B_p)
+    signs[0, 0], signs[2, 1] = np.sign(B_p[0, 0]), np.sign(B_p[2, 1])     # aileron -> p, rudder -> beta
+    ctrl = ModelFollowingController(
+        reference=ReferenceModel.from_plant(A_continuous=A, B_continuous=B, dt=DT, input_limits_rad=LIMITS_RAD),
+        input_limits_rad=LIMITS_RAD, effectiveness_signs=signs)
+    good = ctrl.adapt(A_hat=A_p, B_hat=B_p)
+    reversed_rudder = B_p.copy()
+    reversed_rudder[2, 1] *= -1.0
+    kept = ctrl.adapt(A_hat=A_p, B_hat=reversed_rudder, previous=good)
+    assert kept.kept_previous and "B_hat[2, 1]" in kept.reason
+    np.testing.assert_array_equal(kept.feedback, good.feedback)
+    # without the signs the same estimate is designed on
+    unguarded = ModelFollowingController(reference=ctrl.reference, input_limits_rad=LIMITS_RAD)
+    assert not unguarded.adapt(A_hat=A_p, B_hat=reversed_rudder, previous=good).kept_previous
+    with pytest.raises(InputError, match="effectiveness_signs"):
+        ModelFollowingController(reference=ctrl.reference, input_limits_rad=LIMITS_RAD,
+                                 effectiveness_signs=2 * signs)
+
+
 def test_gains_and_commands_are_values(controller_and_gains):
     ctrl, gains = controller_and_gains
     with pytest.raises(dataclasses.FrozenInstanceError):

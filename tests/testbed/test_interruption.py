@@ -79,7 +79,8 @@ def test_interrupted_run_folder_stays_readable(tmp_path, how):
 def test_every_interrupt_at_a_random_moment_ends_cleanly(tmp_path):
     # Ctrl-C (SIGINT) and SIGTERM alternately, each at a random moment of the flight (inside the
     # compiled kernels as often as not): every one ends at a sample boundary, exit 130 or 143.
-    rng = np.random.default_rng(2026)
+    # FLIGHTID_INTERRUPT_SEED picks other moments (the closing note's 50 runs by hand).
+    rng = np.random.default_rng(int(os.environ.get("FLIGHTID_INTERRUPT_SEED", "2026")))
     for first in range(0, INTERRUPTS, AT_ONCE):
         flights = []
         for i in range(first, first + AT_ONCE):

@@ -43,6 +43,11 @@ def test_statistics_are_those_of_the_runs(truth):
     np.testing.assert_allclose(stats["bias_in_standard_errors"], stats["bias"] / (stats["std"] / np.sqrt(5)))
     np.testing.assert_allclose(stats["scatter_ratio"], stats["std"] / result.predicted_std[1.0]["mv"].mean(axis=0))
     assert not np.allclose(q[:, 0], q[:, 1])                  # the two horizons are two moments
+    # the bound of each identification period: information only grows with the horizon, and
+    # every second pair (MV's ell = 2) carries less than every pair
+    bound_every, bound_second = result.bound[1.0][1], result.bound[1.0][2]
+    assert np.all(bound_every[1] < bound_every[0]) and np.all(bound_second[1] < bound_second[0])
+    assert np.all(bound_every < bound_second)
 
 
 def test_study_command_writes_report_and_plots(tmp_path, capsys):
@@ -55,6 +60,7 @@ def test_study_command_writes_report_and_plots(tmp_path, capsys):
         assert (out / name).stat().st_size > 100
     lines = (out / "statistics.csv").read_text().splitlines()
     assert len(lines) == 1 + 2 * 3 * 12  # header + horizons x methods x parameters
+    assert "bound, ell = 1 | bound, ell = 2" in report and lines[0].endswith(",bound_std")
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -131,6 +131,11 @@ class ModelFollowingController:
         limits (the F-16's: about diag(7.10, 3.65)).
     condition_limit : float
         Largest 2-norm condition number of ``B_hat^T B_hat`` accepted (default 1e8).
+    effectiveness_signs : array_like, shape (n, m), optional
+        -1, 0 or +1: the entries of ``B_hat`` whose sign is known (a surface's effect on the
+        state it mainly moves), 0 where it is not. An estimate with one of them zero or of the
+        other sign is refused: a design on a reversed surface drives it the wrong way, and the
+        loop departs before the identifier recovers. Default: no sign known.
     """
 
     def __init__(
@@ -141,6 +146,7 @@ class ModelFollowingController:
         state_weight=None,
         input_weight=None,
         condition_limit=1e8,
+        effectiveness_signs=None,
     ):
         if not isinstance(reference, ReferenceModel):
             raise InputError(f"`reference` is a {type(reference).__name__}. Expected a ReferenceModel.")
@@ -169,6 +175,12 @@ class ModelFollowingController:
         if not (np.isfinite(condition_limit) and condition_limit >= 1.0):
             raise InputError(f"`condition_limit` is {condition_limit!r}. Expected a finite number >= 1.")
         self.condition_limit = float(condition_limit)
+        signs = np.zeros((n, m)) if effectiveness_signs is None else as_array(
+            effectiveness_signs, name="effectiveness_signs", shape=(n, m), finite=True)
+        if not np.all(np.isin(signs, (-1.0, 0.0, 1.0))):
+            raise InputError(f"`effectiveness_signs` {signs.tolist()} has entries other than -1, 0, +1.")
+        self.effectiveness_signs = frozen(signs)
+        self._signed = [tuple(index) for index in np.argwhere(signs != 0).tolist()]
         self._no_excitation = frozen(np.zeros(m))
 
     def adapt(self, *, A_hat, B_hat, previous=None):
@@ -180,7 +192,8 @@ class ModelFollowingController:
 
         The estimate is refused when it has non-finite entries, when
         ``cond(B_hat^T B_hat) > condition_limit``, or when the LQR design fails ((A_hat, B_hat)
-        not stabilisable, the Riccati equation unsolved, ``A_hat - B_hat K`` not stable). Then
+        not stabilisable, the Riccati equation unsolved, ``A_hat - B_hat K`` not stable), or when an
+        entry of ``B_hat`` whose sign is known (``effectiveness_signs``) has lost it. Then
         ``previous`` is returned with ``kept_previous=True`` and ``reason`` set.
 
         Parameters
@@ -209,12 +222,19 @@ class ModelFollowingController:
         if previous is not None and not isinstance(previous, ControllerGains):
             raise InputError(f"`previous` is a {type(previous).__name__}. Expected ControllerGains or None.")
         try:
+            self._check_signs(B_p)
             gains = self._design(A_p, B_p)
         except ControlError as exc:
             if previous is None:
                 raise
             return dataclasses.replace(previous, kept_previous=True, reason=str(exc))
         return gains
+
+    def _check_signs(self, B_p):
+        for row, column in self._signed:
+            if not B_p[row, column] * self.effectiveness_signs[row, column] > 0:
+                raise ControlError(f"B_hat[{row}, {column}] = {B_p[row, column]:.4g} has lost the sign the aircraft's "
+                                   f"surface has there ({self.effectiveness_signs[row, column]:+.0f}).")
 
     def _design(self, A_p, B_p):
         with np.errstate(over="ignore", invalid="ignore"):   # (numpy path) a divergence is reported as failure

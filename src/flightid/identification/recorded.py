@@ -15,6 +15,7 @@ from flightid.identification.structure import ParameterStructure
 
 __all__ = ["IdentificationResult", "identify"]
 
+
 @dataclass(frozen=True, eq=False)
 class IdentificationResult:
     """What :func:`identify` returns.

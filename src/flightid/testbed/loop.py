@@ -143,7 +143,9 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         # early on; a modest process noise keeps the filter following the measurements.
         state_filter=StateFilter(noise_std=noise_std, process_noise_std=0.5 * noise_std),
         reference=reference,
-        controller=ModelFollowingController(reference=reference, input_limits_rad=truth.input_limits_rad),
+        controller=ModelFollowingController(
+            reference=reference, input_limits_rad=truth.input_limits_rad,
+            effectiveness_signs=effectiveness_signs(truth) if scenario.monitor.reversal_guard else None),
         pilot=pilot_inputs(times_s=np.arange(n_samples + 1) * dt,
                            aileron_amplitude_rad=np.radians(pilot.aileron_amplitude_deg),
                            rudder_amplitude_rad=np.radians(pilot.rudder_amplitude_deg),
@@ -155,6 +157,23 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
                               noise_var=noise_std**2),
     )
+
+
+#: Each surface's effect on the identified state it mainly moves, whose sign the airframe fixes:
+#: the aileron rolls, the rudder sideslips. Early estimates are poor, and in a starved experiment
+#: (the paper's input) rudder-to-sideslip often comes out reversed; a design on it drives the
+#: rudder the wrong way into its stops and the aircraft departs (4 of 100 JSBSim runs at FC2).
+SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta"}
+
+
+def effectiveness_signs(truth: TruthModel) -> np.ndarray:
+    """(n, m): the trim model's sign at each of :data:`SIGN_DEFINITE_EFFECTS`, 0 elsewhere."""
+    signs = np.zeros_like(truth.B)
+    for surface, state in SIGN_DEFINITE_EFFECTS.items():
+        if surface in truth.input_names and state in truth.state_names:
+            row, column = truth.state_names.index(state), truth.input_names.index(surface)
+            signs[row, column] = np.sign(truth.B[row, column])
+    return signs
 
 
 #: Memory a run may take for its history and noise, as a fraction of the machine's.
@@ -386,12 +405,17 @@ class _Run:
         return self._std_value
 
     def _adapt(self, gains, time_s: float = 0.0):
-        """Controller gains from the latest estimate (the previous ones kept when refused)."""
+        """Controller gains from the latest estimate (the previous ones kept when refused; an event
+        where a run of refusals starts and where it ends)."""
+        refusing = gains is not None and gains.kept_previous
         gains = self.parts.controller.adapt(A_hat=self.estimate.A, B_hat=self.estimate.B, previous=gains)
         self.counts.adaptations += 1
         if gains.kept_previous:
             self.counts.kept_previous_gains += 1
-            self._event(time_s, f"adaptation kept the previous gains: {gains.reason}")
+            if not refusing:
+                self._event(time_s, f"adaptation keeps the previous gains: {gains.reason}")
+        elif refusing:
+            self._event(time_s, "adaptation resumed")
         return gains
 
     def _event(self, time_s: float, text: str) -> None:

@@ -3,7 +3,8 @@
 Open loop on the linear FC2 truth model: one input history (the paper's aileron square wave,
 5 deg at 0.4 Hz, plus a rudder square wave so every parameter is excited), many measurement-noise
 seeds, every estimate starting at 50 % of truth, at several noise levels. For each method it
-reports bias, scatter and RMS error at fixed horizons, the scatter against the filter's own
+reports bias, scatter and RMS error at fixed horizons beside the equation-error Cramér–Rao bound
+of the pairs it used (:mod:`flightid.identification.information`), the scatter against the filter's own
 predicted standard deviation, the paper's "most accurate on how many parameters" count, and the
 mean-square error against the number of updates with its log-log slope (Theorem 1: -1).
 
@@ -24,6 +25,7 @@ import numpy as np
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
 from flightid.files import write_text_atomic
+from flightid.identification.information import bound_std, equation_error_information
 from flightid.identification.registry import make_estimator
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
@@ -142,6 +144,9 @@ class StudyResult:
     predicted_std: dict = field(default_factory=dict)
     squared_error: dict = field(default_factory=dict)
     ell: dict = field(default_factory=dict)
+    #: ``bound[scale][ell]`` (horizons, p): the equation-error bound of every ell-th pair of the
+    #: (shared) true trajectory up to each horizon, with the known noise
+    bound: dict = field(default_factory=dict)
 
     def statistics(self, scale: float, variant: str) -> dict:
         """bias, std, RMS error, predicted std (mean over runs) and the scatter ratio: (horizons, p) each."""
@@ -165,6 +170,16 @@ class StudyResult:
         k = np.arange(1, len(mse) + 1)
         half = slice(len(mse) // 2, None)
         return float(np.polyfit(np.log(k[half]), np.log(mse[half]), 1)[0])
+
+
+def pair_bounds(structure: ParameterStructure, x: np.ndarray, u: np.ndarray, *, A: np.ndarray, noise_std,
+                ell: int, horizons: list[int]) -> np.ndarray:
+    """The bound (horizons, p) of the pairs (x(k), u(k)) -> x(k+1), k = 0, ell, 2 ell, ... that an
+    identifier with period ``ell`` has absorbed by each horizon (in samples)."""
+    starts = np.arange(0, len(u), ell)
+    information = equation_error_information(structure, np.hstack([x[starts], u[starts]]), starts,
+                                             noise_var=np.asarray(noise_std) ** 2, A=A)
+    return np.array([bound_std(information[np.searchsorted(starts, h) - 1]) for h in horizons])
 
 
 def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> StudyResult | None:
@@ -196,6 +211,9 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
             result.predicted_std[scale][variant] = np.array([r[variant]["predicted_std"] for r in runs])
             result.squared_error[scale][variant] = np.array([r[variant]["squared_error"] for r in runs])
             result.ell[variant] = runs[0][variant]["ell"]
+        horizons = [int(round(h / truth.dt)) for h in config.horizons_s]
+        result.bound[scale] = {ell: pair_bounds(structure, x, u, A=truth.A, noise_std=noise_std, ell=ell,
+                                                horizons=horizons) for ell in sorted(set(result.ell.values()))}
     return result
 
 
@@ -220,18 +238,24 @@ def study_report(result: StudyResult) -> str:
     ]
     for scale in config.noise_scales:
         stats = {v: result.statistics(scale, v) for v in variants}
+        ells = sorted(result.bound[scale])
         for h_index, horizon in enumerate(config.horizons_s):
             rmse = np.array([stats[v]["rmse"][h_index] for v in variants]) / np.abs(result.true)
+            bounds = [result.bound[scale][ell][h_index] / np.abs(result.true) for ell in ells]
             best = np.argmin(rmse, axis=0)
-            lines += ["", f"## Noise x{scale:g}, at {horizon:g} s: RMS error, % of |true value|", "",
-                      "| parameter | true | " + " | ".join(variants) + " |",
-                      "|---|---:|" + "---:|" * len(variants)]
+            lines += ["", f"## Noise x{scale:g}, at {horizon:g} s: RMS error, % of |true value|, beside the bound "
+                      "of every ell-th pair", "",
+                      "| parameter | true | " + " | ".join(f"bound, ell = {ell}" for ell in ells) + " | "
+                      + " | ".join(variants) + " |",
+                      "|---|---:|" + "---:|" * (len(ells) + len(variants))]
             for j, name in enumerate(result.names):
                 cells = [f"**{100 * rmse[i, j]:.1f}**" if best[j] == i else f"{100 * rmse[i, j]:.1f}"
                          for i in range(len(variants))]
-                lines.append(f"| {name} | {result.true[j]:.4f} | " + " | ".join(cells) + " |")
+                lines.append(f"| {name} | {result.true[j]:.4f} | " + " | ".join(f"{100 * b[j]:.1f}" for b in bounds)
+                             + " | " + " | ".join(cells) + " |")
             wins = [int(np.sum(best == i)) for i in range(len(variants))]
-            lines.append("| **most accurate on** | | " + " | ".join(f"**{w}**" for w in wins) + " |")
+            lines.append("| **most accurate on** | | " + "| " * len(ells) + " | ".join(f"**{w}**" for w in wins)
+                         + " |")
         last = len(config.horizons_s) - 1
         lines += ["", f"## Noise x{scale:g}, at {config.horizons_s[-1]:g} s: bias in standard errors "
                   f"(mean error / (scatter / sqrt({config.runs}))); |value| > 3 is a bias the runs resolve", "",
@@ -257,16 +281,16 @@ def write_study(result: StudyResult, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     config = result.config
     rows = ["noise_scale,horizon_s,method,parameter,true,bias,std,rmse,predicted_std,scatter_ratio,"
-            "bias_in_standard_errors"]
+            "bias_in_standard_errors,bound_std"]
     for scale in config.noise_scales:
         for variant in config.variants:
-            stats = result.statistics(scale, variant)
+            stats = {**result.statistics(scale, variant), "bound_std": result.bound[scale][result.ell[variant]]}
             for h, horizon in enumerate(config.horizons_s):
                 for j, name in enumerate(result.names):
                     rows.append(",".join(str(v) for v in [scale, horizon, variant, name, result.true[j]]
                                          + [f"{stats[key][h, j]:.6g}" for key in
                                             ("bias", "std", "rmse", "predicted_std", "scatter_ratio",
-                                             "bias_in_standard_errors")]))
+                                             "bias_in_standard_errors", "bound_std")]))
     return [
         write_text_atomic(out / "study.md", study_report(result)),
         write_text_atomic(out / "statistics.csv", "\n".join(rows) + "\n"),
