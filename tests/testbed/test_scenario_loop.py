@@ -153,9 +153,9 @@ def test_reversal_guard_keeps_a_starved_loop_in_the_envelope(truth):
     # Seed 60 with the paper's input: MV's rudder-to-sideslip estimate turns negative at 4 s; a
     # design on it drove the rudder into its stop and the F-16 past 80 deg of bank at 11.6 s.
     starved = Scenario().replace(flight={"seed": 60, "duration_s": 20.0}, excitation={"kind": "none"})
-    guarded = run_scenario(starved, truth=truth)
+    guarded = run_scenario(starved.replace(monitor={"reversal_guard": True}), truth=truth)
     assert guarded.completed, guarded.end_reason
     assert guarded.counts.kept_previous_gains > 0
     assert "lost the sign" in guarded.events[0].text
-    unguarded = run_scenario(starved.replace(monitor={"reversal_guard": False}), truth=truth)
+    unguarded = run_scenario(starved, truth=truth)                  # the default: the paper's loop
     assert not unguarded.completed and "left the envelope" in unguarded.end_reason

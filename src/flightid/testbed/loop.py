@@ -160,9 +160,10 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
 
 
 #: Each surface's effect on the identified state it mainly moves, whose sign the airframe fixes:
-#: the aileron rolls, the rudder sideslips. Early estimates are poor, and in a starved experiment
-#: (the paper's input) rudder-to-sideslip often comes out reversed; a design on it drives the
-#: rudder the wrong way into its stops and the aircraft departs (4 of 100 JSBSim runs at FC2).
+#: the aileron rolls, the rudder sideslips. In a starved experiment (the paper's input) MV's early
+#: rudder-to-sideslip estimate can come out reversed; a design on it drives the rudder the wrong
+#: way into its stop and the aircraft departs (4 of 100 JSBSim runs at FC2). ``[monitor]
+#: reversal_guard`` keeps the last good gains instead, which flies a different loop: see README.
 SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta"}
 
 

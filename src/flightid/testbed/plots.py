@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.testbed.experiment import SENSITIVE_PARAMETERS
+
 
 def _pyplot():
     # matplotlib takes half a second to import; only the commands that draw need it.
@@ -60,7 +62,7 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
     plt = _pyplot()
     first = next(iter(results.values()))
     names = first.parameter_names
-    evaluation = first.evaluation()
+    evaluation = first.evaluation() if first.identified_any else None
     columns = 4
     rows = int(np.ceil(len(names) / columns))
     figure, axes = plt.subplots(rows, columns, figsize=(3.4 * columns, 2.3 * rows), sharex=True, squeeze=False)
@@ -72,7 +74,8 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
             axis.plot(t, value, lw=1.0, color=f"C{colour}", label=label)
             axis.fill_between(t, value - 2 * std, value + 2 * std, color=f"C{colour}", alpha=0.15, lw=0)
             shown.append(value[len(value) // 10:])
-        reachable, bound = evaluation.reachable[-1, index], evaluation.bound_std[-1, index]
+        reachable, bound = ((evaluation.reachable[-1, index], evaluation.bound_std[-1, index]) if evaluation
+                            else (np.nan, np.nan))
         end = first.column("time_s")[-1]
         axis.axhline(first.true_parameters[index], color="k", ls="--", lw=0.8, label="trim model")
         if np.isfinite(reachable):
@@ -83,7 +86,7 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
         if np.isfinite(reachable) and np.isfinite(bound):
             shown.append(np.array([reachable - 2 * bound, reachable + 2 * bound]))
         axis.set_ylim(*robust_limits(shown, reference=first.true_parameters[index]))
-        axis.set_title(f"{name}{' (sensitive)' if evaluation.sensitive[index] else ''}", fontsize=9)
+        axis.set_title(f"{name}{' (sensitive)' if name in SENSITIVE_PARAMETERS else ''}", fontsize=9)
         axis.tick_params(labelsize=7)
     for axis in axes.flat[len(names):]:
         axis.set_visible(False)

@@ -135,6 +135,11 @@ class RunResult:
     def column(self, name: str) -> np.ndarray:
         return self.history[:, self.columns.index(name)]
 
+    @property
+    def identified_any(self) -> bool:
+        """Whether the identifier absorbed a pair (an early Ctrl-C may end a run before it does)."""
+        return bool(np.any(self.column("identified")[1:] > 0))
+
     def evaluation(self) -> Evaluation:
         """The run's identification scored against the trim and reachable models and the bound."""
         return evaluate(self)
@@ -152,7 +157,7 @@ class RunResult:
         error_rms = _rms((self.column("true_p") - model)[after])
         model_rms = _rms(model[after])
         saturated = self.history[:, [self.columns.index(c) for c in self.columns if c.startswith("saturated_")]]
-        scored = self.evaluation().summary() if len(time_s) > 1 else {"parameters": {}, "identification": {}}
+        scored = self.evaluation().summary() if self.identified_any else {"parameters": {}, "identification": {}}
         return {
             "completed": self.completed,
             "end_reason": self.end_reason,

@@ -270,12 +270,13 @@ class Telemetry:
 @dataclass(frozen=True)
 class Monitor:
     """Detection: the innovation gate of the state filter and the estimator's divergence monitor;
-    ``reversal_guard``: adaptation refuses an estimate that reverses a surface's main effect."""
+    ``reversal_guard``: adaptation refuses an estimate that reverses a surface's main effect
+    (off by default: the paper's loop has none, and the trade-off is measured in the README)."""
 
     gate_probability: float = 1e-6
     gate_after_s: float = 5.0
     divergence_nis_factor: float = 5.0
-    reversal_guard: bool = True
+    reversal_guard: bool = False
 
     def check(self, where: str) -> None:
         if not 0.0 <= self.gate_probability < 1.0:

@@ -48,30 +48,36 @@ def format_summary(summary: dict) -> str:
         f"(p, r deg/s; beta, phi deg), excitation {summary['excitation']['kind']}"
         + ("" if summary["completed"] else f"  -- NOT COMPLETED: {summary['end_reason']}"),
         "",
-        f"  {'parameter':<12}{'trim':>9}{'reachable':>11}{'final':>10}{'+-2 sigma':>11}{'bound':>9}"
-        f"{'error vs reachable':>20}{'scale-aware':>13}",
     ]
-    for i, name in enumerate(parameters["names"]):
-        mark = " *" if name in sensitive else ""
-        lines.append(f"  {name + mark:<12}{parameters['true'][i]:9.4f}{parameters['reachable'][i]:11.4f}"
-                     f"{parameters['final'][i]:10.4f}{2 * parameters['estimator_std'][i]:11.4f}"
-                     f"{parameters['bound_std'][i]:9.4f}{100 * parameters['relative_error_vs_reachable'][i]:19.1f}%"
-                     f"{parameters['scaled_error'][i]:13.4f}")
-    worst = identification["worst_sensitive_relative_error_vs_reachable"][-1]
-    lines += ["", f"  * the eight sensitive parameters: worst error vs reachable {100 * worst:.1f} % (its bound "
-              f"{100 * identification['worst_sensitive_relative_bound'][-1]:.1f} %), vs trim "
-              f"{100 * identification['worst_sensitive_relative_error_vs_trim'][-1]:.1f} %; median scale-aware "
-              f"error {identification['median_scaled_error'][-1]:.4f} (error x regressor RMS / RMS step of its row)"]
+    if "reachable" in parameters:
+        lines.append(f"  {'parameter':<12}{'trim':>9}{'reachable':>11}{'final':>10}{'+-2 sigma':>11}{'bound':>9}"
+                     f"{'error vs reachable':>20}{'scale-aware':>13}")
+        for i, name in enumerate(parameters["names"]):
+            mark = " *" if name in sensitive else ""
+            lines.append(f"  {name + mark:<12}{parameters['true'][i]:9.4f}{parameters['reachable'][i]:11.4f}"
+                         f"{parameters['final'][i]:10.4f}{2 * parameters['estimator_std'][i]:11.4f}"
+                         f"{parameters['bound_std'][i]:9.4f}"
+                         f"{100 * parameters['relative_error_vs_reachable'][i]:19.1f}%"
+                         f"{parameters['scaled_error'][i]:13.4f}")
+        worst = identification["worst_sensitive_relative_error_vs_reachable"][-1]
+        lines += ["", f"  * the eight sensitive parameters: worst error vs reachable {100 * worst:.1f} % (its bound "
+                  f"{100 * identification['worst_sensitive_relative_bound'][-1]:.1f} %), vs trim "
+                  f"{100 * identification['worst_sensitive_relative_error_vs_trim'][-1]:.1f} %; median scale-aware "
+                  f"error {identification['median_scaled_error'][-1]:.4f} (error x regressor RMS / RMS step of "
+                  "its row)",
+                  f"  surfaces RMS {', '.join(f'{v:.2f}' for v in identification['surface_rms_deg'])} deg (aileron, "
+                  f"rudder), sideslip RMS {identification['sideslip_rms_deg']:.2f} deg"]
+    else:
+        lines.append("  the run ended before the identifier absorbed a pair: nothing to score yet")
     relative = tracking.get("roll_rate_relative_rms_error_after_15s")
     counts = summary["counts"]
     degrees = 180.0 / math.pi
     lines += [
-        f"  roll-rate tracking after 15 s: RMS error {degrees * (tracking['roll_rate_rms_error_after_15s'] or 0):.3f} "
-        f"deg/s, model RMS {degrees * (tracking['roll_rate_model_rms'] or 0):.3f} deg/s"
+        "  roll-rate tracking after 15 s: the run ended before 15 s" if tracking["roll_rate_model_rms"] is None else
+        f"  roll-rate tracking after 15 s: RMS error {degrees * tracking['roll_rate_rms_error_after_15s']:.3f} "
+        f"deg/s, model RMS {degrees * tracking['roll_rate_model_rms']:.3f} deg/s"
         + (f", ratio {relative:.3f}" if relative is not None else ""),
-        f"  surfaces RMS {', '.join(f'{v:.2f}' for v in identification['surface_rms_deg'])} deg (aileron, rudder), "
-        f"sideslip RMS {identification['sideslip_rms_deg']:.2f} deg; saturated "
-        f"{100 * summary['saturation_fraction']:.1f}% of samples",
+        f"  saturated {100 * summary['saturation_fraction']:.1f}% of samples",
         f"  identifications {counts['identifications']}, adaptations {counts['adaptations']} "
         f"(kept previous gains {counts['kept_previous_gains']})",
         f"  measurements missing {counts['missing_measurements']}, rejected by the gate "
