@@ -13,6 +13,7 @@ CONFIGS = [
     (MinimumVariance, {"noise_model": "literal"}),
     (MinimumVariance, {"second_moment": "prior", "process_noise": np.full(12, 1e-6)}),
     (MinimumVariance, {"process_noise": np.full(12, 1e-5)}),
+    (MinimumVariance, {"known_rows": "correlated"}),
     (WeightedLeastSquares, {}),
     (WeightedLeastSquares, {"forgetting": 0.99}),
 ]
@@ -40,6 +41,16 @@ def test_batched_equals_single_run(kind, options, fc2, theta_true, flight):
         np.testing.assert_allclose(estimate.q[i], one.q, rtol=0, atol=1e-10)
         np.testing.assert_allclose(estimate.P[i], one.P, rtol=0, atol=1e-10)
     assert estimate.updates == singles[0].updates
+
+
+def test_the_batch_drops_the_known_rows_only_when_they_are_independent(fc2):
+    from flightid.identification import kernels
+
+    rows_of = {known: kernels.soa_layout(MinimumVariance(structure=fc2, noise_std=SIGMA, known_rows=known).config)
+               for known in ("independent", "correlated")}
+    np.testing.assert_array_equal(rows_of["independent"][0], [0, 2])        # FC2: p and beta identified
+    np.testing.assert_array_equal(rows_of["independent"][1], np.repeat([0, 1], 6))
+    np.testing.assert_array_equal(rows_of["correlated"][0], [0, 1, 2, 3])
 
 
 def test_nan_run_is_skipped_alone(fc2, theta_true, flight):
@@ -89,3 +100,33 @@ def test_compiled_kernel_equals_the_numpy_path(options, fc2, theta_true, flight)
 def test_compiled_needs_the_default_form(fc2):
     with pytest.raises(InputError, match="compiled=True"):
         MinimumVariance(structure=fc2, noise_std=SIGMA, noise_model="literal", compiled=True)
+
+
+def test_the_closed_loop_term_is_the_same_in_every_form(fc2, theta_true, flight):
+    # E{u eta^T} of a closed loop (SPEC-style derivation in docs/closed_loop_bias.md), random but
+    # fixed: the numpy path, the compiled single-run kernel and the batch kernel agree on it.
+    x, u = flight
+    runs = 3
+    y = noisy(x, SIGMA, runs, seed=8)
+    rng = np.random.default_rng(3)
+    cross = 0.3 * rng.standard_normal((150, runs, 2, 4)) * SIGMA**2
+    forms = [MinimumVariance(structure=fc2, noise_std=SIGMA, compiled=compiled) for compiled in (True, False)]
+    batch = BatchedEstimator(forms[0])
+    q0 = np.repeat(0.5 * fc2.unknowns(theta_true)[None], runs, 0)
+    estimate = batch.initial(q0=q0)
+    singles = [[form.initial(q0=q) for q in q0] for form in forms]
+    for step, k in enumerate(range(0, 300, 2)):
+        estimate = batch.update(estimate, y=y[:, k], u=np.repeat(u[k][None], runs, 0), y_next=y[:, k + 1],
+                                input_noise_cross_covariance=cross[step])
+        singles = [[form.update(e, y=y[i, k], u=u[k], y_next=y[i, k + 1], input_noise_cross_covariance=cross[step, i])
+                    for i, e in enumerate(ones)] for form, ones in zip(forms, singles, strict=True)]
+    plain = BatchedEstimator(MinimumVariance(structure=fc2, noise_std=SIGMA, closed_loop_correction=False))
+    without = plain.initial(q0=q0)
+    for step, k in enumerate(range(0, 300, 2)):
+        without = plain.update(without, y=y[:, k], u=np.repeat(u[k][None], runs, 0), y_next=y[:, k + 1],
+                               input_noise_cross_covariance=cross[step])
+    for i in range(runs):
+        np.testing.assert_allclose(singles[0][i].q, singles[1][i].q, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(estimate.q[i], singles[1][i].q, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(estimate.P[i], singles[1][i].P, rtol=0, atol=1e-10)
+    assert np.max(np.abs(without.q - estimate.q)) > 1e-6           # the term does something

@@ -23,7 +23,7 @@ from flightid.identification import kernels
 from flightid.identification.base import InnovationCovarianceError, regression_step
 from flightid.identification.least_squares import WeightedLeastSquares
 from flightid.identification.minimum_variance import MinimumVariance, mv_update
-from flightid.identification.structure import check_shape, regression_terms
+from flightid.identification.structure import check_shape, pseudo_measurement, regression_terms
 
 __all__ = ["BatchEstimate", "BatchedEstimator"]
 
@@ -77,6 +77,8 @@ class BatchedEstimator:
         self.estimator = estimator
         self.structure = estimator.structure
         self.ell = estimator.ell
+        self._compiled = getattr(estimator, "compiled", False)
+        self._layout = kernels.soa_layout(estimator.config) if self._compiled else None
 
     def initial(self, *, q0: np.ndarray, P0: np.ndarray | None = None) -> BatchEstimate:
         """Start R runs from ``q0`` (R, p) with ``P0`` (R, p, p) (default: each run's single-run default)."""
@@ -108,21 +110,22 @@ class BatchedEstimator:
         if not good.all():
             phi = np.where(good[:, None], phi, 0.0)
             y_next = np.where(good[:, None], y_next, 0.0)
-        C, z = regression_terms(s, phi, y_next)                   # (R, n, p), (R, n)   (3), (7)
         q, P, T = estimate.q, estimate.P, estimate.T
-        if getattr(self.estimator, "compiled", False):
-            # The kernel keeps runs on the last axis (SIMD over runs); the estimate's q and P are
-            # views of its output, so chained updates hand the arrays back without a copy.
+        if self._compiled:
+            # The kernel keeps runs on the last axis (SIMD over runs) and takes C's non-zeros,
+            # phi[cols] (3); the estimate's q and P are views of its output, so chained updates
+            # hand the arrays back without a copy.
             q_new, P_new, status = kernels.mv_step_soa(
                 self.estimator.config, np.ascontiguousarray(q.T), np.ascontiguousarray(P.transpose(1, 2, 0)),
-                np.ascontiguousarray(C[:, s.rows, np.arange(s.n_unknowns)].T), np.ascontiguousarray(z.T),
-                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good)
+                np.ascontiguousarray(phi[:, s.cols].T), np.ascontiguousarray(pseudo_measurement(s, phi, y_next).T),
+                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good, self._layout)
             if np.any(status == 0):
                 raise InnovationCovarianceError(
                     f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "
                     "positive definite (Cholesky failed).")
             return BatchEstimate(q=q_new.T, P=P_new.transpose(2, 0, 1), updates=estimate.updates + 1,
                                  skipped=estimate.skipped + (status == 2), T=T)
+        C, z = regression_terms(s, phi, y_next)                   # (R, n, p), (R, n)   (3), (7)
         if isinstance(self.estimator, WeightedLeastSquares):
             forgetting = self.estimator.forgetting
             M = P if forgetting == 1.0 else P / forgetting

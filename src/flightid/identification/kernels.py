@@ -21,8 +21,9 @@ once by :func:`~flightid.identification.structure.regression_terms`. :func:`mv_s
 run (``MinimumVariance``); :func:`mv_step_soa` serves a batch with the run axis last, so that each
 scalar step becomes a SIMD loop over runs (``BatchedEstimator``). They are one update in two
 memory layouts, kept apart because the runs-last one costs about twice as much for a single run
-(``flightid bench`` measures both; the README quotes the figure). Tests check both against the
-numpy path to 1e-10. Without numba, flightid uses the numpy path.
+(``flightid bench`` measures both; the README quotes the figure). The batch kernel also leaves out
+the known rows when nothing couples them to the identified ones (:func:`soa_layout`). Tests check
+both against the numpy path to 1e-10. Without numba, flightid uses the numpy path.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import numpy as np
 from flightid.compiled import AVAILABLE, jit
 from flightid.compiled import cholesky_inverse as _cholesky_inverse
 
-__all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa"]
+__all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout"]
 
 
 @jit
@@ -241,12 +242,15 @@ def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
 
 
 @jit
-def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q,
+def _mv_batch_soa(q, P, c, z, cross, good, theta_known, row_states, rows, cols, n, noise_var, coupling, Q, use_Q,
                   bias_reduction, use_cross, q_out, P_out, status):
-    """MV update of R runs at once: q (p, R), P (p, p, R), c (p, R) the non-zeros of C, z (n, R),
+    """MV update of R runs at once: q (p, R), P (p, p, R), c (p, R) the non-zeros of C, z (nr, R),
     cross (m, n, R) E{u eta^T}; good[r] False for a run whose pair is not finite (its c and z
-    zero). status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S or R_omega not SPD)."""
+    zero). The update's rows are the states ``row_states`` (nr of the n), ``rows`` numbering
+    them 0..nr-1 (:func:`soa_layout`). status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S
+    or R_omega not SPD)."""
     p, R = q.shape
+    nr = row_states.shape[0]
     M = P_out          # M = P + Q (26) is built in P_out, turned into T below and into P+ last
     for a in range(p):
         for b in range(p):
@@ -256,21 +260,21 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
             else:
                 for r in range(R):
                     M[a, b, r] = P[a, b, r]
-    A = np.empty((n, n, R))
-    for i in range(n):
+    A = np.empty((nr, n, R))                 # the update's rows of Ah
+    for i in range(nr):
         for j in range(n):
             for r in range(R):
-                A[i, j, r] = theta_known[i, j]
+                A[i, j, r] = theta_known[row_states[i], j]
     for k in range(p):
         if cols[k] < n:
             for r in range(R):
                 A[rows[k], cols[k], r] = q[k, r]
-    Rw = np.zeros((n, n, R))
-    for i in range(n):
-        for l in range(n):
+    Rw = np.zeros((nr, nr, R))
+    for i in range(nr):
+        for l in range(nr):
             if i == l:
                 for r in range(R):
-                    Rw[i, l, r] = noise_var[i]
+                    Rw[i, l, r] = noise_var[row_states[i]]
             for j in range(n):
                 v = noise_var[j]
                 for r in range(R):
@@ -282,12 +286,12 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
                 if cols[b] == cols[a]:
                     for r in range(R):
                         Rw[rows[a], rows[b], r] += v * M[a, b, r]
-    for i in range(n):
-        for l in range(n):
+    for i in range(nr):
+        for l in range(nr):
             if coupling[i, l] == 0.0:
                 for r in range(R):
                     Rw[i, l, r] = 0.0
-    U = np.zeros((p, n, R))
+    U = np.zeros((p, nr, R))
     for a in range(p):
         for k in range(p):
             i = rows[k]
@@ -295,20 +299,20 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
                 U[a, i, r] += M[a, k, r] * c[k, r]
     S = Rw.copy()
     for k in range(p):
-        for i in range(n):
+        for i in range(nr):
             for r in range(R):
                 S[rows[k], i, r] += c[k, r] * U[k, i, r]
     ok = np.ones(R, dtype=np.bool_)
-    L, Linv, S_inv = np.empty((n, n, R)), np.empty((n, n, R)), np.empty((n, n, R))
-    _cholesky_inverse_soa(S, n, R, L, Linv, S_inv, ok)
-    K = np.zeros((p, n, R))
+    L, Linv, S_inv = np.empty((nr, nr, R)), np.empty((nr, nr, R)), np.empty((nr, nr, R))
+    _cholesky_inverse_soa(S, nr, R, L, Linv, S_inv, ok)
+    K = np.zeros((p, nr, R))
     for a in range(p):
-        for i in range(n):
-            for l in range(n):
+        for i in range(nr):
+            for l in range(nr):
                 for r in range(R):
                     K[a, i, r] += U[a, l, r] * S_inv[l, i, r]
-    nu = np.empty((n, R))
-    for i in range(n):
+    nu = np.empty((nr, R))
+    for i in range(nr):
         for r in range(R):
             nu[i, r] = z[i, r]
     for k in range(p):
@@ -318,10 +322,10 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
     for a in range(p):
         for r in range(R):
             q_out[a, r] = q[a, r]
-        for i in range(n):
+        for i in range(nr):
             for r in range(R):
                 q_out[a, r] += K[a, i, r] * nu[i, r]
-    CM = np.zeros((n, p, R))
+    CM = np.zeros((nr, p, R))
     for k in range(p):
         i = rows[k]
         for b in range(p):
@@ -330,19 +334,19 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
     T = M              # M is not needed any more: T = M - K (C M) overwrites it (in P_out)
     for a in range(p):
         for b in range(p):
-            for i in range(n):
+            for i in range(nr):
                 for r in range(R):
                     T[a, b, r] -= K[a, i, r] * CM[i, b, r]
-    TC = np.zeros((p, n, R))
+    TC = np.zeros((p, nr, R))
     for a in range(p):
         for k in range(p):
             i = rows[k]
             for r in range(R):
                 TC[a, i, r] += T[a, k, r] * c[k, r]
-    KR = np.zeros((p, n, R))
+    KR = np.zeros((p, nr, R))
     for a in range(p):
-        for i in range(n):
-            for l in range(n):
+        for i in range(nr):
+            for l in range(nr):
                 for r in range(R):
                     KR[a, i, r] += K[a, l, r] * Rw[l, i, r]
     left = np.empty(R)
@@ -354,7 +358,7 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
                 left[r] = T[a, b, r]
                 right[r] = T[b, a, r]
                 extra[r] = 0.0
-            for i in range(n):
+            for i in range(nr):
                 for r in range(R):
                     left[r] -= TC[a, i, r] * K[b, i, r]
                     right[r] -= TC[b, i, r] * K[a, i, r]
@@ -364,12 +368,12 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
                 P_out[a, b, r] = value
                 P_out[b, a, r] = value
     if bias_reduction:
-        W = np.empty((n, n, R))
-        _cholesky_inverse_soa(Rw, n, R, L, Linv, W, ok)
-        WA = np.zeros((n, n, R))
-        for i in range(n):
+        W = np.empty((nr, nr, R))
+        _cholesky_inverse_soa(Rw, nr, R, L, Linv, W, ok)
+        WA = np.zeros((nr, n, R))
+        for i in range(nr):
             for j in range(n):
-                for l in range(n):
+                for l in range(nr):
                     for r in range(R):
                         WA[i, j, r] += W[i, l, r] * A[l, j, r]
         g = np.zeros((p, R))
@@ -397,32 +401,56 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, rows, cols, n, noise_var
 
 #: Runs per kernel call. Each scalar step of the update streams its (p, p, R) temporaries once;
 #: for 10 000 runs one is 11 MB, beyond the core's cache, so larger batches go in blocks of
-#: contiguous copies (measured: 0.36e6 -> 0.99e6 run-updates/s at 10 000 runs).
-RUNS_PER_BLOCK = 256
+#: contiguous copies (measured: 0.36e6 -> 0.99e6 run-updates/s at 10 000 runs). Since the batch
+#: works on the identified rows only, a block of 1024 runs still fits, and 1000 runs take one
+#: call with no copies (about 10 % faster than blocks of 256 there).
+RUNS_PER_BLOCK = 1024
 
 
-def mv_step_soa(config, q, P, c, z, cross, good):
+def soa_layout(config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row_states, rows, coupling) of the batch kernel: the states whose rows the update needs,
+    the unknowns' rows numbered among them, and R_omega's coupling between them.
+
+    With known rows independent of the identified ones (``known_rows="independent"``), S and
+    R_omega are block-diagonal and the known rows' block changes neither K, q+ nor P+ (C has no
+    entry there, so K's columns on them are zero), so the batch drops it: for FC2 the update works
+    on 2 rows instead of 4, the same figures to rounding at half the cost. Otherwise every row.
+    """
+    s, coupling = config.structure, config.row_coupling
+    identified = np.unique(s.rows)
+    known = np.setdiff1d(np.arange(s.n_states), identified)
+    row_states = identified if not coupling[np.ix_(identified, known)].any() else np.arange(s.n_states)
+    number = np.full(s.n_states, -1)
+    number[row_states] = np.arange(len(row_states))
+    return row_states, number[s.rows], np.ascontiguousarray(coupling[np.ix_(row_states, row_states)])
+
+
+def mv_step_soa(config, q, P, c, z, cross, good, layout=None):
     """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis: c (p, R) the non-zeros
-    of C, z (n, R), cross (m, n, R) or None, good (R,) the runs whose pair is finite."""
+    of C, z (n, R), cross (m, n, R) or None, good (R,) the runs whose pair is finite; ``layout``
+    is :func:`soa_layout` of ``config`` (made here if not given)."""
+    layout = soa_layout(config) if layout is None else layout
+    z = np.ascontiguousarray(z[layout[0]])
     runs = q.shape[1]
     if runs <= RUNS_PER_BLOCK:
-        return _mv_block(config, q, P, c, z, cross, good)
+        return _mv_block(config, layout, q, P, c, z, cross, good)
     q_out, P_out, status = np.empty_like(q), np.empty_like(P), np.empty(runs, dtype=np.int64)
     for start in range(0, runs, RUNS_PER_BLOCK):
         block = slice(start, start + RUNS_PER_BLOCK)
         q_out[:, block], P_out[:, :, block], status[block] = _mv_block(
-            config, *(None if a is None else np.ascontiguousarray(a[..., block]) for a in (q, P, c, z, cross)),
-            good[block])
+            config, layout,
+            *(None if a is None else np.ascontiguousarray(a[..., block]) for a in (q, P, c, z, cross)), good[block])
     return q_out, P_out, status
 
 
-def _mv_block(config, q, P, c, z, cross, good):
+def _mv_block(config, layout, q, P, c, z, cross, good):
     s, Q = config.structure, config.process_noise
+    row_states, rows, coupling = layout
     q_out, P_out = np.empty_like(q), np.empty_like(P)
     status = np.empty(q.shape[1], dtype=np.int64)
     use_cross = config.closed_loop_correction and cross is not None
-    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, good, s.theta_known, s.rows, s.cols,
-                  s.n_states, config.noise_var, config.row_coupling, Q if Q is not None else _NO_Q, Q is not None,
+    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, good, s.theta_known, row_states, rows, s.cols,
+                  s.n_states, config.noise_var, coupling, Q if Q is not None else _NO_Q, Q is not None,
                   config.corrects, use_cross, q_out, P_out, status)
     return q_out, P_out, status
 

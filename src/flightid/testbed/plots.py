@@ -42,15 +42,18 @@ def plot_validation(cases, *, state_names, path: Path) -> Path:
     return path
 
 
-def robust_limits(series, *, reference: float, quantile: float = 0.05, margin: float = 0.25) -> tuple[float, float]:
-    """y-limits that show most of every series and the reference without letting one estimator's
-    large transient flatten the others: the ``quantile`` and ``1 - quantile`` of all values,
-    widened to include ``reference``, plus ``margin`` of the span on each side."""
+def robust_limits(series, *, keep, quantile: float = 0.05, margin: float = 0.25) -> tuple[float, float]:
+    """y-limits that show most of every series and each value of ``keep`` (the reference values)
+    without letting one estimator's large transient flatten the others: the ``quantile`` and
+    ``1 - quantile`` of all values, widened to include ``keep``, plus ``margin`` of the span on
+    each side."""
     values = np.concatenate([np.asarray(v, dtype=float).ravel() for v in series])
     values = values[np.isfinite(values)]
-    low, high = (np.quantile(values, [quantile, 1.0 - quantile]) if values.size else (reference, reference))
-    low, high = min(low, reference), max(high, reference)
-    span = max(high - low, 0.05 * abs(reference), 1e-6)
+    keep = np.asarray(keep, dtype=float).ravel()
+    keep = keep[np.isfinite(keep)]
+    low, high = np.quantile(values, [quantile, 1.0 - quantile]) if values.size else (keep.min(), keep.max())
+    low, high = min(low, keep.min()), max(high, keep.max())
+    span = max(high - low, 0.05 * np.max(np.abs(keep)), 1e-6)
     return float(low - margin * span), float(high + margin * span)
 
 
@@ -83,9 +86,8 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
             if np.isfinite(bound):
                 axis.fill_between([0.8 * end, end], reachable - 2 * bound, reachable + 2 * bound, color="0.5",
                                   alpha=0.35, lw=0, label="reachable +-2 bound")
-        if np.isfinite(reachable) and np.isfinite(bound):
-            shown.append(np.array([reachable - 2 * bound, reachable + 2 * bound]))
-        axis.set_ylim(*robust_limits(shown, reference=first.true_parameters[index]))
+        axis.set_ylim(*robust_limits(shown, keep=[first.true_parameters[index], reachable - 2 * bound,
+                                                   reachable + 2 * bound]))
         axis.set_title(f"{name}{' (sensitive)' if name in SENSITIVE_PARAMETERS else ''}", fontsize=9)
         axis.tick_params(labelsize=7)
     for axis in axes.flat[len(names):]:
