@@ -28,7 +28,7 @@ def test_validate_prints_table_and_writes_plot(tmp_path, capsys):
     assert (tmp_path / "validation.png").stat().st_size > 10_000
     assert "farthest from trim" in out and "1.5/7.5" in out and "4.5/22.5" in out
     rows = list(csv.DictReader((tmp_path / "reachable_vs_trim.csv").open()))
-    assert [float(r["scale"]) for r in rows] == [0.5, 1.5]
+    assert [float(r["scale"]) for r in rows] == [0.5, 1.5] and {r["end_reason"] for r in rows} == {"completed"}
     # a bigger manoeuvre: more sideslip, and a reachable model that is not the trim model's
     assert float(rows[1]["sideslip_rms_deg"]) > 2 * float(rows[0]["sideslip_rms_deg"])
     assert all(0 < float(r["difference_a11"]) < 1 and float(r["trim_a11"]) == pytest.approx(0.4373, abs=1e-4)

@@ -76,8 +76,24 @@ def _median(rows: list[dict], key: str) -> float:
     return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
 
 
+def _scored(rows: list[dict], key: str, *, failed: float) -> np.ndarray:
+    """An accuracy figure of each run, with ``failed`` for a run that did not complete (it left
+    the envelope, or its estimator failed) where completed runs have the figure: a departure
+    counts against its estimator instead of leaving the cell."""
+    values = _values(rows, key)
+    if np.isfinite(values).any():
+        values[_values(rows, "completed") != 1] = failed
+    return values
+
+
+def _scored_median(rows: list[dict], key: str) -> float:
+    values = _scored(rows, key, failed=math.inf)
+    return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+
+
 def _percent(value: float) -> str:
-    return "-" if not math.isfinite(value) else f"{100 * value:.0f} %"
+    """A fraction as a percentage; an infinite median error means most runs did not complete."""
+    return "-" if math.isnan(value) else "failed" if math.isinf(value) else f"{100 * value:.0f} %"
 
 
 def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
@@ -92,25 +108,26 @@ def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
     figures = {"runs": len(rows), "completed": int(np.nansum(_values(rows, "completed"))),
                "tracking_ratio": _median(rows, "tracking_ratio"),
-               "median_scaled_error": _median(rows, "median_scaled_error"),
+               "median_scaled_error": _scored_median(rows, "median_scaled_error"),
                "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),
                "sideslip_rms_deg": _median(rows, "sideslip_rms_deg")}
     for t in CHECKPOINTS_S:
         at = f"at_{t:g}s"
-        figures[f"worst_error_{at}"] = _median(rows, f"worst_sensitive_error_{at}")
+        figures[f"worst_error_{at}"] = _scored_median(rows, f"worst_sensitive_error_{at}")
         figures[f"worst_bound_{at}"] = _median(rows, f"worst_sensitive_bound_{at}")
-        within = _values(rows, f"sensitive_within_10pct_{at}")
+        within = _scored(rows, f"sensitive_within_10pct_{at}", failed=0.0)
         figures[f"all_within_{at}"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
     names = [c[len("reachable_"):] for c in rows[0] if c.startswith("reachable_")]
-    over = np.array([_values(rows, f"error_over_bound_{n}") for n in names if n in SENSITIVE_PARAMETERS])
+    over = np.array([_scored(rows, f"error_over_bound_{n}", failed=math.inf) for n in names
+                     if n in SENSITIVE_PARAMETERS])
     figures["median_error_over_bound"] = float(np.nanmedian(over)) if np.isfinite(over).any() else math.nan
     figures["within"] = {name: {t: _fraction_within(rows, name, t) for t in CHECKPOINTS_S} for name in names}
     return figures
 
 
 def _fraction_within(rows: list[dict], name: str, t: float) -> float:
-    errors = _values(rows, f"relative_error_vs_reachable_{name}_at_{t:g}s")
-    return float(np.mean(errors[np.isfinite(errors)] < WITHIN)) if np.isfinite(errors).any() else math.nan
+    errors = _scored(rows, f"relative_error_vs_reachable_{name}_at_{t:g}s", failed=math.inf)
+    return float(np.mean(errors[~np.isnan(errors)] < WITHIN)) if np.isfinite(errors).any() else math.nan
 
 
 def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
@@ -124,9 +141,11 @@ def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
              "equation-error Cramér–Rao bound of the identifier's pairs with the known noise levels. "
              "\"worst\": the largest of the eight sensitive parameters "
              f"({', '.join(SENSITIVE_PARAMETERS)}). Scale-aware error: a parameter's error times its regressor's "
-             "RMS over the RMS of its row's state change, the median over the 12 parameters.", "",
+             "RMS over the RMS of its row's state change, the median over the 12 parameters. A run that did not "
+             "complete (it left the envelope, or its estimator failed) counts as a failure: infinite errors, not "
+             "within 10 %.", "",
              "## Accuracy against the bound, and tracking", "",
-             "| plant | excitation | estimator | runs | " + " | ".join(f"worst error / bound at {t:g} s"
+             "| plant | excitation | estimator | runs (completed) | " + " | ".join(f"worst error / bound at {t:g} s"
                                                                   for t in checkpoints)
              + " | 8 within 10 % at the end | scale-aware error | error / bound | tracking |",
              "|---|---|---|---:|" + "---:|" * len(checkpoints) + "---:|---:|---:|---:|"]
@@ -134,7 +153,7 @@ def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
         pairs = [f"{_percent(f[f'worst_error_at_{t:g}s'])} / {_percent(f[f'worst_bound_at_{t:g}s'])}"
                  for t in checkpoints]
         last = checkpoints[-1]
-        lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} | " + " | ".join(pairs)
+        lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} ({f['completed']}) | " + " | ".join(pairs)
                      + f" | {_percent(f[f'all_within_at_{last:g}s'])} | {f['median_scaled_error']:.3f} | "
                        f"{f['median_error_over_bound']:.2f} | {f['tracking_ratio']:.3f} |")
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "

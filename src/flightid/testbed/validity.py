@@ -41,6 +41,9 @@ class ValidityPoint:
     names : tuple of str
     sensitive : ndarray of bool (p,)
     trim, reachable : ndarray (p,)
+    end_reason : str
+        ``"completed"``, or why the flight stopped (a manoeuvre too large for the loop departs,
+        and its fit says nothing about the linear model).
     """
 
     scale: float
@@ -51,6 +54,7 @@ class ValidityPoint:
     sensitive: np.ndarray
     trim: np.ndarray
     reachable: np.ndarray
+    end_reason: str = "completed"
 
     @property
     def difference(self) -> np.ndarray:
@@ -77,7 +81,8 @@ def reachable_against_trim(scenario: Scenario, *, truth: TruthModel,
         points.append(ValidityPoint(
             scale=float(scale), excitation_deg=amplitude, sideslip_rms_deg=scored.sideslip_rms_deg,
             roll_rate_rms_deg_s=float(np.degrees(np.sqrt(np.mean(roll_rate**2)))), names=scored.names,
-            sensitive=scored.sensitive, trim=scored.trim, reachable=scored.reachable[-1]))
+            sensitive=scored.sensitive, trim=scored.trim, reachable=scored.reachable[-1],
+            end_reason=result.end_reason))
     return points
 
 
@@ -88,11 +93,14 @@ def validity_table(points: list[ValidityPoint]) -> str:
              + "".join(f"{n:>7}" for n in names) + "  farthest from trim",
              f"  {'':>5} {'deg':>12} {'deg':>9} {'deg/s':>7}" + "".join(f"{'%':>7}" for _ in names)]
     for point in points:
-        difference = point.difference[point.sensitive]
+        motion = (f"  {point.scale:>5g} {'/'.join(f'{a:g}' for a in point.excitation_deg):>12} "
+                  f"{point.sideslip_rms_deg:>9.2f} {point.roll_rate_rms_deg_s:>7.1f} ")
+        if point.end_reason != "completed":
+            lines.append(motion + f"  not flown through: {point.end_reason}")
+            continue
         name, worst = point.worst_sensitive
-        lines.append(f"  {point.scale:>5g} {'/'.join(f'{a:g}' for a in point.excitation_deg):>12} "
-                     f"{point.sideslip_rms_deg:>9.2f} {point.roll_rate_rms_deg_s:>7.1f} "
-                     + "".join(f"{100 * d:>7.1f}" for d in difference) + f"  {name} {100 * worst:.1f} %")
+        lines.append(motion + "".join(f"{100 * d:>7.1f}" for d in point.difference[point.sensitive])
+                     + f"  {name} {100 * worst:.1f} %")
     return "\n".join(lines)
 
 
@@ -101,10 +109,10 @@ def write_validity_csv(points: list[ValidityPoint], path: Path) -> Path:
     names = points[0].names
     with open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["scale", "excitation_aileron_deg", "excitation_rudder_deg", "sideslip_rms_deg",
+        writer.writerow(["scale", "end_reason", "excitation_aileron_deg", "excitation_rudder_deg", "sideslip_rms_deg",
                          "roll_rate_rms_deg_s", *(f"trim_{n}" for n in names), *(f"reachable_{n}" for n in names),
                          *(f"difference_{n}" for n in names)])
         for point in points:
-            writer.writerow([point.scale, *point.excitation_deg, point.sideslip_rms_deg, point.roll_rate_rms_deg_s,
-                             *point.trim, *point.reachable, *point.difference])
+            writer.writerow([point.scale, point.end_reason, *point.excitation_deg, point.sideslip_rms_deg,
+                             point.roll_rate_rms_deg_s, *point.trim, *point.reachable, *point.difference])
     return Path(path)
