@@ -159,3 +159,16 @@ def test_reversal_guard_keeps_a_starved_loop_in_the_envelope(truth):
     assert "lost the sign" in guarded.events[0].text
     unguarded = run_scenario(starved, truth=truth)                  # the default: the paper's loop
     assert not unguarded.completed and "left the envelope" in unguarded.end_reason
+
+
+def test_an_excitation_until_identified_stops_once_the_bounds_are_met(truth):
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 120.0},
+                                  excitation={"until_identified": True, "target_relative_std": 0.15})
+    result = run_scenario(scenario, truth=truth)
+    stops = [e for e in result.events if e.text.startswith("identified:")]
+    assert len(stops) == 1 and 5.0 < stops[0].time_s < 120.0, result.events
+    time_s, rudder = result.column("time_s"), result.column("excitation_rudder")
+    assert np.all(rudder[time_s > stops[0].time_s + 0.3] == 0.0) and np.any(rudder[time_s < stops[0].time_s] != 0)
+    # the run's own scoring (true regressors) agrees that the data now meet the target
+    scored = result.evaluation()
+    assert np.all(scored.relative_bound[-1][scored.sensitive] < 0.15)

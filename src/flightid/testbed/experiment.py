@@ -10,8 +10,6 @@ loop does not know the true ones), sqrt(diag I^-1) / |q|.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from flightid.identification.excitation import designed_input
@@ -30,6 +28,7 @@ class Experiment:
     def __init__(self, settings: Excitation, *, n_samples: int, dt: float, structure: ParameterStructure,
                  noise_var: np.ndarray) -> None:
         self.settings = settings
+        #: (N+1, m) the designed input at each sample, rad (zeroed from where it stops)
         self.signal = designed_input(settings.kind, times_s=np.arange(n_samples + 1) * dt,
                                      peak_amplitudes=np.radians(settings.amplitude_deg), period_s=settings.period_s,
                                      band_hz=tuple(settings.band_hz), sample_time_s=dt, start_s=settings.start_s,
@@ -37,17 +36,12 @@ class Experiment:
         self.at_reference = settings.enters == "reference"
         self.active = settings.kind != "none"
         self.watching = self.active and settings.until_identified
-        self.stopped_at_s = math.nan
         self._structure, self._noise_var = structure, noise_var
         self._sensitive = [i for i, name in enumerate(structure.names) if name in SENSITIVE_PARAMETERS]
         self._information = np.zeros((structure.n_unknowns,) * 2)
         self._stop_k = n_samples + 1
 
-    def at(self, k: int) -> np.ndarray:
-        """The designed input at sample k (zero once stopped)."""
-        return self.signal[k]
-
-    def after_identification(self, k: int, *, phi_estimated: np.ndarray, q: np.ndarray, dt: float) -> str | None:
+    def after_identification(self, k: int, *, phi_estimated: np.ndarray, q: np.ndarray) -> str | None:
         """With ``until_identified``: add the pair's information; the event text when it stops."""
         if not (self.watching and k < self._stop_k and np.all(np.isfinite(phi_estimated))):
             return None
@@ -59,7 +53,7 @@ class Experiment:
         relative = bound_std(self._information)[self._sensitive] / np.abs(q[self._sensitive])
         if not np.all(relative < self.settings.target_relative_std):
             return None
-        self._stop_k, self.stopped_at_s = k + 1, k * dt
+        self._stop_k = k + 1
         self.signal[k + 1:] = 0.0
         return (f"identified: every sensitive parameter's bound below {100 * self.settings.target_relative_std:g} % "
                 f"(worst {100 * relative.max():.1f} %); excitation stopped")

@@ -290,7 +290,7 @@ class _Run:
                             self._watch_experiment(k, x_previous, u_previous)
                     if k % adapt_every == 0:
                         gains = self._adapt(gains, time_s)
-                excitation = experiment.at(k)
+                excitation = experiment.signal[k]
                 u_model = p.pilot[k] + excitation if experiment.at_reference else p.pilot[k]
                 # The loop's own arrays, right by construction: no argument checks on every sample.
                 command = p.controller.command(gains, x_plant=state.x, x_model=x_model, u_model=u_model,
@@ -395,7 +395,7 @@ class _Run:
 
     def _watch_experiment(self, k: int, x_previous, u_previous) -> None:
         event = self.parts.experiment.after_identification(k, phi_estimated=np.concatenate((x_previous, u_previous)),
-                                                           q=self.estimate.q, dt=self.dt)
+                                                           q=self.estimate.q)
         if event:
             self._event(k * self.dt, event)
 

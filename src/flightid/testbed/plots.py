@@ -9,6 +9,13 @@ import numpy as np
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 
 
+def _save(plt, figure, path: Path) -> Path:
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
 def _pyplot():
     # matplotlib takes half a second to import; only the commands that draw need it.
     import matplotlib
@@ -36,10 +43,7 @@ def plot_validation(cases, *, state_names, path: Path) -> Path:
         axis.set_xlabel("time (s)", fontsize=8)
     axes[0, 0].legend(fontsize=7)
     figure.suptitle("Truth model against the nonlinear aircraft (deg, deg/s)", fontsize=10)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def robust_limits(series, *, keep, quantile: float = 0.05, margin: float = 0.25) -> tuple[float, float]:
@@ -97,10 +101,7 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
     axes.flat[0].legend(fontsize=6)
     figure.suptitle("Parameter estimates +-2 sigma (discrete [A B], per sample; dashed: trim model, dotted: "
                     "reachable model, grey: +-2 bound)", fontsize=9)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_roll_rate(results: dict, *, path: Path) -> Path:
@@ -120,10 +121,7 @@ def plot_roll_rate(results: dict, *, path: Path) -> Path:
     bottom.set_xlabel("time (s)")
     top.legend(fontsize=8, loc="upper right")
     top.set_title("Model following: aircraft against reference model", fontsize=10)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_surfaces(result, *, path: Path) -> Path:
@@ -146,10 +144,7 @@ def plot_surfaces(result, *, path: Path) -> Path:
     axes[2].set_xlabel("time (s)")
     axes[2].legend(fontsize=7, loc="upper right")
     axes[0].set_title("Surfaces (dashed red: limits) and sideslip", fontsize=10)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_mse_against_updates(result, *, path: Path) -> Path:
@@ -170,10 +165,7 @@ def plot_mse_against_updates(result, *, path: Path) -> Path:
         axis.legend(fontsize=6)
     axes[0, 0].set_ylabel("mean sum of ((q̂ - q) / q)²", fontsize=8)
     figure.suptitle("Mean-square convergence (Theorem 1 predicts slope -1)", fontsize=10)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_bias_reduction(result, *, names, path: Path) -> Path:
@@ -199,10 +191,7 @@ def plot_bias_reduction(result, *, names, path: Path) -> Path:
     figure.suptitle("Bias reduction on the insensitive parameters "
                     f"(mean ± std over runs, noise x{scale:g}; dashed: truth)",
                     fontsize=10)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_rmse_against_noise(result, *, path: Path) -> Path:
@@ -218,10 +207,7 @@ def plot_rmse_against_noise(result, *, path: Path) -> Path:
     axis.set_yscale("log")
     axis.set_title(f"Accuracy against noise at {result.config.horizons_s[-1]:g} s", fontsize=10)
     axis.legend(fontsize=7)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
 
 
 def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
@@ -251,7 +237,4 @@ def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
     tracking_axis.set_xticks(range(len(estimators)), estimators)
     tracking_axis.set_ylabel("roll-rate RMS error / model RMS after 15 s")
     tracking_axis.set_title("tracking, each run", fontsize=9)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(plt, figure, path)
