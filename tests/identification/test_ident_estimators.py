@@ -106,8 +106,11 @@ def test_unknown_method_and_option():
 
 
 def test_unknown_option_is_input_error(fc2):
-    with pytest.raises(InputError, match="does not take"):
+    with pytest.raises(InputError, match="takes no option 'bias_reduction'; its options: .*forgetting"):
         make_estimator("wls", structure=fc2, noise_std=SIGMA, bias_reduction=True)
+    # (a value of the wrong kind escaped as a ValueError traceback)
+    with pytest.raises(InputError, match="value of the wrong kind"):
+        make_estimator("mv", structure=fc2, noise_std=SIGMA, process_noise="x")
 
 
 def test_identify_shape_errors(fc2, flight):

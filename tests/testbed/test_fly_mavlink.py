@@ -100,3 +100,26 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
     logged_types = [t for t, _ in logged]
     assert logged_types[: len(received)] == [m.get_type() for m in received]
     assert logged_types[-1] == "STATUSTEXT" and len(received) >= len(logged) - 1
+
+
+def test_a_tlog_alone_opens_no_socket(tmp_path, monkeypatch):
+    # (--tlog without --mavlink streamed to udpout:127.0.0.1:14550 all the same)
+    monkeypatch.setenv("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    try:
+        station = mavutil.mavlink_connection("udpin:127.0.0.1:14550")
+    except OSError:
+        pytest.skip("port 14550 is taken on this machine")
+    try:
+        tlog = tmp_path / "flight.tlog"
+        assert main(["fly", "--plant", "linear", "--duration", "3", "--tlog", str(tlog), "--out",
+                     str(tmp_path / "run")]) == 0
+        heard = station.recv_match(blocking=True, timeout=1.0)
+    finally:
+        station.close()
+    assert heard is None
+    log = mavutil.mavlink_connection(str(tlog))
+    types = {message.get_type() for message in iter(log.recv_match, None)}
+    log.close()
+    assert {"HEARTBEAT", "ATTITUDE", "NAMED_VALUE_FLOAT"} <= types

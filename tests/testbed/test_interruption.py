@@ -26,7 +26,9 @@ def start_long_flight(out: Path, *, plant: str = "jsbsim") -> subprocess.Popen:
                              "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def wait_for_rows(path: Path, rows: int, timeout_s: float = 60.0) -> None:
+def wait_for_rows(path: Path, rows: int, timeout_s: float = 300.0) -> None:
+    # (a guard against a hung flight, not a timing: four flights that compile their kernels at
+    # once on a loaded 2-core machine took over a minute to their first row)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if path.exists() and path.read_text().count("\n") > rows:
@@ -43,7 +45,7 @@ def read_history(path: Path) -> list[dict]:
 
 
 def assert_interrupted_cleanly(process: subprocess.Popen, out: Path, number: int) -> None:
-    _, err = process.communicate(timeout=60)
+    _, err = process.communicate(timeout=300)
     assert process.returncode == 128 + number, err
     assert "Traceback" not in err and "SystemError" not in err, err
     rows = read_history(out / "history.csv")

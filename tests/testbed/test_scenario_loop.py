@@ -172,3 +172,31 @@ def test_an_excitation_until_identified_stops_once_the_bounds_are_met(truth):
     # the run's own scoring (true regressors) agrees that the data now meet the target
     scored = result.evaluation()
     assert np.all(scored.relative_bound[-1][scored.sensitive] < 0.15)
+
+
+def test_a_run_is_scored_against_the_truth_on_the_linear_plant(truth):
+    # On the linear plant the reachable model is the truth model; the scale-aware error is the
+    # error times its regressor's RMS over the RMS step of its row, by hand.
+    result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 40.0}), truth=truth)
+    scored = result.evaluation()
+    np.testing.assert_allclose(scored.reachable[-1], result.true_parameters, rtol=0, atol=1e-9)
+    assert list(scored.times_s) == [20.0, 40.0]
+    identified = np.flatnonzero(result.column("identified") > 0)
+    states = [result.column(f"true_{s}") for s in truth.state_names]
+    inputs = [result.column(f"control_{i}") for i in truth.input_names]
+    phi = np.column_stack(states + inputs)[identified - 1]
+    steps = np.column_stack(states)[identified] - phi[:, :4]
+    s = result.structure
+    scale = np.sqrt(np.mean(steps**2, axis=0))[s.rows] / np.sqrt(np.mean(phi**2, axis=0))[s.cols]
+    np.testing.assert_allclose(scored.scaled_error[-1], np.abs(scored.estimate[-1] - scored.reachable[-1]) / scale,
+                               rtol=1e-9)
+    summary = result.summary()
+    assert summary["parameters"]["bound_std"] == pytest.approx(list(scored.bound_std[-1]))
+    assert all(0 < b < np.inf for b in summary["parameters"]["bound_std"])
+    # a second flight needs a second loop (the first one's plant has flown)
+    from flightid.testbed.loop import ClosedLoop
+
+    loop = ClosedLoop(Scenario().replace(flight={"plant": "linear", "duration_s": 1.0}), truth=truth)
+    loop.run()
+    with pytest.raises(InputError, match="has flown"):
+        loop.run()

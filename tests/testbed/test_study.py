@@ -68,6 +68,11 @@ def test_study_command_writes_report_and_plots(tmp_path, capsys):
     (["study", "--estimator", "mv,magic"], "--estimator: unknown magic"),
     (["study", "--horizons", "20,999"], "horizons [999.0]"),
     (["study", "--noise-scales", "a,b"], "--noise-scales 'a,b'"),
+    (["study", "--runs", "0"], "runs = 0"),
+    (["study", "--estimator", "mv_paper"], "not open-loop variants"),
+    (["study", "--closed-loop", "--runs", "0"], "runs = 0"),
+    (["study", "--closed-loop", "--duration", "10"], "expected at least 20 s"),
+    (["study", "--closed-loop", "--noise-scales", "1"], "--noise-scales is an option of the open-loop study"),
 ])
 def test_study_bad_input(argv, message, capsys):
     assert main(argv) == 2
@@ -77,3 +82,33 @@ def test_study_bad_input(argv, message, capsys):
 def test_config_rejects_unknown_variant():
     with pytest.raises(InputError):
         StudyConfig(variants=("nope",)).check()
+
+
+def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, capsys):
+    out = tmp_path / "closed"
+    assert main(["study", "--closed-loop", "--runs", "2", "--duration", "20", "--plants", "linear",
+                 "--excitations", "none,multisine", "--estimator", "mv,wls", "--workers", "1",
+                 "--out", str(out)]) == 0
+    report = (out / "closed_loop.md").read_text()
+    assert "worst error / bound at 20 s" in report and "## The floors of issue 11" in report
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
+    assert "| linear | multisine | mv | 2 (2) |" in report
+
+
+def test_the_closed_loop_term_stops_mvs_drift_without_excitation(truth):
+    # docs/closed_loop_bias.md: with the paper's input the correction of eq. (21) as printed drives
+    # MV away in the loop (its error grows with time); with the loop's input-noise term it does not.
+    from flightid.testbed.loop import run_scenario
+    from flightid.testbed.scenario import Scenario
+
+    def worst(seed, options):
+        scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 120.0, "seed": seed},
+                                      excitation={"kind": "none"}, estimator={"options": options})
+        scored = run_scenario(scenario, truth=truth).evaluation()
+        return scored.worst_sensitive(scored.relative_error())[-1]
+
+    seeds = range(5)
+    paper = np.median([worst(s, {"closed_loop_correction": False}) for s in seeds])
+    extended = np.median([worst(s, {}) for s in seeds])
+    assert paper > 3.0 * extended, (paper, extended)

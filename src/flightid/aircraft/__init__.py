@@ -9,7 +9,6 @@ __getattr__, __dir__, __all__ = lazy_exports(__name__, {
     "condition": ("FC2", "FlightCondition"),
     "jsbsim_model": ("AIRFRAMES", "SUPPORTED_AIRCRAFT", "AircraftSpec", "aircraft_spec", "load_aircraft"),
     "linearize": ("LATERAL_INPUTS", "LATERAL_STATES", "discretize", "linearize_lateral"),
-    "modes": ("lateral_modes",),
     "trim": ("TrimPoint",),
     "truth_model": ("TruthModel", "build_truth_model"),
 })

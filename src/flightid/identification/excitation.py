@@ -76,6 +76,7 @@ class Multisine:
             for k, phi, a in zip(self.harmonics, self.phases, self.amplitudes, strict=True)])
 
     def frequencies_hz(self, input_index: int) -> np.ndarray:
+        """The frequencies of input ``input_index``'s harmonics, Hz."""
         return self.harmonics[input_index] / self.period_s
 
     def peak_factors(self, sample_time_s: float) -> np.ndarray:
@@ -176,8 +177,7 @@ def designed_input(kind: str, *, times_s, peak_amplitudes, period_s: float, band
         width = 0.5 / math.sqrt(band_hz[0] * band_hz[1])           # half a period at the band's centre
         units, pattern = 2, (1.0, -1.0)
     elif kind == "3211":
-        width = 1.0 / (7.0 * band_hz[0]) if band_hz[0] > 0 else 0.4
-        width = min(width, period_s / (7.0 * 2))
+        width = min(1.0 / (7.0 * band_hz[0]), period_s / (7.0 * 2))
         units, pattern = 7, (1, 1, 1, -1, -1, 1, -1)
     else:
         raise InputError(f"excitation kind {kind!r}; expected one of: {', '.join(KINDS)}")

@@ -99,8 +99,8 @@ def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np
     R = np.diag(noise_var)
     # Steady-state prediction covariance P of x(k+1|k), the filter's gain K = P (P + R)^-1.
     P = scipy.linalg.solve_discrete_are(A.T, np.eye(n), np.diag(process_var), R)
-    K = P @ np.linalg.inv(P + R)
     S_inv = np.linalg.inv(P + R)
+    K = P @ S_inv
     closed = A @ (np.eye(n) - K)
     C = regressor(structure, np.hstack([x[:-1], u]))                     # (N, n, p)
     s = np.zeros((n, structure.n_unknowns))

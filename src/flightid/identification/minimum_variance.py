@@ -48,8 +48,12 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     of the first updates, when the estimates are far from truth, is forgotten; the design uses the
     current Ah. The next update uses the new R.
 
-All rows of z are kept, also rows without unknowns (SPEC section 2): with the exact R_omega they
-are correlated with the identified rows and carry information.
+All rows of z are kept, also rows without unknowns (SPEC section 2). With the exact R_omega and
+``known_rows="correlated"`` their equation errors correlate with the identified rows' and carry
+information; by default (``known_rows="independent"``) that coupling is dropped, since known rows
+that are not exactly right (the trim model's rows on a nonlinear aircraft, a row after a failure)
+would leak their error into the estimate (docs/closed_loop_bias.md section 3). Then the known
+rows change nothing in q or P, and the batch kernel leaves them out.
 """
 
 from __future__ import annotations
@@ -131,8 +135,10 @@ class MinimumVarianceConfig:
                    # 1 where two rows' equation errors may correlate in R_omega (all, or none across
                    # identified and known rows)
                    "row_coupling": read_only(_row_coupling(s, self.known_rows)),
-                   # (21) is zero when no identified regressor is noisy (sigma = 0 on their columns)
-                   "corrects": bool(self.bias_reduction and unknown_var.any())}
+                   # (21) is zero when no identified regressor is noisy (sigma = 0 on their state
+                   # columns, and no input column whose closed-loop noise the extension would add)
+                   "corrects": bool(self.bias_reduction and (unknown_var.any() or (
+                       self.closed_loop_correction and var.any() and bool((s.cols >= s.n_states).any()))))}
         for name, value in derived.items():
             object.__setattr__(self, name, value)
 

@@ -7,6 +7,7 @@ estimator's module is imported when it is first built.
 from __future__ import annotations
 
 import importlib
+import inspect
 
 from flightid.errors import InputError
 
@@ -44,7 +45,14 @@ def make_estimator(method: str, *, structure, noise_std, **options):
     ``ell=None`` means the method's default period.
     """
     cls = estimator_class(method)
+    taken = {name for name, parameter in inspect.signature(cls).parameters.items()
+             if parameter.kind is inspect.Parameter.KEYWORD_ONLY}
+    unknown = sorted(set(options) - taken)
+    if unknown:
+        raise InputError(f"Method {method!r} takes no option {', '.join(map(repr, unknown))}; its options: "
+                         f"{', '.join(sorted(taken - {'structure', 'noise_std'}))}.")
     try:
         return cls(structure=structure, noise_std=noise_std, **options)
-    except TypeError as error:
-        raise InputError(f"Method {method!r} does not take these options {sorted(options)}: {error}.") from None
+    except (TypeError, ValueError) as error:     # a value of the wrong kind, e.g. a word for a number
+        raise InputError(f"Method {method!r}: an option has a value of the wrong kind ({error}); options "
+                         f"given: {options}.") from None

@@ -249,8 +249,9 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
                 future.cancel()
 
 
-def _floats(group: list[dict], key: str) -> np.ndarray:
-    return np.array([float(row[key]) if row.get(key) not in (None, "", "None") else np.nan for row in group])
+def column_values(rows: list[dict], key: str) -> np.ndarray:
+    """The figures ``key`` of result rows as floats, NaN where a row has none."""
+    return np.array([float(row[key]) if row.get(key) not in (None, "", "None") else np.nan for row in rows])
 
 
 def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
@@ -279,9 +280,9 @@ def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[d
                              ("worst_sensitive_error_median", "worst_sensitive_error"),
                              ("worst_sensitive_bound_median", "worst_sensitive_bound"),
                              ("median_scaled_error_median", "median_scaled_error")):
-            values = _floats(group, column)
+            values = column_values(group, column)
             record[name] = float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
-        within = _floats(group, "sensitive_within_10pct")
+        within = column_values(group, "sensitive_within_10pct")
         record["sensitive_within_10pct_fraction"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [

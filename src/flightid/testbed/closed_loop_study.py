@@ -18,16 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.testbed.campaign import ResultsTable, campaign_tasks, run_campaign
-from flightid.testbed.evaluation import CHECKPOINTS_S
+from flightid.testbed.campaign import ResultsTable, campaign_tasks, column_values, run_campaign
+from flightid.testbed.evaluation import CHECKPOINTS_S, WITHIN
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
-from flightid.testbed.variants import VARIANTS
+from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 
-#: The estimators of the study: MV, MV with the paper's correction only, and its peers.
-ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
-#: A parameter is "within" when its relative error against the reachable model is below this.
-WITHIN = 0.1
 #: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
 
@@ -40,13 +36,16 @@ class ClosedLoopStudyConfig:
     duration_s: float = 300.0
     plants: tuple[str, ...] = PLANTS
     excitations: tuple[str, ...] = ("none", "multisine")
-    estimators: tuple[str, ...] = ESTIMATORS
+    estimators: tuple[str, ...] = CLOSED_LOOP_ESTIMATORS
     first_seed: int = 0
     workers: int = 2
 
     def check(self) -> None:
         if self.runs < 1:
             raise InputError(f"study --closed-loop: runs = {self.runs}; expected at least 1")
+        if not self.duration_s >= CHECKPOINTS_S[0]:
+            raise InputError(f"study --closed-loop: duration {self.duration_s:g} s; expected at least "
+                             f"{CHECKPOINTS_S[0]:g} s (the first checkpoint the report scores)")
         for name, values, allowed in (("plant", self.plants, PLANTS),
                                       ("excitation", self.excitations, EXCITATION_KINDS),
                                       ("estimator", self.estimators, tuple(VARIANTS))):
@@ -67,12 +66,8 @@ def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out:
     return run_campaign(base, tasks, out=out, workers=config.workers, resume=resume, progress=progress)
 
 
-def _values(rows: list[dict], key: str) -> np.ndarray:
-    return np.array([float(r[key]) if r.get(key) not in (None, "", "None") else np.nan for r in rows])
-
-
 def _median(rows: list[dict], key: str) -> float:
-    values = _values(rows, key)
+    values = column_values(rows, key)
     return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
 
 
@@ -80,9 +75,9 @@ def _scored(rows: list[dict], key: str, *, failed: float) -> np.ndarray:
     """An accuracy figure of each run, with ``failed`` for a run that did not complete (it left
     the envelope, or its estimator failed) where completed runs have the figure: a departure
     counts against its estimator instead of leaving the cell."""
-    values = _values(rows, key)
+    values = column_values(rows, key)
     if np.isfinite(values).any():
-        values[_values(rows, "completed") != 1] = failed
+        values[column_values(rows, "completed") != 1] = failed
     return values
 
 
@@ -106,7 +101,7 @@ def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
 
 def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
-    figures = {"runs": len(rows), "completed": int(np.nansum(_values(rows, "completed"))),
+    figures = {"runs": len(rows), "completed": int(np.nansum(column_values(rows, "completed"))),
                "tracking_ratio": _median(rows, "tracking_ratio"),
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
                "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),

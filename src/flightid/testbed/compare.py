@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.testbed import interruption
 from flightid.testbed.flights import fly_once
 from flightid.testbed.loop import measurement_noise, truth_for
 from flightid.testbed.plots import plot_parameters, plot_roll_rate
@@ -32,9 +33,11 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
         label = f"compare {method}"
         results[method], summaries[method] = fly_once(run, out=out / method, label=label, truth=truth, noise=noise,
                                                       progress=progress_for(label) if progress_for else None)
+        if interruption.requested():          # the runs so far are kept and compared
+            break
     table = comparison_table(summaries)
     (out / "comparison.md").write_text(table + "\n")
-    write_json_atomic(out / "summary.json", {"methods": methods, "runs": summaries})
+    write_json_atomic(out / "summary.json", {"methods": list(summaries), "runs": summaries})
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")
     return table
@@ -44,8 +47,13 @@ def comparison_table(summaries: dict) -> str:
     """Per parameter: the trim and reachable values, the bound on the same scale, and each method's
     scale-aware error (error x regressor RMS / RMS step of its row, evaluation.py), the smallest in bold and
     counted; then each method's worst sensitive relative error against the reachable model beside
-    the bound, its median scale-aware error and its tracking."""
+    the bound, its median scale-aware error and its tracking. A run stopped before its first
+    identified pair has no scores: the table says so."""
     methods = list(summaries)
+    unscored = [m for m in methods if "scaled_error" not in summaries[m]["parameters"]]
+    if unscored:
+        return (f"No comparison: {', '.join(unscored)} ended before identifying a pair "
+                f"({'; '.join(summaries[m]['end_reason'] for m in unscored)}).")
     first = summaries[methods[0]]["parameters"]
     scaled = np.array([summaries[m]["parameters"]["scaled_error"] for m in methods])
     best = np.argmin(scaled, axis=0)

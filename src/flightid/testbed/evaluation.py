@@ -33,8 +33,9 @@ from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 
 #: Times (s) at which estimates, the reachable model and the bound are kept.
 CHECKPOINTS_S = (20.0, 60.0, 120.0, 300.0)
-#: A parameter is identifiable when its bound is below this fraction of its (reachable) value.
-IDENTIFIABLE_FRACTION = 0.1
+#: The accuracy asked of a parameter: "within" when its relative error against the reachable model
+#: is below this, "identifiable" when its bound is.
+WITHIN = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +93,7 @@ class Evaluation:
 
     @property
     def identifiable(self) -> np.ndarray:
-        return self.relative_bound < IDENTIFIABLE_FRACTION
+        return self.relative_bound < WITHIN
 
     def worst_sensitive(self, values: np.ndarray) -> np.ndarray:
         """The largest of ``values`` (checkpoints, p) over the sensitive parameters, per checkpoint."""
@@ -139,7 +140,7 @@ class Evaluation:
             i = reached.get(t)
             figures = {"worst_sensitive_error": self.worst_sensitive(relative),
                        "worst_sensitive_bound": self.worst_sensitive(relative_bound),
-                       "sensitive_within_10pct": np.all(relative[:, self.sensitive] < 0.1, axis=1),
+                       "sensitive_within_10pct": np.all(relative[:, self.sensitive] < WITHIN, axis=1),
                        "median_scaled_error": np.median(self.scaled_error, axis=1),
                        **{f"relative_error_vs_reachable_{n}": relative[:, j] for j, n in enumerate(self.names)},
                        **{f"relative_bound_{n}": relative_bound[:, j] for j, n in enumerate(self.names)}}
@@ -149,7 +150,7 @@ class Evaluation:
             row[f"reachable_{name}"] = float(self.reachable[-1, j])
             row[f"scaled_error_{name}"] = float(self.scaled_error[-1, j])
             row[f"error_over_bound_{name}"] = float(self.error_over_bound[-1, j])
-        row.update(sensitive_within_10pct=int(np.all(relative[-1, self.sensitive] < 0.1)),
+        row.update(sensitive_within_10pct=int(np.all(relative[-1, self.sensitive] < WITHIN)),
                    median_scaled_error=float(np.median(self.scaled_error[-1])),
                    worst_sensitive_error=float(self.worst_sensitive(relative)[-1]),
                    worst_sensitive_bound=float(self.worst_sensitive(relative_bound)[-1]),
@@ -176,7 +177,7 @@ def evaluate(result) -> Evaluation:
     final = reachable[-1]
     theta = structure.theta_from(np.where(np.isfinite(final), final, result.true_parameters))
     n = structure.n_states
-    noise_var = np.asarray(result.scenario.noise.std_si) ** 2
+    noise_var = np.asarray(result.scenario.noise.model_std_si) ** 2
     information = equation_error_information(structure, phi, ends - 1, noise_var=noise_var, A=theta[:, :n])
     bound = np.array([bound_std(information[count - 1]) if count else np.full(structure.n_unknowns, np.inf)
                       for count in in_pairs])

@@ -99,7 +99,9 @@ def fault_cases(plant: str) -> list[tuple[str, dict]]:
 
 def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
     """Fly every case of :data:`FAULT_CASES` the base scenario's plant can fly, with each method;
-    one row per run (stopping early at a Ctrl-C or SIGTERM). ``progress(done, total)`` after each."""
+    one row per run (stopping early at a Ctrl-C or SIGTERM). Each case's faults go on top of the
+    base scenario's own ``[faults]`` (none by default; ``--fault`` sets a background fault for the
+    whole table). ``progress(done, total)`` after each."""
     rows = []
     truth = truth_for(base)
     cases = fault_cases(base.flight.plant)

@@ -20,19 +20,19 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
              progress=None) -> tuple[RunResult, dict]:
     """Run ``scenario`` into the run folder ``out``; return (result, summary).
 
-    ``progress(k, n)`` is called after every sample (a progress bar); it may have a ``close``.
+    ``progress(k, n)`` is called after every sample (a progress bar). The telemetry link opens
+    before the run folder, so a link that cannot open leaves no folder behind.
     """
     out = Path(out)
     loop = ClosedLoop(scenario, truth=truth, noise=noise)
-    recorder = RunRecorder(out, scenario, columns=loop.columns)
-    observers = [recorder]
     link = None
     if scenario.telemetry.mavlink or scenario.telemetry.tlog:
         link = TelemetryObserver.from_scenario(scenario, parameter_names=loop.parts.structure.names,
                                                initial_state=loop.plant.state())
-        observers.append(link)
     try:
-        result = loop.run(observers=tuple(observers), progress=progress)
+        recorder = RunRecorder(out, scenario, columns=loop.columns)
+        observers = (recorder,) if link is None else (recorder, link)
+        result = loop.run(observers=observers, progress=progress)
     finally:
         if link is not None:
             link.close()

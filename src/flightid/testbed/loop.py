@@ -82,7 +82,7 @@ def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:
 
     Drawn whole before the run, so runs that differ only in the estimator see the same draw.
     """
-    n_samples = int(round(scenario.flight.duration_s / scenario.timing.dt_s))
+    n_samples = scenario.n_samples
     rng = np.random.default_rng(scenario.flight.seed)
     return rng.standard_normal((n_samples + 1, n_states)) * np.asarray(scenario.noise.std_si)
 
@@ -114,13 +114,11 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
     (a comparison shares one truth model and one noise draw between estimators)."""
     truth = truth if truth is not None else truth_for(scenario)
     dt = scenario.timing.dt_s
-    n_samples = int(round(scenario.flight.duration_s / dt))
+    n_samples = scenario.n_samples
     n_states = truth.A.shape[0]
-    check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, ParameterStructure.fc2(
-        truth.theta).names)))
-    # The filters need a positive noise level even for a noise-free run.
-    noise_std = np.maximum(np.asarray(scenario.noise.std_si), 1e-9)
     structure = ParameterStructure.fc2(truth.theta, state_names=truth.state_names, input_names=truth.input_names)
+    check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, structure.names)))
+    noise_std = np.asarray(scenario.noise.model_std_si)
     true_parameters = structure.unknowns(truth.theta)
     options = dict(scenario.estimator.options)
     if "ell" not in options and scenario.estimator.method != "ekf":   # the EKF filters every sample
@@ -192,7 +190,7 @@ def check_memory(scenario: Scenario, *, n_samples: int, n_columns: int) -> None:
         fits = available / ((n_columns + 16) * 8) * scenario.timing.dt_s
         raise InputError(f"flight.duration_s = {scenario.flight.duration_s:g} s needs {needed / 2**30:.1f} GiB of "
                          f"history; this machine holds about {fits:.3g} s "
-                         f"(half its {available / MEMORY_FRACTION / 2**30:.0f} GiB)")
+                         f"({MEMORY_FRACTION:.0%} of its {available / MEMORY_FRACTION / 2**30:.0f} GiB)")
 
 
 def history_columns(truth: TruthModel, parameter_names) -> list[str]:
@@ -225,12 +223,15 @@ class ClosedLoop:
                  noise: np.ndarray | None = None) -> None:
         self.parts = parts = loop_parts(scenario, truth=truth, plant=plant, noise=noise)
         self.scenario, self.truth, self.plant = scenario, parts.truth, parts.plant
-        self.dt = scenario.timing.dt_s
-        self.n_samples = int(round(scenario.flight.duration_s / self.dt))
         self.columns = history_columns(parts.truth, parts.structure.names)
+        self._flown = False
 
     def run(self, *, observers: tuple = (), progress: Callable[[int, int], None] | None = None) -> RunResult:
-        """Fly the scenario to its end (or until the plant, an estimator fault or Ctrl-C stops it)."""
+        """Fly the scenario to its end (or until the plant, an estimator fault or Ctrl-C stops it).
+        A loop flies once: its plant, monitor and faults carry the run's state."""
+        if self._flown:
+            raise InputError("this ClosedLoop has flown: make a new one (or call run_scenario) for another run")
+        self._flown = True
         started = time.perf_counter()
         run = _Run(self.parts, self.columns, observers)
         completed, end_reason = run.fly(progress)
@@ -250,7 +251,7 @@ class _Run:
     def __init__(self, parts: LoopParts, columns: list[str], observers) -> None:
         self.parts, self.observers = parts, tuple(observers)
         self.dt = parts.scenario.timing.dt_s
-        self.n_samples = int(round(parts.scenario.flight.duration_s / self.dt))
+        self.n_samples = parts.scenario.n_samples
         self.history = np.full((self.n_samples + 1, len(columns)), np.nan)
         self.counts = Counts()
         self.events: list[Event] = []
@@ -286,7 +287,7 @@ class _Run:
                     y, y_used, state = self._measure_and_filter(k, x, u_previous, state)
                     if k % identify_every == 0:
                         self._identify(k, y_previous, u_previous, y_used, cross_previous)
-                        if experiment.watching:
+                        if experiment.watching and self.estimate.updates > updates:   # a pair absorbed
                             self._watch_experiment(k, x_previous, u_previous)
                     if k % adapt_every == 0:
                         gains = self._adapt(gains, time_s)

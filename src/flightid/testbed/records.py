@@ -127,6 +127,7 @@ class RunResult:
     final_estimate: ParameterEstimate
     events: list[Event] = field(default_factory=list)
     wall_time_s: float = 0.0
+    _evaluation: Evaluation | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -141,11 +142,17 @@ class RunResult:
         return bool(np.any(self.column("identified")[1:] > 0))
 
     def evaluation(self) -> Evaluation:
-        """The run's identification scored against the trim and reachable models and the bound."""
-        return evaluate(self)
+        """The run's identification scored against the trim and reachable models and the bound
+        (computed once: the summary, the plots and a campaign's row all use it)."""
+        if self._evaluation is None:
+            self._evaluation = evaluate(self)
+        return self._evaluation
 
     @property
     def final_parameters(self) -> np.ndarray:
+        """The last estimate (NaN when the run was stopped before its first sample)."""
+        if not len(self.history):
+            return np.full(len(self.parameter_names), np.nan)
         return self.history[-1, [self.columns.index(n) for n in self.parameter_names]]
 
     def summary(self) -> dict:

@@ -83,6 +83,7 @@ import tomli_w
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
+from flightid.identification.excitation import KINDS as DESIGNED_INPUTS
 from flightid.identification.registry import METHODS
 from flightid.testbed.faults import Faults
 
@@ -166,6 +167,12 @@ class Noise:
         """Noise standard deviations in rad/s and rad, scale applied."""
         return [math.radians(s) * self.scale for s in self.std]
 
+    @property
+    def model_std_si(self) -> list[float]:
+        """:attr:`std_si` as the filters and bounds assume it: at least 1e-9, since they need a
+        positive noise level even for a noise-free run."""
+        return [max(s, 1e-9) for s in self.std_si]
+
 
 @dataclass(frozen=True)
 class Pilot:
@@ -177,7 +184,7 @@ class Pilot:
         _positive(self.frequency_hz, f"{where}: pilot.frequency_hz")
 
 
-EXCITATION_KINDS = ("none", "multisine", "doublet", "3211")
+EXCITATION_KINDS = DESIGNED_INPUTS
 EXCITATION_ENTRIES = ("reference", "surface")
 
 
@@ -322,6 +329,11 @@ class Scenario:
     def check(self, where: str) -> None:
         for name in _SECTIONS:
             getattr(self, name).check(where)
+
+    @property
+    def n_samples(self) -> int:
+        """Samples in the flight: duration over T (the history holds one more, k = 0..N)."""
+        return int(round(self.flight.duration_s / self.timing.dt_s))
 
     def replace(self, **sections: dict) -> Scenario:
         """A copy with some keys changed: ``scenario.replace(flight={"duration_s": 10})``."""

@@ -68,7 +68,8 @@ class StudyConfig:
             raise InputError(f"study: horizons {bad} s; expected within (0, {self.duration_s}] s")
         unknown = [v for v in self.variants if v not in VARIANTS]
         if unknown:
-            raise InputError(f"study: unknown methods {unknown}; expected some of: {', '.join(VARIANTS)}")
+            raise InputError(f"study: {unknown} are not open-loop variants (mv_paper differs from mv only in a "
+                             f"closed loop); expected some of: {', '.join(VARIANTS)}")
         if any(not s > 0 for s in self.noise_scales):
             raise InputError(f"study: noise scales {list(self.noise_scales)}; expected numbers > 0")
 

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
-from flightid.testbed.evaluation import evaluate
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
 
@@ -76,7 +75,7 @@ def reachable_against_trim(scenario: Scenario, *, truth: TruthModel,
         amplitude = tuple(scale * a for a in scenario.excitation.amplitude_deg)
         flown = scenario.replace(flight={"plant": "jsbsim"}, excitation={"amplitude_deg": amplitude})
         result = run_scenario(flown, truth=truth)
-        scored = evaluate(result)
+        scored = result.evaluation()
         roll_rate = result.column(f"true_{truth.state_names[0]}")
         points.append(ValidityPoint(
             scale=float(scale), excitation_deg=amplitude, sideslip_rms_deg=scored.sideslip_rms_deg,

@@ -13,6 +13,9 @@ VARIANTS = {
     "iv": ("iv", {}),
 }
 
+#: The closed-loop study's estimators: MV, MV with the paper's correction only, and its peers.
+CLOSED_LOOP_ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
+
 #: The open-loop study's variants. Its known rows are the truth model's, exactly, so MV keeps their
 #: equation errors' correlation with the identified rows' (known_rows="correlated", SPEC section 2),
 #: the information they carry; mv_paper is mv there (no feedback, no closed-loop term).

@@ -2,7 +2,8 @@
 
 A value comes from the ``--config`` file unless a flag gives it; without ``--config``, from the
 scenario's defaults (the paper's FC2 experiment on the JSBSim F-16). Option names carry their
-unit where it is not SI (``--noise-std-deg``); seconds and metres need none.
+unit where it is not SI (``--noise-std-deg``) or where the name alone would not say it
+(``--altitude-m``); durations are in seconds, as their help says.
 
 This module is light to import (no numba, SciPy or JSBSim): ``flightid --help`` and argument
 errors answer at once, and each command imports the library when it runs.

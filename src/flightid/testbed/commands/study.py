@@ -14,11 +14,12 @@ from flightid.testbed.commands.options import (
     estimators,
     out_folder,
 )
-from flightid.testbed.variants import OPEN_LOOP_VARIANTS, VARIANTS
+from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_VARIANTS, VARIANTS
 
 #: Report times, s, kept where they fit the run (the run's end is always one).
 HORIZONS_S = (20.0, 60.0, 300.0)
-CLOSED_LOOP_ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
+#: The open-loop study's own options, and their defaults (None on the parser: given or not).
+OPEN_LOOP_DEFAULTS = {"horizons": None, "noise_scales": "0.5,1,2", "rudder_amplitude_deg": 2.0}
 
 
 def _floats(text: str, option: str) -> tuple[float, ...]:
@@ -49,8 +50,11 @@ def run_study_command(args: argparse.Namespace) -> int:
     from flightid.aircraft.truth_model import build_truth_model
     from flightid.testbed.study import StudyConfig, run_study, write_study
 
+    for name, default in OPEN_LOOP_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     config = StudyConfig(
-        runs=args.runs or 200, duration_s=args.duration, horizons_s=horizons(args),
+        runs=200 if args.runs is None else args.runs, duration_s=args.duration, horizons_s=horizons(args),
         noise_scales=_floats(args.noise_scales, "--noise-scales"), variants=tuple(estimators(args)),
         rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers)
     config.check()
@@ -75,14 +79,19 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
 
     if args.resume and args.out is None:
         raise InputError("--resume: give --out, the folder of the study to continue")
-    estimators = [e for v in args.estimator for e in v.split(",") if e] or list(CLOSED_LOOP_ESTIMATORS)
-    config = ClosedLoopStudyConfig(runs=args.runs or 100, duration_s=args.duration,
+    given = [name for name in OPEN_LOOP_DEFAULTS if getattr(args, name) is not None]
+    if given:
+        raise InputError(f"--closed-loop: --{given[0].replace('_', '-')} is an option of the open-loop study; "
+                         "the closed loop flies the default scenario's inputs (use --excitations)")
+    args.estimator_default = CLOSED_LOOP_ESTIMATORS
+    config = ClosedLoopStudyConfig(runs=100 if args.runs is None else args.runs, duration_s=args.duration,
                                    plants=_names(args.plants, "--plants"),
-                                   excitations=_names(args.excitations, "--excitations"), estimators=tuple(estimators),
-                                   first_seed=args.seed, workers=args.workers)
+                                   excitations=_names(args.excitations, "--excitations"),
+                                   estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers)
     config.check()
     out = out_folder(args)
-    base = Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m})
+    base = Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
+                                      "airframe": args.airframe}, timing={"dt_s": args.dt})
     total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
     with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
@@ -112,10 +121,11 @@ def add_parsers(subparsers) -> None:
     study.add_argument("--horizons", metavar="SECONDS,...",
                        help=f"report times, s (default {','.join(f'{h:g}' for h in HORIZONS_S)} where they fit "
                             "the run, and its end)")
-    study.add_argument("--noise-scales", default="0.5,1,2",
-                       help="noise levels as multiples of the default (default 0.5,1,2)")
-    study.add_argument("--rudder-amplitude-deg", type=float, default=2.0,
-                       help="rudder square-wave amplitude, deg (default 2)")
+    study.add_argument("--noise-scales",
+                       help=f"noise levels as multiples of the default (default {OPEN_LOOP_DEFAULTS['noise_scales']})")
+    study.add_argument("--rudder-amplitude-deg", type=float,
+                       help=f"rudder square-wave amplitude, deg (default "
+                            f"{OPEN_LOOP_DEFAULTS['rudder_amplitude_deg']:g})")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
     study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")

@@ -17,6 +17,7 @@ from flightid.testbed.telemetry.tlog import TlogWriter
 from flightid.testbed.telemetry.transport import (
     DEFAULT_URL,
     Address,
+    NoTransport,
     SendErrors,
     UdpTransport,
     load_pymavlink,
@@ -35,8 +36,8 @@ class MavlinkTelemetry:
 
     Parameters
     ----------
-    url : str
-        ``udpout:HOST:PORT`` (default :data:`DEFAULT_URL`) sends to the ground station
+    url : str or None
+        None: no socket, only the tlog. ``udpout:HOST:PORT`` (default :data:`DEFAULT_URL`) sends to the ground station
         listening on HOST:PORT and hears only that station. ``udpin:HOST:PORT`` listens
         there (port 0: any free port, see :attr:`local_address`) and streams to every
         ground station, at most 8, that has sent it a message.
@@ -65,7 +66,7 @@ class MavlinkTelemetry:
 
     def __init__(
         self,
-        url: str = DEFAULT_URL,
+        url: str | None = DEFAULT_URL,
         *,
         system_id: int = 1,
         component_id: int = 1,
@@ -74,7 +75,7 @@ class MavlinkTelemetry:
         parameters: Mapping[str, float] | None = None,
         field_elevation_m: float = 0.0,
     ) -> None:
-        endpoint = parse_url(url)
+        endpoint = None if url is None else parse_url(url)
         for label, value in (("system_id", system_id), ("component_id", component_id)):
             if not isinstance(value, int) or not 1 <= value <= 255:
                 raise InputError(f"MAVLink {label} must be an integer 1..255, got {value!r}")
@@ -86,7 +87,7 @@ class MavlinkTelemetry:
         )
         mavutil, dialect = load_pymavlink()
         self._errors = SendErrors()
-        self._transport = UdpTransport(
+        self._transport = NoTransport() if endpoint is None else UdpTransport(
             endpoint,
             mavutil=mavutil,
             dialect=dialect,

@@ -9,7 +9,6 @@ from flightid.testbed.records import Event, SampleRecord
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.telemetry.link import MavlinkTelemetry
 from flightid.testbed.telemetry.stats import TelemetryStats
-from flightid.testbed.telemetry.transport import DEFAULT_URL
 
 
 class TelemetryObserver:
@@ -52,7 +51,7 @@ class TelemetryObserver:
             "SYSID_THISMAV": float(telemetry.system_id),
         }
         link = MavlinkTelemetry(
-            telemetry.mavlink or DEFAULT_URL,
+            telemetry.mavlink or None,                 # a .tlog alone opens no socket
             system_id=telemetry.system_id,
             component_id=telemetry.component_id,
             tlog_path=telemetry.tlog or None,

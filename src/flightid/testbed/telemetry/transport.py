@@ -212,3 +212,24 @@ class UdpTransport:
 
     def _count(self, kind: str) -> None:
         self.received[kind] = self.received.get(kind, 0) + 1
+
+
+class NoTransport:
+    """No socket: a link that only records its .tlog (``url`` None)."""
+
+    local_address = None
+    listening = False
+
+    def __init__(self) -> None:
+        self.received: dict[str, int] = {}
+        self.peers: list[Address] = []
+
+    def send(self, datagram: bytes, *, to: Address | None = None) -> None:
+        pass
+
+    def receive(self) -> Iterator[tuple[Any, Address]]:
+        return iter(())
+
+    def close(self) -> None:
+        pass
+
