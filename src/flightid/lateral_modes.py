@@ -89,7 +89,7 @@ class Mode:
             return bool(0.0 < self.time_constant_s <= LEVEL1_ROLL_TIME_CONSTANT_MAX_S)
         if self.name == "spiral":
             real = self.eigenvalue.real
-            return bool(real < 0.0 or math.log(2.0) / real >= LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S)
+            return bool(real <= 0.0 or math.log(2.0) / real >= LEVEL1_SPIRAL_TIME_TO_DOUBLE_MIN_S)
         return bool(self.damping >= LEVEL1_DUTCH_ROLL_DAMPING_MIN
                     and self.frequency_rad_s >= LEVEL1_DUTCH_ROLL_FREQUENCY_MIN_RAD_S)
 
@@ -102,6 +102,8 @@ class Mode:
                     f"damping {self.damping:.3f}")
         elif self.stable:
             text = f"{ev.real:+.4f} 1/s            time constant {self.time_constant_s:.3f} s"
+        elif ev.real == 0.0:
+            text = f"{ev.real:+.4f} 1/s            neutral"
         else:
             text = f"{ev.real:+.4f} 1/s            unstable, doubling time {math.log(2) / ev.real:.1f} s"
         return f"{label:<16} {text}   {verdict}"

@@ -320,7 +320,7 @@ class _Run:
                 x = p.plant.step(surfaces_rad=applied, on_substep=self.on_substep)
                 x_model = p.reference.step(x_model, u_model, check_inputs=False)
                 if p.plant.end_reason:
-                    self._event(time_s, f"run ended: {p.plant.end_reason}")
+                    self._event(time_s + dt, f"run ended: {p.plant.end_reason}")
                     return False, p.plant.end_reason
         except KeyboardInterrupt:
             return False, INTERRUPTED
