@@ -55,7 +55,9 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
     station = GroundStation(receiver)
     station.start()
     try:
-        code = main(["fly", "--duration", "4", "--mavlink", f"udpout:127.0.0.1:{port}", "--realtime", "0",
+        # Paced at 4x real time: at full speed a loaded machine's receiver thread fell behind the
+        # burst and the socket dropped datagrams (85 of 100 ATTITUDE in a fresh clone's run).
+        code = main(["fly", "--duration", "4", "--mavlink", f"udpout:127.0.0.1:{port}", "--realtime", "4",
                      "--tlog", str(tlog), "--out", str(out)])
         station.done.set()
         station.join(timeout=30)
