@@ -1,5 +1,6 @@
 """``flightid fly --mavlink``: a real pymavlink receiver on loopback decodes the flight."""
 
+import json
 import socket
 import threading
 import time
@@ -50,6 +51,9 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
 
     port = free_udp_port()
     receiver = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}")
+    # A deep socket buffer (the kernel caps it at net.core.rmem_max) so a receiver thread that a
+    # loaded machine deschedules for a moment loses nothing; UDP may still drop, see below.
+    receiver.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     tlog = tmp_path / "flight.tlog"
     out = tmp_path / "run"
     station = GroundStation(receiver)
@@ -69,7 +73,9 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
     assert {"HEARTBEAT", "SYS_STATUS", "ATTITUDE", "GLOBAL_POSITION_INT", "VFR_HUD", "GPS_RAW_INT",
             "NAMED_VALUE_FLOAT"} <= types
     attitude = [m for m in received if m.get_type() == "ATTITUDE"]
-    assert 4 * 25 - 2 <= len(attitude) <= 4 * 25 + 3
+    # UDP is lossy: the rate is checked on the lossless .tlog below; here, that a real socket
+    # carried most of the flight (two fresh-clone runs on a loaded machine heard 72 and 97 of 100).
+    assert len(attitude) >= 4 * 25 // 2
     positions = [m for m in received if m.get_type() == "GLOBAL_POSITION_INT"]
     assert all(abs(m.alt / 1000.0 - 3000.0) < 20.0 for m in positions)
     names = {m.name for m in received if m.get_type() == "NAMED_VALUE_FLOAT"}
@@ -77,9 +83,7 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
 
     # ATTITUDE roll at a sample time matches the history's true bank (trim bank added back).
     history = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
-    import json
-
-    trim_phi = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
     by_ms = {m.time_boot_ms: m.roll for m in attitude}
     matched = 0
     for t, phi in zip(history["time_s"], history["true_phi"], strict=True):
@@ -88,20 +92,17 @@ def test_fly_streams_the_jsbsim_flight_and_records_a_tlog(tmp_path, monkeypatch)
             matched += 1
             assert by_ms[ms] == pytest.approx(phi, abs=np.radians(0.5))
     assert matched >= 10
-    assert trim_phi["telemetry"]["send_errors"] == 0
+    assert summary["telemetry"]["send_errors"] == 0
 
-    # The .tlog holds the same messages in the same order.
+    # The .tlog holds every message sent, at its rate; what the receiver heard is those messages,
+    # byte for byte, in the same order, with none invented (a subsequence of the log).
     log = mavutil.mavlink_connection(str(tlog))
-    logged = []
-    while (message := log.recv_match()) is not None:
-        if message.get_type() != "BAD_DATA":
-            logged.append((message.get_type(), message.get_msgbuf()))
+    logged = [(m.get_type(), m.get_msgbuf()) for m in iter(log.recv_match, None) if m.get_type() != "BAD_DATA"]
     log.close()
-    # (The receiver here may miss the closing "end of run" STATUSTEXT sent as the link closes;
-    # the telemetry tests check STATUSTEXT over the live link.)
-    logged_types = [t for t, _ in logged]
-    assert logged_types[: len(received)] == [m.get_type() for m in received]
-    assert logged_types[-1] == "STATUSTEXT" and len(received) >= len(logged) - 1
+    assert 4 * 25 - 2 <= [kind for kind, _ in logged].count("ATTITUDE") <= 4 * 25 + 3
+    assert logged[-1][0] == "STATUSTEXT"  # the end-of-run event
+    remaining = iter(logged)
+    assert all(any((m.get_type(), m.get_msgbuf()) == entry for entry in remaining) for m in received)
 
 
 def test_a_tlog_alone_opens_no_socket(tmp_path, monkeypatch):
