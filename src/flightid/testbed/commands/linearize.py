@@ -7,16 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from flightid.aircraft.condition import FlightCondition
-from flightid.testbed.commands.options import add_out_option, add_truth_model_options, out_folder
-
-
-def truth_model_from_args(args: argparse.Namespace):
-    """The truth model the truth-model options name (the one factory, :func:`build_truth_model`)."""
-    from flightid.aircraft.truth_model import build_truth_model  # (JSBSim and SciPy: imported to run)
-
-    return build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
-                             aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+from flightid.testbed.commands.options import (
+    add_out_option,
+    add_truth_model_options,
+    out_folder,
+    truth_model_from_args,
+    truth_model_scenario,
+)
 
 
 def format_matrix(name: str, matrix: np.ndarray, rows, columns) -> str:
@@ -59,7 +56,6 @@ def run_linearize(args: argparse.Namespace) -> int:
 def run_validate(args: argparse.Namespace) -> int:
     from flightid.aircraft.validation import validate_truth_model
     from flightid.testbed.plots import plot_validation
-    from flightid.testbed.scenario import Scenario
     from flightid.testbed.validity import reachable_against_trim, validity_table, write_validity_csv
 
     truth = truth_model_from_args(args)
@@ -77,10 +73,7 @@ def run_validate(args: argparse.Namespace) -> int:
     figure = plot_validation(cases, state_names=truth.state_names, path=out / "validation.png")
     truth.save(out / "truth_model.json")
     if args.excitation_scales:
-        scenario = Scenario().replace(
-            flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
-                    "airframe": args.airframe, "duration_s": args.flight_duration},
-            timing={"dt_s": args.dt})
+        scenario = truth_model_scenario(args, duration_s=args.flight_duration)
         amplitude = "/".join(f"{a:g}" for a in scenario.excitation.amplitude_deg)
         print(f"\nReachable model (noise-free fit of the flown trajectory) against the trim model: the default "
               f"closed loop on JSBSim,\n{args.flight_duration:g} s, excitation ({scenario.excitation.kind}, "

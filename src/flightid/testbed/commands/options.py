@@ -18,7 +18,7 @@ import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 
-from flightid.aircraft.condition import FC2
+from flightid.aircraft.condition import FC2, FlightCondition
 from flightid.errors import InputError
 from flightid.testbed.faults import Faults
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario, section_from_table
@@ -145,6 +145,21 @@ def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
                        help=f"sample time of the discrete model, s (default {DEFAULTS.timing.dt_s:g})")
     group.add_argument("--airframe", choices=AIRFRAMES, default="bare",
                        help="bare: surfaces follow the commands (default); augmented: as shipped, with stability loops")
+
+
+def truth_model_from_args(args: argparse.Namespace):
+    """The truth model the truth-model options name (the one factory, :func:`build_truth_model`)."""
+    from flightid.aircraft.truth_model import build_truth_model  # (JSBSim and SciPy: imported to run)
+
+    return build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
+                             aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+
+
+def truth_model_scenario(args: argparse.Namespace, **flight) -> Scenario:
+    """The default scenario at the truth-model options' condition, aircraft and sample time
+    (``flight``: other keys of its [flight] table)."""
+    return Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
+                                      "airframe": args.airframe, **flight}, timing={"dt_s": args.dt})
 
 
 class ProgressBar:

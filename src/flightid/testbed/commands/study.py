@@ -13,6 +13,8 @@ from flightid.testbed.commands.options import (
     add_truth_model_options,
     estimators,
     out_folder,
+    truth_model_from_args,
+    truth_model_scenario,
 )
 from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_VARIANTS, VARIANTS
 
@@ -46,8 +48,6 @@ def _names(text: str, option: str) -> tuple[str, ...]:
 def run_study_command(args: argparse.Namespace) -> int:
     if args.closed_loop:
         return run_closed_loop_study_command(args)
-    from flightid.aircraft.condition import FlightCondition
-    from flightid.aircraft.truth_model import build_truth_model
     from flightid.testbed.study import StudyConfig, run_study, write_study
 
     for name, default in OPEN_LOOP_DEFAULTS.items():
@@ -59,8 +59,7 @@ def run_study_command(args: argparse.Namespace) -> int:
         rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers)
     config.check()
     out = out_folder(args)
-    truth = build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
-                              aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+    truth = truth_model_from_args(args)
     with ProgressBar(total=config.runs * len(config.noise_scales), desc="study", unit="run") as bar:
         result = run_study(truth, config, progress=lambda done, _: bar.to(done))
     if result is None:
@@ -75,7 +74,6 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
     from flightid.files import write_text_atomic
     from flightid.testbed.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
     from flightid.testbed.run_folder import write_json_atomic
-    from flightid.testbed.scenario import Scenario
 
     if args.resume and args.out is None:
         raise InputError("--resume: give --out, the folder of the study to continue")
@@ -90,8 +88,7 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
                                    estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers)
     config.check()
     out = out_folder(args)
-    base = Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
-                                      "airframe": args.airframe}, timing={"dt_s": args.dt})
+    base = truth_model_scenario(args)
     total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
     with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
