@@ -133,27 +133,28 @@ class Evaluation:
         bound, whether the sensitive ones are all within 10 %, the median scale-aware error, and
         each parameter's relative error and relative bound; at the end, each parameter's reachable
         value, scale-aware error and error over bound; the excitation's cost."""
-        relative, relative_bound = self.relative_error(), self.relative_bound
+        relative, relative_bound, scaled = self.relative_error(), self.relative_bound, self.scaled_error
+        figures = {"worst_sensitive_error": self.worst_sensitive(relative),
+                   "worst_sensitive_bound": self.worst_sensitive(relative_bound),
+                   "sensitive_within_10pct": np.all(relative[:, self.sensitive] < WITHIN, axis=1),
+                   "median_scaled_error": np.median(scaled, axis=1),
+                   **{f"relative_error_vs_reachable_{n}": relative[:, j] for j, n in enumerate(self.names)},
+                   **{f"relative_bound_{n}": relative_bound[:, j] for j, n in enumerate(self.names)}}
         reached = {float(t): i for i, t in enumerate(self.times_s)}
         row = {}
         for t in CHECKPOINTS_S:
             i = reached.get(t)
-            figures = {"worst_sensitive_error": self.worst_sensitive(relative),
-                       "worst_sensitive_bound": self.worst_sensitive(relative_bound),
-                       "sensitive_within_10pct": np.all(relative[:, self.sensitive] < WITHIN, axis=1),
-                       "median_scaled_error": np.median(self.scaled_error, axis=1),
-                       **{f"relative_error_vs_reachable_{n}": relative[:, j] for j, n in enumerate(self.names)},
-                       **{f"relative_bound_{n}": relative_bound[:, j] for j, n in enumerate(self.names)}}
             row.update({f"{key}_at_{t:g}s": float(values[i]) if i is not None else np.nan
                         for key, values in figures.items()})
+        error_over_bound = self.error_over_bound
         for j, name in enumerate(self.names):
             row[f"reachable_{name}"] = float(self.reachable[-1, j])
-            row[f"scaled_error_{name}"] = float(self.scaled_error[-1, j])
-            row[f"error_over_bound_{name}"] = float(self.error_over_bound[-1, j])
-        row.update(sensitive_within_10pct=int(np.all(relative[-1, self.sensitive] < WITHIN)),
-                   median_scaled_error=float(np.median(self.scaled_error[-1])),
-                   worst_sensitive_error=float(self.worst_sensitive(relative)[-1]),
-                   worst_sensitive_bound=float(self.worst_sensitive(relative_bound)[-1]),
+            row[f"scaled_error_{name}"] = float(scaled[-1, j])
+            row[f"error_over_bound_{name}"] = float(error_over_bound[-1, j])
+        row.update(sensitive_within_10pct=int(figures["sensitive_within_10pct"][-1]),
+                   median_scaled_error=float(figures["median_scaled_error"][-1]),
+                   worst_sensitive_error=float(figures["worst_sensitive_error"][-1]),
+                   worst_sensitive_bound=float(figures["worst_sensitive_bound"][-1]),
                    aileron_rms_deg=float(self.surface_rms_deg[0]), rudder_rms_deg=float(self.surface_rms_deg[1]),
                    sideslip_rms_deg=self.sideslip_rms_deg)
         return row
