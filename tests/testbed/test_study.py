@@ -6,6 +6,7 @@ import pytest
 from flightid.aircraft import build_truth_model
 from flightid.cli import main
 from flightid.errors import InputError
+from flightid.testbed.closed_loop_study import cell_figures
 from flightid.testbed.study import StudyConfig, open_loop_flight, run_study
 
 
@@ -94,6 +95,19 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
     assert "| linear | multisine | mv | 2 (2) |" in report
+
+
+def test_a_cell_whose_every_run_departed_is_failed_not_empty():
+    # (with every run failed the medians read NaN, printed "-": as if nothing had been flown)
+    rows = [{"completed": "0", "tracking_ratio": "0.2", "median_scaled_error": "0.1",
+             "worst_sensitive_error_at_20s": "0.3", "worst_sensitive_bound_at_20s": "0.1",
+             "sensitive_within_10pct_at_20s": "0", "relative_error_vs_reachable_a11_at_20s": "0.05",
+             "reachable_a11": "0.4", "error_over_bound_a11": "2.0"} for _ in range(3)]
+    figures = cell_figures(rows)
+    assert figures["worst_error_at_20s"] == figures["median_scaled_error"] == np.inf
+    assert figures["median_error_over_bound"] == np.inf
+    assert figures["within"]["a11"][20.0] == 0.0 and figures["all_within_at_20s"] == 0.0
+    assert figures["worst_bound_at_20s"] == pytest.approx(0.1)      # a bound is no failure
 
 
 def test_the_closed_loop_term_stops_mvs_drift_without_excitation(truth):

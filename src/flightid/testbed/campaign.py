@@ -254,6 +254,16 @@ def column_values(rows: list[dict], key: str) -> np.ndarray:
     return np.array([float(row[key]) if row.get(key) not in (None, "", "None") else np.nan for row in rows])
 
 
+def finite_median(values: np.ndarray) -> float:
+    """The median of ``values`` without their NaNs; NaN when none is finite (nothing measured)."""
+    return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+
+
+def finite_mean(values: np.ndarray) -> float:
+    """The mean of ``values`` without their NaNs; NaN when none is finite."""
+    return float(np.nanmean(values)) if np.isfinite(values).any() else math.nan
+
+
 def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
     """Per grid point and estimator: runs, completed, the median tracking ratio and the medians of
     the identification figures at the end (evaluation.py): the worst sensitive relative error
@@ -280,10 +290,8 @@ def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[d
                              ("worst_sensitive_error_median", "worst_sensitive_error"),
                              ("worst_sensitive_bound_median", "worst_sensitive_bound"),
                              ("median_scaled_error_median", "median_scaled_error")):
-            values = column_values(group, column)
-            record[name] = float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
-        within = column_values(group, "sensitive_within_10pct")
-        record["sensitive_within_10pct_fraction"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
+            record[name] = finite_median(column_values(group, column))
+        record["sensitive_within_10pct_fraction"] = finite_mean(column_values(group, "sensitive_within_10pct"))
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
             key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",

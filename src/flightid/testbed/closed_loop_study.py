@@ -18,7 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.testbed.campaign import ResultsTable, campaign_tasks, column_values, run_campaign
+from flightid.testbed.campaign import (
+    ResultsTable,
+    campaign_tasks,
+    column_values,
+    finite_mean,
+    finite_median,
+    run_campaign,
+)
 from flightid.testbed.evaluation import CHECKPOINTS_S, WITHIN
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
@@ -67,8 +74,7 @@ def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out:
 
 
 def _median(rows: list[dict], key: str) -> float:
-    values = column_values(rows, key)
-    return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+    return finite_median(column_values(rows, key))
 
 
 def _scored(rows: list[dict], key: str, *, failed: float) -> np.ndarray:
@@ -82,8 +88,13 @@ def _scored(rows: list[dict], key: str, *, failed: float) -> np.ndarray:
 
 
 def _scored_median(rows: list[dict], key: str) -> float:
-    values = _scored(rows, key, failed=math.inf)
-    return float(np.nanmedian(values)) if np.isfinite(values).any() else math.nan
+    return _median_counting_failures(_scored(rows, key, failed=math.inf))
+
+
+def _median_counting_failures(values: np.ndarray) -> float:
+    """The median where a failed run's infinity counts: a cell whose every run failed is
+    "failed", not "-" (NaN only where no run has the figure)."""
+    return float(np.nanmedian(values)) if not np.isnan(values).all() else math.nan
 
 
 def _percent(value: float) -> str:
@@ -110,19 +121,19 @@ def cell_figures(rows: list[dict]) -> dict:
         at = f"at_{t:g}s"
         figures[f"worst_error_{at}"] = _scored_median(rows, f"worst_sensitive_error_{at}")
         figures[f"worst_bound_{at}"] = _median(rows, f"worst_sensitive_bound_{at}")
-        within = _scored(rows, f"sensitive_within_10pct_{at}", failed=0.0)
-        figures[f"all_within_{at}"] = float(np.nanmean(within)) if np.isfinite(within).any() else math.nan
+        figures[f"all_within_{at}"] = finite_mean(_scored(rows, f"sensitive_within_10pct_{at}", failed=0.0))
     names = [c[len("reachable_"):] for c in rows[0] if c.startswith("reachable_")]
     over = np.array([_scored(rows, f"error_over_bound_{n}", failed=math.inf) for n in names
                      if n in SENSITIVE_PARAMETERS])
-    figures["median_error_over_bound"] = float(np.nanmedian(over)) if np.isfinite(over).any() else math.nan
+    figures["median_error_over_bound"] = _median_counting_failures(over)
     figures["within"] = {name: {t: _fraction_within(rows, name, t) for t in CHECKPOINTS_S} for name in names}
     return figures
 
 
 def _fraction_within(rows: list[dict], name: str, t: float) -> float:
     errors = _scored(rows, f"relative_error_vs_reachable_{name}_at_{t:g}s", failed=math.inf)
-    return float(np.mean(errors[~np.isnan(errors)] < WITHIN)) if np.isfinite(errors).any() else math.nan
+    known = errors[~np.isnan(errors)]
+    return float(np.mean(known < WITHIN)) if known.size else math.nan
 
 
 def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
