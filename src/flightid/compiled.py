@@ -188,6 +188,7 @@ def affine(A, x, B, u):
 @jit
 def all_finite(first, second):
     """Every entry of both arrays finite (one compiled pass, no temporaries, no overflow)."""
+    # Loops, not all() of a generator: numba compiles these, and a generator there is slow.
     for value in first.ravel():
         if not math.isfinite(value):
             return False

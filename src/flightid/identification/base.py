@@ -375,7 +375,7 @@ class RecursiveEstimator:
         if input_noise_cross_covariance is not None:
             s = self.structure
             cross = as_array(input_noise_cross_covariance, "input_noise_cross_covariance", (s.n_inputs, s.n_states))
-            if not all_finite(cross, y_next):
+            if not all_finite(cross, y_next):                # (y_next is finite already: a second array to pass)
                 raise InputError("`input_noise_cross_covariance` has non-finite entries; expected finite values.")
             input_noise_cross_covariance = cross
         pair = RegressionPair(phi, y_next, *regression_terms(self.structure, phi, y_next),
