@@ -11,6 +11,7 @@ CONFIGS = [
     (MinimumVariance, {}),
     (MinimumVariance, {"bias_reduction": False}),
     (MinimumVariance, {"noise_model": "literal"}),
+    (MinimumVariance, {"second_moment": "prior"}),
     (MinimumVariance, {"second_moment": "prior", "process_noise": np.full(12, 1e-6)}),
     (MinimumVariance, {"process_noise": np.full(12, 1e-5)}),
     (MinimumVariance, {"known_rows": "correlated"}),
@@ -19,8 +20,9 @@ CONFIGS = [
 ]
 
 
-NUMPY_PATH = [(MinimumVariance, {**o, "compiled": False}) for k, o in CONFIGS[:2] + CONFIGS[4:5]
-              if k is MinimumVariance]
+NUMPY_PATH = [(MinimumVariance, {**o, "compiled": False}) for o in (
+    {}, {"bias_reduction": False}, {"process_noise": np.full(12, 1e-5)},
+    {"second_moment": "prior", "process_noise": np.full(12, 1e-6)})]
 
 
 @pytest.mark.parametrize("kind, options", CONFIGS + NUMPY_PATH,
@@ -76,7 +78,9 @@ def test_unbatched_options_and_shapes_are_refused(fc2, theta_true):
         batch.update(estimate, y=np.zeros((3, 4)), u=np.zeros((2, 2)), y_next=np.zeros((2, 4)))
 
 
-@pytest.mark.parametrize("options", [{}, {"bias_reduction": False}, {"process_noise": np.full(12, 1e-6)}])
+@pytest.mark.parametrize("options", [{}, {"bias_reduction": False}, {"process_noise": np.full(12, 1e-6)},
+                                     {"second_moment": "prior"},
+                                     {"second_moment": "prior", "process_noise": np.full(12, 1e-6)}])
 def test_compiled_kernel_equals_the_numpy_path(options, fc2, theta_true, flight):
     from flightid.identification import kernels
 
@@ -97,7 +101,7 @@ def test_compiled_kernel_equals_the_numpy_path(options, fc2, theta_true, flight)
     assert a.diagnostics["nis"] == pytest.approx(b.diagnostics["nis"], rel=1e-9)
 
 
-def test_compiled_needs_the_default_form(fc2):
+def test_compiled_needs_the_exact_noise_model(fc2):
     with pytest.raises(InputError, match="compiled=True"):
         MinimumVariance(structure=fc2, noise_std=SIGMA, noise_model="literal", compiled=True)
 

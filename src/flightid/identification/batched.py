@@ -118,11 +118,15 @@ class BatchedEstimator:
             q_new, P_new, status = kernels.mv_step_soa(
                 self.estimator.config, np.ascontiguousarray(q.T), np.ascontiguousarray(P.transpose(1, 2, 0)),
                 np.ascontiguousarray(phi[:, s.cols].T), np.ascontiguousarray(pseudo_measurement(s, phi, y_next).T),
-                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good, self._layout)
+                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good, self._layout,
+                None if T is None else np.ascontiguousarray(T.transpose(1, 2, 0)))
             if np.any(status == 0):
                 raise InnovationCovarianceError(
                     f"The innovation covariance or R_omega of runs {np.flatnonzero(status == 0).tolist()} is not "
                     "positive definite (Cholesky failed).")
+            Q = self.estimator.config.process_noise
+            if T is not None and Q is not None:
+                T = np.where((status == 1)[:, None, None], T + Q, T)          # T(k) = T(k-1) + Q  (29)
             return BatchEstimate(q=q_new.T, P=P_new.transpose(2, 0, 1), updates=estimate.updates + 1,
                                  skipped=estimate.skipped + (status == 2), T=T)
         C, z = regression_terms(s, phi, y_next)                   # (R, n, p), (R, n)   (3), (7)

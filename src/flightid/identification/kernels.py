@@ -1,12 +1,13 @@
 """Compiled kernels of the minimum-variance update (numba), for the default form of the filter.
 
 The same equations as :func:`~flightid.identification.minimum_variance.mv_update` for
-``noise_model="exact"`` and ``second_moment="conditional"`` (with or without bias reduction,
-constant or random-walk parameters), written as loops over the structure's index arrays so that
-numba compiles them:
+``noise_model="exact"`` (either second moment, with or without bias reduction, constant or
+random-walk parameters), written as loops over the structure's index arrays so that numba
+compiles them:
 
     M       = P + Q                                                     (26)
-    R_omega = R + Ah R Ah^T + E{C_eta M C_eta^T}                        (16), exact form
+    R_omega = R + Ah R Ah^T + E{C_eta X C_eta^T}                        (16), exact form
+              (X = M conditional, or T - qh qh^T with the prior T of (29))
               (times the row coupling: 0 between known and identified rows, known_rows="independent")
     S       = C M C^T + R_omega,   K = M C^T S^-1                       (14)
     q+      = q + K (z - C q) (+ P+ g)                                  (9), (21)
@@ -37,8 +38,8 @@ __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout
 
 
 @jit
-def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
-             use_cross):
+def _mv_step(q, P, C, z, cross, T0, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
+             use_cross, prior):
     """(ok, nis, q+, P+, nu) of one MV update; ok False: S or R_omega not SPD. (Scratch arrays are
     made here: that is cheaper than handing a workspace tuple through numba's dispatcher.)"""
     p = q.shape[0]
@@ -62,7 +63,7 @@ def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, coupling,
     for k in range(p):
         if cols[k] < n:
             A[rows[k], cols[k]] = q[k]
-    # R_omega = R + Ah R Ah^T + E{C_eta M C_eta^T}  (16), exact form
+    # R_omega = R + Ah R Ah^T + E{C_eta X C_eta^T}  (16), exact form, X = M or T - qh qh^T
     for i in range(n):
         for l in range(n):
             total = noise_var[i] if i == l else 0.0
@@ -73,7 +74,8 @@ def _mv_step(q, P, C, z, cross, theta_known, rows, cols, n, noise_var, coupling,
         if cols[a] < n:
             for b in range(p):
                 if cols[b] == cols[a]:
-                    Rw[rows[a], rows[b]] += noise_var[cols[a]] * M[a, b]
+                    X = T0[a, b] - q[a] * q[b] if prior else M[a, b]
+                    Rw[rows[a], rows[b]] += noise_var[cols[a]] * X
     for i in range(n):
         for l in range(n):
             Rw[i, l] *= coupling[i, l]
@@ -181,13 +183,15 @@ def fixed_arguments(config):
             Q if Q is not None else _NO_Q, Q is not None, config.corrects, config.closed_loop_correction)
 
 
-def mv_step(q, P, C, z, cross, fixed):
+def mv_step(q, P, C, z, cross, fixed, T=None):
     """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite.
-    ``cross`` is E{u eta^T} (m, n) of a closed loop, or None."""
+    ``cross`` is E{u eta^T} (m, n) of a closed loop, or None; ``T`` the prior second moment (29)
+    when the config's ``second_moment`` is "prior"."""
     theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, closed_loop = fixed
     use_cross = closed_loop and cross is not None
-    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, theta_known, rows, cols, n,
-                                         noise_var, coupling, Q, use_Q, corrects, use_cross)
+    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, _NO_Q if T is None else T,
+                                         theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects,
+                                         use_cross, T is not None)
     return (q_out, P_out, nu, nis) if ok else None
 
 
@@ -242,13 +246,13 @@ def _cholesky_inverse_soa(S, n, R, L, Linv, out, ok):
 
 
 @jit
-def _mv_batch_soa(q, P, c, z, cross, good, theta_known, row_states, rows, cols, n, noise_var, coupling, Q, use_Q,
-                  bias_reduction, use_cross, q_out, P_out, status):
+def _mv_batch_soa(q, P, c, z, cross, T0, good, theta_known, row_states, rows, cols, n, noise_var, coupling, Q,
+                  use_Q, bias_reduction, use_cross, prior, q_out, P_out, status):
     """MV update of R runs at once: q (p, R), P (p, p, R), c (p, R) the non-zeros of C, z (nr, R),
-    cross (m, n, R) E{u eta^T}; good[r] False for a run whose pair is not finite (its c and z
-    zero). The update's rows are the states ``row_states`` (nr of the n), ``rows`` numbering
-    them 0..nr-1 (:func:`soa_layout`). status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S
-    or R_omega not SPD)."""
+    cross (m, n, R) E{u eta^T}, T0 (p, p, R) the prior second moment (when ``prior``); good[r]
+    False for a run whose pair is not finite (its c and z zero). The update's rows are the states
+    ``row_states`` (nr of the n), ``rows`` numbering them 0..nr-1 (:func:`soa_layout`).
+    status[r]: 1 updated, 2 skipped (q, P kept), 0 failed (S or R_omega not SPD)."""
     p, R = q.shape
     nr = row_states.shape[0]
     M = P_out          # M = P + Q (26) is built in P_out, turned into T below and into P+ last
@@ -284,8 +288,12 @@ def _mv_batch_soa(q, P, c, z, cross, good, theta_known, row_states, rows, cols, 
             v = noise_var[cols[a]]
             for b in range(p):
                 if cols[b] == cols[a]:
-                    for r in range(R):
-                        Rw[rows[a], rows[b], r] += v * M[a, b, r]
+                    if prior:
+                        for r in range(R):
+                            Rw[rows[a], rows[b], r] += v * (T0[a, b, r] - q[a, r] * q[b, r])
+                    else:
+                        for r in range(R):
+                            Rw[rows[a], rows[b], r] += v * M[a, b, r]
     for i in range(nr):
         for l in range(nr):
             if coupling[i, l] == 0.0:
@@ -425,33 +433,36 @@ def soa_layout(config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return row_states, number[s.rows], np.ascontiguousarray(coupling[np.ix_(row_states, row_states)])
 
 
-def mv_step_soa(config, q, P, c, z, cross, good, layout=None):
+def mv_step_soa(config, q, P, c, z, cross, good, layout=None, T=None):
     """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis: c (p, R) the non-zeros
     of C, z (n, R), cross (m, n, R) or None, good (R,) the runs whose pair is finite; ``layout``
-    is :func:`soa_layout` of ``config`` (made here if not given)."""
+    is :func:`soa_layout` of ``config`` (made here if not given); ``T`` (p, p, R) the prior second
+    moment (29) when the config's ``second_moment`` is "prior"."""
     layout = soa_layout(config) if layout is None else layout
     z = np.ascontiguousarray(z[layout[0]])
     runs = q.shape[1]
     if runs <= RUNS_PER_BLOCK:
-        return _mv_block(config, layout, q, P, c, z, cross, good)
+        return _mv_block(config, layout, q, P, c, z, cross, T, good)
     q_out, P_out, status = np.empty_like(q), np.empty_like(P), np.empty(runs, dtype=np.int64)
     for start in range(0, runs, RUNS_PER_BLOCK):
         block = slice(start, start + RUNS_PER_BLOCK)
         q_out[:, block], P_out[:, :, block], status[block] = _mv_block(
             config, layout,
-            *(None if a is None else np.ascontiguousarray(a[..., block]) for a in (q, P, c, z, cross)), good[block])
+            *(None if a is None else np.ascontiguousarray(a[..., block]) for a in (q, P, c, z, cross, T)),
+            good[block])
     return q_out, P_out, status
 
 
-def _mv_block(config, layout, q, P, c, z, cross, good):
+def _mv_block(config, layout, q, P, c, z, cross, T, good):
     s, Q = config.structure, config.process_noise
     row_states, rows, coupling = layout
     q_out, P_out = np.empty_like(q), np.empty_like(P)
     status = np.empty(q.shape[1], dtype=np.int64)
     use_cross = config.closed_loop_correction and cross is not None
-    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, good, s.theta_known, row_states, rows, s.cols,
-                  s.n_states, config.noise_var, coupling, Q if Q is not None else _NO_Q, Q is not None,
-                  config.corrects, use_cross, q_out, P_out, status)
+    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, _NO_CROSS_SOA if T is None else T, good,
+                  s.theta_known, row_states, rows, s.cols, s.n_states, config.noise_var, coupling,
+                  Q if Q is not None else _NO_Q, Q is not None, config.corrects, use_cross, T is not None,
+                  q_out, P_out, status)
     return q_out, P_out, status
 
 

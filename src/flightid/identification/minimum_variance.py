@@ -143,9 +143,9 @@ class MinimumVarianceConfig:
             object.__setattr__(self, name, value)
 
     @property
-    def default_form(self) -> bool:
-        """Exact R_omega and the conditional second moment: the form the compiled kernels run."""
-        return self.noise_model == "exact" and self.second_moment == "conditional"
+    def compiled_form(self) -> bool:
+        """Exact R_omega (either second moment): the form the compiled kernels run."""
+        return self.noise_model == "exact"
 
 
 def _row_coupling(structure: ParameterStructure, known_rows: str) -> np.ndarray:
@@ -248,9 +248,9 @@ class MinimumVariance(RecursiveEstimator):
     noise_window : float, default 300
         Effective window (updates) of the residual moment when ``estimate_noise``.
     compiled : bool, optional
-        Use the compiled kernel (:mod:`flightid.identification.kernels`) for the default form
-        (exact R_omega, conditional second moment, known noise). Default: whenever numba is
-        installed and the form is the default one; ``False`` forces the numpy path. Both give the
+        Use the compiled kernel (:mod:`flightid.identification.kernels`) for the exact R_omega with
+        known noise (either second moment). Default: whenever numba is installed and the form is
+        that one; ``False`` forces the numpy path. Both give the
         same estimates to rounding (tested to 1e-10).
 
     Attributes
@@ -308,11 +308,10 @@ class MinimumVariance(RecursiveEstimator):
         self.noise_prior_weight = float(noise_prior_weight)
         self.noise_floor = float(noise_floor)
         self.noise_window = float(noise_window)
-        default_form = self.config.default_form and not self.estimate_noise
-        if compiled and not (default_form and kernels.AVAILABLE):
-            raise InputError("`compiled=True` needs numba and the default form (noise_model='exact', "
-                             "second_moment='conditional', estimate_noise=False).")
-        self.compiled = default_form and kernels.AVAILABLE if compiled is None else bool(compiled)
+        compiled_form = self.config.compiled_form and not self.estimate_noise
+        if compiled and not (compiled_form and kernels.AVAILABLE):
+            raise InputError("`compiled=True` needs numba, noise_model='exact' and estimate_noise=False.")
+        self.compiled = compiled_form and kernels.AVAILABLE if compiled is None else bool(compiled)
         self._numpy_step = not self.compiled
         self._kernel_arguments = kernels.fixed_arguments(self.config) if self.compiled else None
 
@@ -343,16 +342,19 @@ class MinimumVariance(RecursiveEstimator):
         return state
 
     def _step(self, estimate, pair):
+        st = estimate.state
         if self.compiled:
+            T = st.get("T")
             out = kernels.mv_step(estimate.q, estimate.P, pair.C, pair.z, pair.input_noise_cross_covariance,
-                                  self._kernel_arguments)
+                                  self._kernel_arguments, T)
             if out is None:
                 raise InnovationCovarianceError(
                     "The innovation covariance or R_omega is not positive definite (Cholesky failed): lost "
                     "excitation, a zero noise level on a row without unknowns, or bad input.")
             q_new, P_new, nu, nis = out
-            return self._new(estimate, q_new, P_new, {"innovation": read_only(nu), "nis": float(nis)})
-        st = estimate.state
+            Q = self.config.process_noise
+            state = None if T is None or Q is None else {**st, "T": T + Q}        # T(k) = T(k-1) + Q  (29)
+            return self._new(estimate, q_new, P_new, {"innovation": read_only(nu), "nis": float(nis)}, state)
         step = mv_update(self.config, estimate.q, estimate.P, pair.C, pair.z, T=st.get("T"),
                          noise_var=st["noise_var"] if self.estimate_noise else None,
                          input_noise_cross_covariance=pair.input_noise_cross_covariance)

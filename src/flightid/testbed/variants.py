@@ -1,10 +1,12 @@
 """Named estimator variants the studies and campaigns compare: a method and its options (light to import)."""
 
 #: label -> (method, options). ``mv_paper``: the bias correction of eq. (21) as the paper has it,
-#: without its closed-loop extension; ``mv_nobr``: no bias correction at all.
+#: without its closed-loop extension; ``mv_prior``: the paper's prior second moment T (29, 30)
+#: instead of the conditional one; ``mv_nobr``: no bias correction at all.
 VARIANTS = {
     "mv": ("mv", {}),
     "mv_paper": ("mv", {"closed_loop_correction": False}),
+    "mv_prior": ("mv", {"second_moment": "prior"}),
     "mv_nobr": ("mv", {"bias_reduction": False}),
     "wls": ("wls", {}),
     "ekf": ("ekf", {}),
