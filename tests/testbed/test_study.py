@@ -74,6 +74,8 @@ def test_study_command_writes_report_and_plots(tmp_path, capsys):
     (["study", "--closed-loop", "--runs", "0"], "runs = 0"),
     (["study", "--closed-loop", "--duration", "10"], "expected at least 20 s"),
     (["study", "--closed-loop", "--noise-scales", "1"], "--noise-scales is an option of the open-loop study"),
+    (["study", "--closed-loop", "--initial-fraction", "nan"], "estimator.initial_fraction must be a finite number"),
+    (["study", "--initial-fraction", "inf"], "initial_fraction = inf"),
 ])
 def test_study_bad_input(argv, message, capsys):
     assert main(argv) == 2
@@ -95,6 +97,20 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
     assert "| linear | multisine | mv | 2 (2) |" in report
+    assert "starts at 50 % of its trim value" in report and "## Bias or scatter" in report
+
+
+def test_the_signed_error_tells_a_bias_from_scatter():
+    # WLS in the unexcited loop: a33 near zero in every seed (a bias); MV: centred, wide (scatter).
+    def rows(errors):
+        return [{"completed": "1", "final_a33": str(0.47 * (1 + e)), "reachable_a33": "0.47"} for e in errors]
+
+    biased = cell_figures(rows([-1.05, -1.0, -0.98, -1.02, -1.01]))["signed_error"]["a33"]
+    scattered = cell_figures(rows([-0.9, -0.4, 0.05, 0.5, 0.9]))["signed_error"]["a33"]
+    np.testing.assert_allclose(biased, [-1.02, -1.01, -1.0])            # quartiles: 25th, median, 75th
+    np.testing.assert_allclose(scattered, [-0.4, 0.05, 0.5])
+    departed = rows([0.0, 5.0]) + [{"completed": "0", "final_a33": "40", "reachable_a33": "0.47"}]
+    assert cell_figures(departed)["signed_error"]["a33"][1] == pytest.approx(2.5)   # completed runs only
 
 
 def test_a_cell_whose_every_run_departed_is_failed_not_empty():

@@ -102,6 +102,13 @@ def _percent(value: float) -> str:
     return "-" if math.isnan(value) else "failed" if math.isinf(value) else f"{100 * value:.0f} %"
 
 
+def _signed_percent(low: float, median: float, high: float) -> str:
+    def signed(value: float) -> str:
+        return f"{round(100 * value):+d}"          # an integer, so that -0.3 % reads +0, not -0
+
+    return "-" if math.isnan(median) else f"{signed(median)} ({signed(low)}..{signed(high)})"
+
+
 def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
     """The rows by (plant, excitation, estimator)."""
     grouped: dict[tuple[str, str, str], list[dict]] = {}
@@ -127,7 +134,17 @@ def cell_figures(rows: list[dict]) -> dict:
                      if n in SENSITIVE_PARAMETERS])
     figures["median_error_over_bound"] = _median_counting_failures(over)
     figures["within"] = {name: {t: _fraction_within(rows, name, t) for t in CHECKPOINTS_S} for name in names}
+    figures["signed_error"] = {name: _signed_error_quartiles(rows, name) for name in SENSITIVE_PARAMETERS}
     return figures
+
+
+def _signed_error_quartiles(rows: list[dict], name: str) -> list[float]:
+    """Quartiles of final / reachable - 1 over the completed runs: a median far from zero with a
+    narrow middle half is a bias, a median near zero with a wide one is scatter."""
+    completed = column_values(rows, "completed") == 1
+    errors = (column_values(rows, f"final_{name}") / column_values(rows, f"reachable_{name}") - 1.0)[completed]
+    errors = errors[np.isfinite(errors)]
+    return np.percentile(errors, [25, 50, 75]).tolist() if errors.size else [math.nan] * 3
 
 
 def _fraction_within(rows: list[dict], name: str, t: float) -> float:
@@ -136,8 +153,8 @@ def _fraction_within(rows: list[dict], name: str, t: float) -> float:
     return float(np.mean(known < WITHIN)) if known.size else math.nan
 
 
-def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
-    """The markdown report and its figures, by cell."""
+def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: float) -> tuple[str, dict]:
+    """The markdown report and its figures, by cell (``initial_fraction``: where the estimates started)."""
     by_cell = {cell: cell_figures(rows) for cell, rows in cells(table.rows).items()}
     checkpoints = [t for t in CHECKPOINTS_S
                    if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
@@ -149,7 +166,7 @@ def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
              f"({', '.join(SENSITIVE_PARAMETERS)}). Scale-aware error: a parameter's error times its regressor's "
              "RMS over the RMS of its row's state change, the median over the 12 parameters. A run that did not "
              "complete (it left the envelope, or its estimator failed) counts as a failure: infinite errors, not "
-             "within 10 %.", "",
+             f"within 10 %. Every unknown starts at {100 * initial_fraction:g} % of its trim value.", "",
              "## Accuracy against the bound, and tracking", "",
              "| plant | excitation | estimator | runs (completed) | " + " | ".join(f"worst error / bound at {t:g} s"
                                                                   for t in checkpoints)
@@ -162,6 +179,15 @@ def closed_loop_report(table: ResultsTable, *, title: str) -> tuple[str, dict]:
         lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} ({f['completed']}) | " + " | ".join(pairs)
                      + f" | {_percent(f[f'all_within_at_{last:g}s'])} | {f['median_scaled_error']:.3f} | "
                        f"{f['median_error_over_bound']:.2f} | {f['tracking_ratio']:.3f} |")
+    lines += ["", "## Bias or scatter: the signed error against the reachable model at the end", "",
+              "Median of final / reachable - 1 over the completed runs, and the middle half of them (25th to 75th "
+              "percentile), %: a median far from zero with a narrow middle half is a bias, a wide middle half "
+              "around zero is scatter.", "",
+              "| plant | excitation | estimator | " + " | ".join(SENSITIVE_PARAMETERS) + " |",
+              "|---|---|---|" + "---:|" * len(SENSITIVE_PARAMETERS)]
+    for (plant, excitation, estimator), f in by_cell.items():
+        lines.append(f"| {plant} | {excitation} | {estimator} | " + " | ".join(
+            _signed_percent(*f["signed_error"][name]) for name in SENSITIVE_PARAMETERS) + " |")
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
               "without excitation)", "", "| plant | excitation | estimator | aileron deg | rudder deg | sideslip deg | "
               "extra aileron | extra rudder | extra sideslip |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]

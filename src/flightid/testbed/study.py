@@ -17,6 +17,7 @@ a few tens of degrees and leaves the regression's noise structure as the paper h
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -63,6 +64,8 @@ class StudyConfig:
             raise InputError(f"study: runs = {self.runs}; expected at least 2 (scatter needs two)")
         if not self.duration_s > 0:
             raise InputError(f"study: duration_s = {self.duration_s}; expected > 0")
+        if not math.isfinite(self.initial_fraction):
+            raise InputError(f"study: initial_fraction = {self.initial_fraction}; expected a finite number")
         bad = [h for h in self.horizons_s if not 0 < h <= self.duration_s]
         if bad:
             raise InputError(f"study: horizons {bad} s; expected within (0, {self.duration_s}] s")

@@ -56,7 +56,8 @@ def run_study_command(args: argparse.Namespace) -> int:
     config = StudyConfig(
         runs=200 if args.runs is None else args.runs, duration_s=args.duration, horizons_s=horizons(args),
         noise_scales=_floats(args.noise_scales, "--noise-scales"), variants=tuple(estimators(args)),
-        rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers)
+        rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers,
+        initial_fraction=args.initial_fraction)
     config.check()
     out = out_folder(args)
     truth = truth_model_from_args(args)
@@ -88,13 +89,13 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
                                    estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers)
     config.check()
     out = out_folder(args)
-    base = truth_model_scenario(args)
+    base = truth_model_scenario(args).replace(estimator={"initial_fraction": args.initial_fraction})
     total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
     with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
                                       progress=lambda done, _: bar.to(done))
     title = f"Closed-loop identification study, {base.flight.condition.label}"
-    report, figures = closed_loop_report(table, title=title)
+    report, figures = closed_loop_report(table, title=title, initial_fraction=args.initial_fraction)
     write_text_atomic(out / "closed_loop.md", report)
     write_json_atomic(out / "closed_loop.json", figures)
     print(report)
@@ -123,6 +124,8 @@ def add_parsers(subparsers) -> None:
     study.add_argument("--rudder-amplitude-deg", type=float,
                        help=f"rudder square-wave amplitude, deg (default "
                             f"{OPEN_LOOP_DEFAULTS['rudder_amplitude_deg']:g})")
+    study.add_argument("--initial-fraction", type=float, default=0.5, metavar="FRACTION",
+                       help="every unknown starts at this fraction of its true (trim) value (default 0.5)")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
     study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")
