@@ -100,6 +100,19 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     assert "starts at 50 % of its trim value" in report and "## Bias or scatter" in report
 
 
+def test_the_closed_loop_study_starts_where_it_is_told(tmp_path, capsys):
+    def first_row(fraction):
+        out = tmp_path / f"start{fraction}"
+        assert main(["study", "--closed-loop", "--runs", "2", "--duration", "20", "--plants", "linear",
+                     "--excitations", "none", "--estimator", "mv", "--workers", "1", "--initial-fraction",
+                     str(fraction), "--out", str(out)]) == 0
+        assert f"starts at {100 * fraction:g} % of its trim value" in (out / "closed_loop.md").read_text()
+        return (out / "results.csv").read_text().splitlines()
+
+    half, truth = first_row(0.5), first_row(1.0)
+    assert half[0] == truth[0] and half[1] != truth[1]          # same columns, another flight
+
+
 def test_the_signed_error_tells_a_bias_from_scatter():
     # WLS in the unexcited loop: a33 near zero in every seed (a bias); MV: centred, wide (scatter).
     def rows(errors):
