@@ -7,18 +7,13 @@ import time
 
 import numpy as np
 import pytest
+from udp_ports import free_udp_port
 
 from flightid.cli import main
 
 pytest.importorskip("pymavlink")
 
 pytestmark = [pytest.mark.network, pytest.mark.jsbsim]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 class GroundStation(threading.Thread):

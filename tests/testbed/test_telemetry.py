@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from udp_ports import free_udp_port
 
 from flightid.aircraft.flight import AircraftState
 from flightid.errors import InputError
@@ -132,12 +132,6 @@ def receiver(mavlink20):
     connection = mavutil.mavlink_connection("udpin:127.0.0.1:0")
     yield connection, connection.port.getsockname()[1]
     connection.close()
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

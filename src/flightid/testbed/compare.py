@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.files import write_text_atomic
 from flightid.testbed import interruption
 from flightid.testbed.flights import fly_once
 from flightid.testbed.loop import measurement_noise, truth_for
@@ -36,7 +37,7 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
         if interruption.requested():          # the runs so far are kept and compared
             break
     table = comparison_table(summaries)
-    (out / "comparison.md").write_text(table + "\n")
+    write_text_atomic(out / "comparison.md", table + "\n")
     write_json_atomic(out / "summary.json", {"methods": list(summaries), "runs": summaries})
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")

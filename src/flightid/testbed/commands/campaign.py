@@ -6,6 +6,7 @@ import argparse
 import time
 
 from flightid.errors import InputError
+from flightid.files import write_text_atomic
 from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
     ProgressBar,
@@ -40,7 +41,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
                              progress=lambda done, _: bar.to(done))
     wall = time.perf_counter() - started
     text, records = summarize(table, grid_keys=list(grid) or ["noise_scale"])
-    (out / "summary.md").write_text(text)
+    write_text_atomic(out / "summary.md", text)
     write_json_atomic(out / "summary.json", {"tasks": len(tasks), "finished": len(table.rows), "groups": records,
                                              "wall_time_s": wall, "backend": args.dask or f"processes x{args.workers}"})
     plot_campaign(records, table.rows, path=out / "campaign.png")
