@@ -71,6 +71,7 @@ def test_study_command_writes_report_and_plots(tmp_path, capsys):
     (["study", "--noise-scales", "a,b"], "--noise-scales 'a,b'"),
     (["study", "--runs", "0"], "runs = 0"),
     (["study", "--estimator", "mv_paper"], "not open-loop variants"),
+    (["study", "--estimator", "mv,mv_prior"], "not open-loop variants"),
     (["study", "--closed-loop", "--runs", "0"], "runs = 0"),
     (["study", "--closed-loop", "--duration", "10"], "expected at least 20 s"),
     (["study", "--closed-loop", "--noise-scales", "1"], "--noise-scales is an option of the open-loop study"),

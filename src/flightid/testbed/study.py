@@ -72,7 +72,8 @@ class StudyConfig:
         unknown = [v for v in self.variants if v not in VARIANTS]
         if unknown:
             raise InputError(f"study: {unknown} are not open-loop variants (mv_paper differs from mv only in a "
-                             f"closed loop); expected some of: {', '.join(VARIANTS)}")
+                             "closed loop; mv_prior's R_omega can lose definiteness with the open loop's "
+                             f"correlated known rows); expected some of: {', '.join(VARIANTS)}")
         if any(not s > 0 for s in self.noise_scales):
             raise InputError(f"study: noise scales {list(self.noise_scales)}; expected numbers > 0")
 
