@@ -250,8 +250,8 @@ class MinimumVariance(RecursiveEstimator):
     compiled : bool, optional
         Use the compiled kernel (:mod:`flightid.identification.kernels`) for the exact R_omega with
         known noise (either second moment). Default: whenever numba is installed and the form is
-        that one; ``False`` forces the numpy path. Both give the
-        same estimates to rounding (tested to 1e-10).
+        that one; ``False`` forces the numpy path. Both give the same estimates to rounding
+        (tested to 1e-10).
 
     Attributes
     ----------
