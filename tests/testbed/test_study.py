@@ -6,7 +6,7 @@ import pytest
 from flightid.aircraft import build_truth_model
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.testbed.closed_loop_study import cell_figures
+from flightid.testbed.closed_loop_study import cell_figures, median_difference_interval
 from flightid.testbed.study import StudyConfig, open_loop_flight, run_study
 
 
@@ -112,6 +112,17 @@ def test_the_closed_loop_study_starts_where_it_is_told(tmp_path, capsys):
 
     half, truth = first_row(0.5), first_row(1.0)
     assert half[0] == truth[0] and half[1] != truth[1]          # same columns, another flight
+
+
+def test_the_median_difference_interval_decides_only_what_the_seeds_decide():
+    rng = np.random.default_rng(5)
+    same = median_difference_interval(rng.normal(1.2, 0.4, 100), rng.normal(1.2, 0.4, 100))
+    apart = median_difference_interval(rng.normal(0.04, 0.01, 100), rng.normal(0.11, 0.01, 100))
+    assert same[0] < 0 < same[1] and same[1] - same[0] < 0.5       # about 2 x 1.96 x 1.25 x 0.4 / 10 wide
+    assert -0.08 < apart[0] < apart[1] < -0.06
+    failing = median_difference_interval(np.r_[rng.normal(1.0, 0.1, 60), np.full(40, np.inf)],
+                                         rng.normal(1.0, 0.1, 100))
+    assert failing[0] > 0                     # 40 departures move MV's median up: a failure counts
 
 
 def test_the_signed_error_tells_a_bias_from_scatter():

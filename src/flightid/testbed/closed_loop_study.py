@@ -155,7 +155,8 @@ def _fraction_within(rows: list[dict], name: str, t: float) -> float:
 
 def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: float) -> tuple[str, dict]:
     """The markdown report and its figures, by cell (``initial_fraction``: where the estimates started)."""
-    by_cell = {cell: cell_figures(rows) for cell, rows in cells(table.rows).items()}
+    rows_by_cell = cells(table.rows)
+    by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = [t for t in CHECKPOINTS_S
                    if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
     lines = [f"# {title}", "",
@@ -209,12 +210,23 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
             lines.append(f"| {name}{mark} | " + " | ".join(_percent(fractions[t]) for t in checkpoints) + " |")
         lines.append("| **all 8 sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
                                                             for t in checkpoints) + " |")
-    lines += ["", "## The floors of issue 11", ""] + floor_checks(by_cell, checkpoints)
+    lines += ["", "## The floors of issue 11", ""] + floor_checks(by_cell, checkpoints, rows_by_cell)
     return "\n".join(lines) + "\n", {"|".join(cell): figures for cell, figures in by_cell.items()}
 
 
-def floor_checks(by_cell: dict, checkpoints: list[float]) -> list[str]:
-    """One line per floor: what was measured, and whether it holds."""
+def median_difference_interval(a: np.ndarray, b: np.ndarray, *, resamples: int = 4000,
+                               seed: int = 0) -> tuple[float, float]:
+    """95 % bootstrap interval of median(a) - median(b) for independent samples (the two
+    estimators fly different loops, so their seeds are not paired); a failure's infinity counts."""
+    rng = np.random.default_rng(seed)
+    differences = [np.median(rng.choice(a, a.size)) - np.median(rng.choice(b, b.size)) for _ in range(resamples)]
+    low, high = np.nanpercentile(differences, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) -> list[str]:
+    """One line per floor: what was measured, and whether it holds (with the bootstrap interval of
+    the MV-WLS difference, so that a reader sees whether 100 seeds decide it)."""
     lines = []
 
     def verdict(ok: bool) -> str:
@@ -233,9 +245,13 @@ def floor_checks(by_cell: dict, checkpoints: list[float]) -> list[str]:
         wls = by_cell.get((plant, excitation, "wls"))
         if wls:
             ok = f[f"worst_error_{last}"] <= wls[f"worst_error_{last}"]
+            low, high = median_difference_interval(
+                *(_scored(rows_by_cell[(plant, excitation, name)], f"worst_sensitive_error_{last}", failed=math.inf)
+                  for name in ("mv", "wls")))
             lines.append(f"- {plant}, {excitation}: MV's median worst sensitive error "
                          f"{_percent(f[f'worst_error_{last}'])}, WLS's {_percent(wls[f'worst_error_{last}'])} "
-                         f"(MV no worse): {verdict(ok)}.")
+                         f"(MV no worse): {verdict(ok)}; MV - WLS, 95 % bootstrap interval "
+                         f"{100 * low:+.0f}..{100 * high:+.0f} points.")
         if excitation != "none":
             ratio = f[f"worst_error_{last}"] / f[f"worst_bound_{last}"]
             lines.append(f"- {plant}, {excitation}: MV's median worst sensitive error over the median worst bound "
