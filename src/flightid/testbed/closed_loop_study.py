@@ -180,15 +180,19 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
         lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} ({f['completed']}) | " + " | ".join(pairs)
                      + f" | {_percent(f[f'all_within_at_{last:g}s'])} | {f['median_scaled_error']:.3f} | "
                        f"{f['median_error_over_bound']:.2f} | {f['tracking_ratio']:.3f} |")
+    last = checkpoints[-1]
     lines += ["", "## Bias or scatter: the signed error against the reachable model at the end", "",
               "Median of final / reachable - 1 over the completed runs, and the middle half of them (25th to 75th "
               "percentile), %: a median far from zero with a narrow middle half is a bias, a wide middle half "
-              "around zero is scatter.", "",
+              f"around zero is scatter. After the slash, the median relative bound at {last:g} s, %.", "",
               "| plant | excitation | estimator | " + " | ".join(SENSITIVE_PARAMETERS) + " |",
               "|---|---|---|" + "---:|" * len(SENSITIVE_PARAMETERS)]
     for (plant, excitation, estimator), f in by_cell.items():
+        rows = rows_by_cell[(plant, excitation, estimator)]
         lines.append(f"| {plant} | {excitation} | {estimator} | " + " | ".join(
-            _signed_percent(*f["signed_error"][name]) for name in SENSITIVE_PARAMETERS) + " |")
+            f"{_signed_percent(*f['signed_error'][name])} / "
+            f"{_percent(_median(rows, f'relative_bound_{name}_at_{last:g}s')).removesuffix(' %')}"
+            for name in SENSITIVE_PARAMETERS) + " |")
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
               "without excitation)", "", "| plant | excitation | estimator | aileron deg | rudder deg | sideslip deg | "
               "extra aileron | extra rudder | extra sideslip |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
