@@ -159,6 +159,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = [t for t in CHECKPOINTS_S
                    if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
+    last = checkpoints[-1]
     lines = [f"# {title}", "",
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
              "least-squares fit of the flown trajectory, flightid/testbed/evaluation.py); the bound is the "
@@ -176,11 +177,9 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     for (plant, excitation, estimator), f in by_cell.items():
         pairs = [f"{_percent(f[f'worst_error_at_{t:g}s'])} / {_percent(f[f'worst_bound_at_{t:g}s'])}"
                  for t in checkpoints]
-        last = checkpoints[-1]
         lines.append(f"| {plant} | {excitation} | {estimator} | {f['runs']} ({f['completed']}) | " + " | ".join(pairs)
                      + f" | {_percent(f[f'all_within_at_{last:g}s'])} | {f['median_scaled_error']:.3f} | "
                        f"{f['median_error_over_bound']:.2f} | {f['tracking_ratio']:.3f} |")
-    last = checkpoints[-1]
     lines += ["", "## Bias or scatter: the signed error against the reachable model at the end", "",
               "Median of final / reachable - 1 over the completed runs, and the middle half of them (25th to 75th "
               "percentile), %: a median far from zero with a narrow middle half is a bias, a wide middle half "
