@@ -67,8 +67,40 @@ def test_stuck_sensor_is_detected_and_treated_as_missing(truth):
     assert result.counts.missing_measurements >= 40
 
 
-def test_no_stuck_sensor_is_found_in_a_fault_free_flight(truth):
-    assert fly(truth, duration=60.0).counts.stuck_detections == 0
+def test_no_stuck_sensor_or_surface_is_found_in_a_fault_free_flight(truth):
+    counts = fly(truth, duration=60.0).counts
+    assert counts.stuck_detections == 0 and counts.stuck_surface_detections == 0
+
+
+def test_a_stuck_rudder_is_detected_and_its_excitation_stopped(truth):
+    stuck = fly(truth, duration=60.0, rudder_stuck_deg=5.0, rudder_stuck_time_s=30.0)
+    t = stuck.column("time_s")
+    found = [e for e in stuck.events if e.text.startswith("rudder stuck at 5 deg, away from its command")]
+    assert stuck.completed and stuck.counts.stuck_surface_detections == 1 and len(found) == 1
+    assert 30.0 < found[0].time_s <= 31.0 and found[0].text.endswith("its excitation stopped")
+    after = t > found[0].time_s
+    assert np.all(stuck.column("excitation_rudder")[after] == 0.0)
+    assert np.any(stuck.column("excitation_rudder")[(t > 20) & (t < 30)] != 0.0)
+    assert np.any(stuck.column("excitation_aileron")[after] != 0.0)      # the aileron still flies its share
+    assert np.all(stuck.column("control_rudder")[t >= 30.0] == pytest.approx(np.radians(5.0)))
+
+
+def test_the_stuck_surface_monitor_tells_a_stuck_surface_from_a_limited_or_lagging_one():
+    from flightid.testbed.monitor import Monitor
+    from flightid.testbed.scenario import Monitor as MonitorSettings
+
+    def detections(commands, positions):
+        monitor = Monitor(MonitorSettings(), n_states=4, dt=0.2, noise_std=np.ones(4), state_names=tuple("prbf"))
+        return [monitor.surfaces(command=np.array(c), position=np.array(x)).tolist()
+                for c, x in zip(commands, positions, strict=True)]
+
+    limit = np.radians(30.0)
+    moving = [np.radians([1.0 * k, -0.5 * k]) for k in range(8)]
+    assert detections([(limit, limit)] * 8, [(limit, limit)] * 8) == [[]] * 8       # held at its limit
+    assert detections(moving, [m - np.radians(2.0) for m in moving]) == [[]] * 8    # lagging, moving
+    held = [(m[0], np.radians(5.0)) for m in moving]
+    found = detections(moving, held)                                                 # rudder held at 5 deg
+    assert found[:3] == [[]] * 3 and found[3] == [1] and found[4:] == [[]] * 4      # once, after 3 repeats
 
 
 def test_aileron_failure_is_detected_and_tracked(truth):
@@ -155,6 +187,10 @@ def test_fault_table_command(tmp_path, capsys):
     assert "aileron effectiveness 50 %" in table and "outliers" in table and "turbulence" in table
     rows = [line for line in table.splitlines()[2:] if line.startswith("| ")]
     assert len(rows) == len(FAULT_CASES) and all("| jsbsim | mv | yes |" in row for row in rows)
-    stuck = next(row for row in rows if "stuck 30-40 s" in row)
-    assert stuck.rstrip(" |").split("|")[-1].strip() == "1"               # stuck detections
+    def detections(row):                                                  # (stuck sensors, stuck surfaces)
+        return tuple(cell.strip() for cell in row.rstrip(" |").split("|")[-2:])
+
+    assert detections(next(row for row in rows if "sensor stuck 30-40 s" in row)) == ("1", "0")
+    assert detections(next(row for row in rows if "rudder stuck" in row)) == ("0", "1")
+    assert all(detections(row)[1] == "0" for row in rows if "rudder stuck" not in row)
     assert len(fault_cases("linear")) == len(FAULT_CASES) - 1            # no JSBSim turbulence there

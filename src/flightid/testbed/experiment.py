@@ -41,6 +41,13 @@ class Experiment:
         self._information = np.zeros((structure.n_unknowns,) * 2)
         self._stop_k = n_samples + 1
 
+    def stop_input(self, k: int, index: int) -> bool:
+        """No more excitation on input ``index`` after sample k (its surface is stuck); whether
+        there was any left to stop."""
+        left = bool(self.active and np.any(self.signal[k + 1:, index]))
+        self.signal[k + 1:, index] = 0.0
+        return left
+
     def after_identification(self, k: int, *, phi_estimated: np.ndarray, q: np.ndarray) -> str | None:
         """With ``until_identified``: add the pair's information; the event text when it stops."""
         if not (self.watching and k < self._stop_k and np.all(np.isfinite(phi_estimated))):

@@ -70,7 +70,8 @@ def fault_metrics(result, faults: dict) -> dict:
            "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
            "after_fault_ratio": math.nan, "recovery_s": math.nan, "b11_within_10pct_s": math.nan,
            **{k: summary["counts"][k] for k in ("missing_measurements", "rejected_measurements", "estimator_resets",
-                                                "change_detections", "divergence_warnings", "stuck_detections")}}
+                                                "change_detections", "divergence_warnings", "stuck_detections",
+                                                "stuck_surface_detections")}}
     if math.isfinite(onset) and summary["completed"]:
         row["after_fault_ratio"] = _windowed_ratio(result, onset, onset + 30.0)
         before = _windowed_ratio(result, 15.0, onset)
@@ -124,13 +125,13 @@ def format_fault_table(rows: list[dict]) -> str:
 
     lines = ["| fault | plant | estimator | survived | tracking after 15 s | 30 s after onset | "
              "back to 1.5x pre-fault | "
-             "b11 within 10 % | rejected | missing | resets | change detections | stuck detections |",
-             "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "b11 within 10 % | rejected | missing | resets | change detections | stuck sensors | stuck surfaces |",
+             "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['fault']} | {r['plant']} | {r['estimator']} | "
                      f"{'yes' if r['survived'] else 'NO: ' + r['end_reason']} | "
                      f"{number(r['tracking_ratio'])} | {number(r['after_fault_ratio'])} | "
                      f"{number(r['recovery_s'], 1, ' s')} | {number(r['b11_within_10pct_s'], 1, ' s')} | "
                      f"{r['rejected_measurements']} | {r['missing_measurements']} | {r['estimator_resets']} | "
-                     f"{r['change_detections']} | {r['stuck_detections']} |")
+                     f"{r['change_detections']} | {r['stuck_detections']} | {r['stuck_surface_detections']} |")
     return "\n".join(lines)

@@ -298,6 +298,8 @@ class _Run:
                                                excitation=None if experiment.at_reference else excitation,
                                                check_inputs=False)
                 applied, u_previous = p.faults.actuate(command.u, k)
+                for surface in p.monitor.surfaces(command=command.u, position=u_previous):
+                    self._surface_stuck(k, surface, u_previous)
                 saturated = any(command.saturated.tolist())
                 if saturated:
                     self.counts.saturated_samples += 1
@@ -393,6 +395,13 @@ class _Run:
         is elsewhere (a stuck rudder)."""
         return feedback_noise_covariance(gains.feedback, state.gain, self._noise_var, command.saturated,
                                          u_seen, command.u)
+
+    def _surface_stuck(self, k: int, surface: int, position) -> None:
+        self.counts.stuck_surface_detections += 1
+        name = self.parts.truth.input_names[surface]
+        stopped = self.parts.experiment.stop_input(k, surface)
+        self._event(k * self.dt, f"{name} stuck at {math.degrees(position[surface]):.3g} deg, away from its command"
+                    + (": its excitation stopped" if stopped else ""))
 
     def _watch_experiment(self, k: int, x_previous, u_previous) -> None:
         event = self.parts.experiment.after_identification(k, phi_estimated=np.concatenate((x_previous, u_previous)),

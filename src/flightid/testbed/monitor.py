@@ -19,11 +19,16 @@ decisions (a monitor that wants the parameter covariance opened says so, the loo
   the model predicts that state to change by more than half its noise is stuck. Until it moves
   again the channel reads as missing (NaN), so neither the state filter nor the identifier
   absorbs it; no spike test could see it, since a stuck reading stays plausible.
+- Stuck surface: a surface whose position reading repeats exactly for 3 samples while it is more
+  than 0.5 deg from its (limited) command is stuck. The identifier already sees where it is; what
+  the loop must stop is the excitation on it, which the aircraft can no longer fly (a rudder stuck
+  at 5 deg with the multisine still asking for sideslip tracked at 0.53, without it 0.23).
 """
 
 from __future__ import annotations
 
 import collections
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -47,6 +52,8 @@ REARM_NIS_FACTOR = 2.0
 STUCK_SAMPLES = 3
 #: A predicted change counts when it exceeds this fraction of the channel's noise sigma.
 STUCK_CHANGE_FRACTION = 0.5
+#: A surface reading this far from its command (rad), repeating exactly, counts towards stuck.
+STUCK_SURFACE_GAP_RAD = math.radians(0.5)
 
 
 class Screening(NamedTuple):
@@ -66,6 +73,7 @@ class FilterDecision(NamedTuple):
 
 
 _NOTHING = FilterDecision()
+_NONE_STUCK = np.zeros(0, dtype=int)
 
 
 @jit
@@ -99,6 +107,27 @@ class Monitor:
         self._recent_nis: collections.deque[float] = collections.deque(maxlen=NIS_WINDOW)
         self._nis_sum = 0.0
         self._divergence_warned = False
+        self._last_surface: np.ndarray | None = None
+        self._surface_repeats: np.ndarray | None = None
+        self.surface_stuck: np.ndarray | None = None
+
+    def surfaces(self, *, command: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """The surfaces found stuck at this sample (indices; each reported once): the reading
+        repeats exactly while it is more than STUCK_SURFACE_GAP_RAD from the command."""
+        last, self._last_surface = self._last_surface, position
+        if last is None:
+            self._surface_repeats = np.zeros(position.shape[0], dtype=int)
+            self.surface_stuck = np.zeros(position.shape[0], dtype=bool)
+            return _NONE_STUCK
+        if not any_equal(position, last):              # a moving surface: every healthy sample
+            if self._surface_repeats.any():
+                self._surface_repeats[:] = 0
+            return _NONE_STUCK
+        held = (position == last) & (np.abs(command - position) > STUCK_SURFACE_GAP_RAD)
+        self._surface_repeats = np.where(held, self._surface_repeats + 1, 0)
+        newly = np.flatnonzero(~self.surface_stuck & (self._surface_repeats >= STUCK_SAMPLES))
+        self.surface_stuck[newly] = True
+        return newly
 
     def screen(self, y: np.ndarray, *, predicted_change) -> Screening:
         """Find stuck readings in y(k); ``predicted_change()`` gives the model's x(k|k-1) - x(k-1|k-1)

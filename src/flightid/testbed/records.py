@@ -101,6 +101,7 @@ class Counts:
     divergence_warnings: int = 0
     change_detections: int = 0
     stuck_detections: int = 0
+    stuck_surface_detections: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return dataclasses.asdict(self)

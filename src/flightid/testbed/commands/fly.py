@@ -82,8 +82,8 @@ def format_summary(summary: dict) -> str:
         f"(kept previous gains {counts['kept_previous_gains']})",
         f"  measurements missing {counts['missing_measurements']}, rejected by the gate "
         f"{counts['rejected_measurements']}; estimator resets {counts['estimator_resets']}, change detections "
-        f"{counts['change_detections']}, stuck sensors {counts['stuck_detections']}, divergence warnings "
-        f"{counts['divergence_warnings']}",
+        f"{counts['change_detections']}, stuck sensors {counts['stuck_detections']}, stuck surfaces "
+        f"{counts['stuck_surface_detections']}, divergence warnings {counts['divergence_warnings']}",
     ]
     if "telemetry" in summary:
         lines += ["", summary["telemetry"]["table"]]
