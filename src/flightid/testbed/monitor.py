@@ -22,7 +22,7 @@ decisions (a monitor that wants the parameter covariance opened says so, the loo
 - Stuck surface: a surface whose position reading repeats exactly for 3 samples while it is more
   than 0.5 deg from its (limited) command is stuck. The identifier already sees where it is; what
   the loop must stop is the excitation on it, which the aircraft can no longer fly (a rudder stuck
-  at 5 deg with the multisine still asking for sideslip tracked at 0.53, without it 0.23).
+  at 5 deg with the multisine still asking for sideslip tracked at 0.53; with it stopped, 0.185).
 """
 
 from __future__ import annotations
