@@ -90,7 +90,8 @@ def test_the_stuck_surface_monitor_tells_a_stuck_surface_from_a_limited_or_laggi
     from flightid.testbed.scenario import Monitor as MonitorSettings
 
     def detections(commands, positions):
-        monitor = Monitor(MonitorSettings(), n_states=4, dt=0.2, noise_std=np.ones(4), state_names=tuple("prbf"))
+        monitor = Monitor(MonitorSettings(), n_states=4, dt=0.2, noise_std=np.ones(4), state_names=tuple("prbf"),
+                          n_inputs=2)
         return [monitor.surfaces(command=np.array(c), position=np.array(x)).tolist()
                 for c, x in zip(commands, positions, strict=True)]
 

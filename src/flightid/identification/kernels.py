@@ -189,7 +189,7 @@ def mv_step(q, P, C, z, cross, fixed, T=None):
     when the config's ``second_moment`` is "prior"."""
     theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, closed_loop = fixed
     use_cross = closed_loop and cross is not None
-    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, _NO_Q if T is None else T,
+    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, _NO_T if T is None else T,
                                          theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects,
                                          use_cross, T is not None)
     return (q_out, P_out, nu, nis) if ok else None
@@ -197,6 +197,7 @@ def mv_step(q, P, C, z, cross, fixed, T=None):
 
 _NO_Q = np.zeros((1, 1))
 _NO_CROSS = np.zeros((1, 1))
+_NO_T = np.zeros((1, 1))
 
 
 # ---------------------------------------------------------------------- runs as the inner axis
@@ -459,7 +460,7 @@ def _mv_block(config, layout, q, P, c, z, cross, T, good):
     q_out, P_out = np.empty_like(q), np.empty_like(P)
     status = np.empty(q.shape[1], dtype=np.int64)
     use_cross = config.closed_loop_correction and cross is not None
-    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, _NO_CROSS_SOA if T is None else T, good,
+    _mv_batch_soa(q, P, c, z, cross if use_cross else _NO_CROSS_SOA, _NO_T_SOA if T is None else T, good,
                   s.theta_known, row_states, rows, s.cols, s.n_states, config.noise_var, coupling,
                   Q if Q is not None else _NO_Q, Q is not None, config.corrects, use_cross, T is not None,
                   q_out, P_out, status)
@@ -467,3 +468,4 @@ def _mv_block(config, layout, q, P, c, z, cross, T, good):
 
 
 _NO_CROSS_SOA = np.zeros((1, 1, 1))
+_NO_T_SOA = np.zeros((1, 1, 1))

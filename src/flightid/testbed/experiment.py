@@ -44,7 +44,7 @@ class Experiment:
     def stop_input(self, k: int, index: int) -> bool:
         """No more excitation on input ``index`` after sample k (its surface is stuck); whether
         there was any left to stop."""
-        left = bool(self.active and np.any(self.signal[k + 1:, index]))
+        left = bool(np.any(self.signal[k + 1:, index]))
         self.signal[k + 1:, index] = 0.0
         return left
 

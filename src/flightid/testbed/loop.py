@@ -151,7 +151,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         faults=FaultInjector(scenario.faults, n_samples=n_samples, dt=dt,
                              noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed),
         monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt, noise_std=noise_std,
-                        state_names=truth.state_names),
+                        state_names=truth.state_names, n_inputs=len(truth.input_names)),
         experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
                               noise_var=noise_std**2),
     )

@@ -89,7 +89,7 @@ class Monitor:
     """Gate, change and divergence monitor of one run (its thresholds from the ``[monitor]`` table)."""
 
     def __init__(self, settings: MonitorSettings, *, n_states: int, dt: float, noise_std: np.ndarray,
-                 state_names: tuple[str, ...]) -> None:
+                 state_names: tuple[str, ...], n_inputs: int) -> None:
         self.n_states = n_states
         self.state_names = state_names
         self._change_threshold = STUCK_CHANGE_FRACTION * np.asarray(noise_std, dtype=float)
@@ -107,18 +107,14 @@ class Monitor:
         self._recent_nis: collections.deque[float] = collections.deque(maxlen=NIS_WINDOW)
         self._nis_sum = 0.0
         self._divergence_warned = False
-        self._last_surface: np.ndarray | None = None
-        self._surface_repeats: np.ndarray | None = None
-        self.surface_stuck: np.ndarray | None = None
+        self._last_surface = np.full(n_inputs, np.nan)
+        self._surface_repeats = np.zeros(n_inputs, dtype=int)
+        self.surface_stuck = np.zeros(n_inputs, dtype=bool)
 
     def surfaces(self, *, command: np.ndarray, position: np.ndarray) -> np.ndarray:
         """The surfaces found stuck at this sample (indices; each reported once): the reading
         repeats exactly while it is more than STUCK_SURFACE_GAP_RAD from the command."""
         last, self._last_surface = self._last_surface, position
-        if last is None:
-            self._surface_repeats = np.zeros(position.shape[0], dtype=int)
-            self.surface_stuck = np.zeros(position.shape[0], dtype=bool)
-            return _NONE_STUCK
         if not any_equal(position, last):              # a moving surface: every healthy sample
             if self._surface_repeats.any():
                 self._surface_repeats[:] = 0
