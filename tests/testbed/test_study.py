@@ -123,6 +123,8 @@ def test_the_median_difference_interval_decides_only_what_the_seeds_decide():
     failing = median_difference_interval(np.r_[rng.normal(1.0, 0.1, 60), np.full(40, np.inf)],
                                          rng.normal(1.0, 0.1, 100))
     assert failing[0] > 0                     # 40 departures move MV's median up: a failure counts
+    a, b = rng.normal(1.2, 0.4, 100), rng.normal(1.0, 0.4, 100)
+    assert median_difference_interval(a, b) == median_difference_interval(a[::-1], rng.permutation(b))
 
 
 def test_the_signed_error_tells_a_bias_from_scatter():

@@ -222,6 +222,7 @@ def median_difference_interval(a: np.ndarray, b: np.ndarray, *, resamples: int =
     """95 % bootstrap interval of median(a) - median(b) for independent samples (the two
     estimators fly different loops, so their seeds are not paired); a failure's infinity counts."""
     rng = np.random.default_rng(seed)
+    a, b = np.sort(a), np.sort(b)       # the results' row order is the order runs finished in
     differences = [np.median(rng.choice(a, a.size)) - np.median(rng.choice(b, b.size)) for _ in range(resamples)]
     low, high = np.nanpercentile(differences, [2.5, 97.5])
     return float(low), float(high)
