@@ -12,7 +12,13 @@ parameters), so every run is also scored by its parameters:
   over the RMS of its row's state change x_i(k+1) - x_i(k): how much of a step of that state the
   error mispredicts. It is not dominated by parameters whose value is near zero (a31 = 0.0018),
   as relative errors are; the headline figures use it, and relative errors on the eight
-  sensitive parameters.
+  sensitive parameters;
+- each input's **own motion**: the share of its variance over the pairs that the true state does
+  not explain (``input_independent_share``), and how much of that the commanded signals explain
+  (``input_commanded_share``: the reference model's state, the pilot's input and the
+  excitation). Feedback makes an input a function of the state; only its own motion separates its
+  column of B from the feedback, and what the commands do not explain is the measurement noise
+  fed back through the state filter and the gains (docs/closed_loop_bias.md section 6).
 """
 
 from __future__ import annotations
@@ -59,6 +65,8 @@ class Evaluation:
         typical step entirely.
     surface_rms_deg, sideslip_rms_deg : ndarray (m,), float
         RMS of the applied deflections and of the sideslip over the run.
+    input_independent_share, input_commanded_share : ndarray (m,)
+        Each input's own motion over the pairs (module docstring), fractions of its variance.
     """
 
     names: tuple[str, ...]
@@ -73,6 +81,8 @@ class Evaluation:
     scale: np.ndarray
     surface_rms_deg: np.ndarray
     sideslip_rms_deg: float
+    input_independent_share: np.ndarray
+    input_commanded_share: np.ndarray
 
     def relative_error(self, *, against: str = "reachable") -> np.ndarray:
         reference = self.reachable if against == "reachable" else self.trim
@@ -124,6 +134,8 @@ class Evaluation:
                 "median_scaled_error": np.median(self.scaled_error, axis=1).tolist(),
                 "surface_rms_deg": self.surface_rms_deg.tolist(),
                 "sideslip_rms_deg": self.sideslip_rms_deg,
+                "input_independent_share": self.input_independent_share.tolist(),
+                "input_commanded_share": self.input_commanded_share.tolist(),
             },
         }
 
@@ -188,6 +200,9 @@ def evaluate(result) -> Evaluation:
     step_rms = np.sqrt(np.mean((x_next - phi[:, :n]) ** 2, axis=0))  # per state
     regressor_rms = np.sqrt(np.mean(phi**2, axis=0))
     scale = step_rms[structure.rows] / regressor_rms[structure.cols]
+    commands = result.history[:, [columns.index(c) for c in columns
+                                  if c.startswith(("model_", "pilot_", "excitation_"))]]
+    independent, commanded = input_own_motion(u[ends - 1], state=phi[:, :n], commands=commands[ends - 1])
     estimates = result.history[:, [columns.index(name) for name in structure.names]]
     stds = result.history[:, [columns.index(f"std_{name}") for name in structure.names]]
     return Evaluation(
@@ -196,4 +211,24 @@ def evaluate(result) -> Evaluation:
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
         surface_rms_deg=np.degrees(np.sqrt(np.mean(u**2, axis=0))),
         sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
+        input_independent_share=independent, input_commanded_share=commanded,
     )
+
+
+def input_own_motion(u: np.ndarray, *, state: np.ndarray, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(independent, commanded) shares (m,) of each input's variance over the samples (rows).
+
+    ``independent`` = 1 - R^2 of u_i on the true state (and a constant); ``commanded`` = the R^2 the
+    commanded signals add to the state's. Both 0 for an input that does not move.
+    """
+    ones = np.ones((len(u), 1))
+
+    def unexplained(regressors):
+        residual = u - regressors @ np.linalg.lstsq(regressors, u, rcond=None)[0]
+        return np.sum(residual**2, axis=0)
+
+    total = unexplained(ones)
+    # An input that does not move has shares 0 (its residual about the mean is rounding only).
+    total = np.where(total > 1e-12 * np.sum(u**2, axis=0), total, np.inf)
+    by_state = unexplained(np.hstack([ones, state]))
+    return by_state / total, (by_state - unexplained(np.hstack([ones, state, commands]))) / total
