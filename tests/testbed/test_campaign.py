@@ -44,6 +44,22 @@ def test_interrupted_campaign_resumes_with_only_the_missing_tasks(tmp_path):
     assert [r["runs"] for r in records] == [3, 3] and "tracking ratio" in text
 
 
+def test_a_folder_begun_by_an_earlier_version_resumes_with_its_own_columns(tmp_path):
+    tasks = campaign_tasks(runs=2, grid={}, estimators=["mv"])
+    run_campaign(BASE, tasks[:1], out=tmp_path, workers=1)
+    path = tmp_path / "results.csv"
+    with open(path, newline="") as handle:                 # as written before a figure was added
+        old = [{k: v for k, v in row.items() if k != "rudder_own_share"} for row in csv.DictReader(handle)]
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(old[0]))
+        writer.writeheader()
+        writer.writerows(old)
+    run_campaign(BASE, tasks, out=tmp_path, workers=1, resume=True)
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2 and "rudder_own_share" not in rows[1] and rows[1]["completed"] == "1"
+
+
 def test_process_pool_and_serial_give_the_same_table(tmp_path):
     tasks = campaign_tasks(runs=2, grid={}, estimators=["mv"])
     run_campaign(BASE, tasks, out=tmp_path / "serial", workers=1)

@@ -99,6 +99,13 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
     assert "| linear | multisine | mv | 2 (2) |" in report
     assert "starts at 50 % of its trim value" in report and "## Bias or scatter" in report
+    table = report.split("## What the surfaces move on their own")[1].split("\n## ")[0]
+
+    def rudder_commanded(excitation):                  # the table's last column, percent
+        line = next(line for line in table.splitlines() if line.startswith(f"| linear | {excitation} | mv |"))
+        return float(line.removesuffix(" |").split(" | ")[-1].removesuffix(" %"))
+
+    assert rudder_commanded("none") < 20 < 50 < rudder_commanded("multisine")
 
 
 def test_the_closed_loop_study_starts_where_it_is_told(tmp_path, capsys):

@@ -145,7 +145,8 @@ class ResultsTable:
             new = not self.path.exists() or self.path.stat().st_size == 0
             self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended row by row, closed by close()
             fields = list(row) if new or not self.rows else list(self.rows[0])
-            self._writer = csv.DictWriter(self._file, fieldnames=fields)
+            # A folder begun by an earlier version keeps its columns (figures added since are left out).
+            self._writer = csv.DictWriter(self._file, fieldnames=fields, extrasaction="ignore")
             if new:
                 self._writer.writeheader()
         self._writer.writerow(row)

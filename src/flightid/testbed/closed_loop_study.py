@@ -5,8 +5,9 @@ of the default scenario at one flight condition, flown as a campaign (resumable,
 pool) and reported against the reachable model and the equation-error bound
 (:mod:`flightid.testbed.evaluation`): per parameter, the fraction of seeds within 10 % of the
 reachable model at each checkpoint; the median worst sensitive error beside the median worst
-bound; the median scale-aware error; the error over the bound; tracking; and what the excitation
-costs (surface and sideslip RMS over the same estimator without it).
+bound; the median scale-aware error; the error over the bound; tracking; what the excitation
+costs (surface and sideslip RMS over the same estimator without it); and what each surface moves
+on its own (the share of its variance the true state does not explain, and the part commanded).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 
 #: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
+#: Each surface's own motion and its commanded part (evaluation.py), a table of the report.
+OWN_MOTION = ("aileron_own_share", "aileron_commanded_share", "rudder_own_share", "rudder_commanded_share")
 
 
 @dataclass(frozen=True)
@@ -123,7 +126,8 @@ def cell_figures(rows: list[dict]) -> dict:
                "tracking_ratio": _median(rows, "tracking_ratio"),
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
                "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),
-               "sideslip_rms_deg": _median(rows, "sideslip_rms_deg")}
+               "sideslip_rms_deg": _median(rows, "sideslip_rms_deg"),
+               **{key: _median(rows, key) for key in OWN_MOTION}}
     for t in CHECKPOINTS_S:
         at = f"at_{t:g}s"
         figures[f"worst_error_{at}"] = _scored_median(rows, f"worst_sensitive_error_{at}")
@@ -202,6 +206,14 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
         lines.append(f"| {plant} | {excitation} | {estimator} | {f['aileron_rms_deg']:.2f} | "
                      f"{f['rudder_rms_deg']:.2f} | "
                      f"{f['sideslip_rms_deg']:.2f} | " + " | ".join(f"{e:+.2f}" for e in extra) + " |")
+    lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
+              "does not explain, and the part of it the pilot, the reference model and the excitation command; the "
+              "rest is measurement noise fed back)", "",
+              "| plant | excitation | estimator | aileron own | aileron commanded | rudder own | rudder commanded |",
+              "|---|---|---|---:|---:|---:|---:|"]
+    for (plant, excitation, estimator), f in by_cell.items():
+        lines.append(f"| {plant} | {excitation} | {estimator} | "
+                     + " | ".join(f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue
@@ -243,6 +255,14 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
             lines.append(f"- {plant}, {excitation}: worst sensitive bound at 60 s {_percent(f[f'worst_bound_{at60}'])} "
                          f"(floor 15 %), tracking {f['tracking_ratio']:.3f} (floor 0.15): {verdict(ok)}.")
     last = f"at_{checkpoints[-1]:g}s"
+    lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
+              "does not explain, and the part of it the pilot, the reference model and the excitation command; the "
+              "rest is measurement noise fed back)", "",
+              "| plant | excitation | estimator | aileron own | aileron commanded | rudder own | rudder commanded |",
+              "|---|---|---|---:|---:|---:|---:|"]
+    for (plant, excitation, estimator), f in by_cell.items():
+        lines.append(f"| {plant} | {excitation} | {estimator} | "
+                     + " | ".join(f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue

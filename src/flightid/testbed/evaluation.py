@@ -144,7 +144,7 @@ class Evaluation:
         run was shorter), the worst sensitive relative error against the reachable model, its
         bound, whether the sensitive ones are all within 10 %, the median scale-aware error, and
         each parameter's relative error and relative bound; at the end, each parameter's reachable
-        value, scale-aware error and error over bound; the excitation's cost."""
+        value, scale-aware error and error over bound; the excitation's cost; the surfaces' own motion."""
         relative, relative_bound, scaled = self.relative_error(), self.relative_bound, self.scaled_error
         figures = {"worst_sensitive_error": self.worst_sensitive(relative),
                    "worst_sensitive_bound": self.worst_sensitive(relative_bound),
@@ -169,6 +169,9 @@ class Evaluation:
                    worst_sensitive_bound=float(figures["worst_sensitive_bound"][-1]),
                    aileron_rms_deg=float(self.surface_rms_deg[0]), rudder_rms_deg=float(self.surface_rms_deg[1]),
                    sideslip_rms_deg=self.sideslip_rms_deg)
+        for i, surface in enumerate(("aileron", "rudder")):
+            row[f"{surface}_own_share"] = float(self.input_independent_share[i])
+            row[f"{surface}_commanded_share"] = float(self.input_commanded_share[i])
         return row
 
 
