@@ -99,6 +99,7 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
     assert "| linear | multisine | mv | 2 (2) |" in report
     assert "starts at 50 % of its trim value" in report and "## Bias or scatter" in report
+    assert report.count("## What the surfaces move on their own") == 1
     table = report.split("## What the surfaces move on their own")[1].split("\n## ")[0]
 
     def rudder_commanded(excitation):                  # the table's last column, percent

@@ -255,14 +255,6 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
             lines.append(f"- {plant}, {excitation}: worst sensitive bound at 60 s {_percent(f[f'worst_bound_{at60}'])} "
                          f"(floor 15 %), tracking {f['tracking_ratio']:.3f} (floor 0.15): {verdict(ok)}.")
     last = f"at_{checkpoints[-1]:g}s"
-    lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
-              "does not explain, and the part of it the pilot, the reference model and the excitation command; the "
-              "rest is measurement noise fed back)", "",
-              "| plant | excitation | estimator | aileron own | aileron commanded | rudder own | rudder commanded |",
-              "|---|---|---|---:|---:|---:|---:|"]
-    for (plant, excitation, estimator), f in by_cell.items():
-        lines.append(f"| {plant} | {excitation} | {estimator} | "
-                     + " | ".join(f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue
