@@ -205,28 +205,26 @@ def test_a_run_is_scored_against_the_truth_on_the_linear_plant(truth):
 def test_own_motion_shares_are_the_variance_fractions_by_construction():
     from flightid.testbed.evaluation import input_own_motion
 
-    # Exactly orthogonal zero-mean signals (QR): the state, a command and noise; the shares are
-    # then the squared weights' fractions to rounding. A surface that never moves has none.
-    basis = np.linalg.qr(np.random.default_rng(3).normal(size=(200, 5)))[0]
-    basis = np.linalg.qr(np.column_stack([np.ones(200), basis]))[0][:, 1:]
-    state, command, noise = basis[:, :2], basis[:, 2:3], basis[:, 3]
-    moving = state @ [3.0, -1.0] + 2.0 * command[:, 0] + 1.0 * noise + 0.7
+    # Exactly orthogonal zero-mean signals (QR): the state, a command, the filter's error and the
+    # rest; the shares are then the squared weights' fractions to rounding. A fixed surface has none.
+    basis = np.linalg.qr(np.column_stack([np.ones(200), np.random.default_rng(3).normal(size=(200, 6))]))[0][:, 1:]
+    state, command, filter_error, rest = basis[:, :2], basis[:, 2:3], basis[:, 3:5], basis[:, 5]
+    moving = state @ [3.0, -1.0] + 2.0 * command[:, 0] + filter_error @ [1.0, 2.0] + 1.0 * rest + 0.7
     u = np.column_stack([moving, np.full(200, 0.25)])
-    independent, commanded = input_own_motion(u, state=state, commands=command)
-    np.testing.assert_allclose(independent, [5.0 / 15.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(commanded, [4.0 / 15.0, 0.0], atol=1e-12)
+    shares = input_own_motion(u, state=state, commands=command, filter_error=filter_error)
+    np.testing.assert_allclose(shares, [[10 / 20, 0], [4 / 20, 0], [5 / 20, 0]], atol=1e-12)
 
 
-def test_without_excitation_the_rudders_own_motion_is_noise_fed_back(truth):
-    # The paper's inputs move the aileron only: what of the rudder the state does not explain is
-    # mostly the measurement noise fed back; the multisine commands most of it.
+def test_without_excitation_the_rudders_own_motion_is_mostly_noise_fed_back(truth):
+    # The paper's inputs move the aileron only: of what the state does not explain of the rudder,
+    # the commands explain little and the noise fed back most; the multisine commands most of it.
     def shares(kind):
-        scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0}, excitation={"kind": kind})
+        scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 300.0}, excitation={"kind": kind})
         scored = run_scenario(scenario, truth=truth).evaluation()
-        return scored.input_independent_share, scored.input_commanded_share
+        return scored.input_independent_share, scored.input_commanded_share, scored.input_fed_back_share
 
-    (own, commanded), (_, commanded_excited) = shares("none"), shares("multisine")
-    assert commanded[1] < 0.15 and own[1] - commanded[1] > 0.15          # rudder: noise, not commands
-    assert commanded_excited[1] > 0.6                                     # rudder: the multisine
-    assert commanded[0] > 0.2 and commanded_excited[0] > 0.2              # aileron: the pilot's wave
-    assert np.all((commanded >= 0) & (commanded <= own) & (own <= 1))
+    (own, commanded, fed_back), (_, commanded_excited, _) = shares("none"), shares("multisine")
+    assert commanded[1] < 0.05 and fed_back[1] > 0.5 * (own[1] - commanded[1])     # rudder: noise, not commands
+    assert commanded_excited[1] > 0.6                                                # rudder: the multisine
+    assert commanded[0] > 0.2 and commanded_excited[0] > 0.2                         # aileron: the pilot's wave
+    assert np.all(commanded + fed_back <= own + 1e-12) and np.all(own <= 1)

@@ -102,9 +102,9 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
     assert report.count("## What the surfaces move on their own") == 1
     table = report.split("## What the surfaces move on their own")[1].split("\n## ")[0]
 
-    def rudder_commanded(excitation):                  # the table's last column, percent
+    def rudder_commanded(excitation):                  # the table's last column but one, percent
         line = next(line for line in table.splitlines() if line.startswith(f"| linear | {excitation} | mv |"))
-        return float(line.removesuffix(" |").split(" | ")[-1].removesuffix(" %"))
+        return float(line.removesuffix(" |").split(" | ")[-2].removesuffix(" %"))
 
     assert rudder_commanded("none") < 20 < 50 < rudder_commanded("multisine")
 

@@ -131,6 +131,7 @@ class ResultsTable:
         self.rows = self._read() if self.path.exists() else []
         self._file = None
         self._writer = None
+        self._fields: list[str] = []
 
     def _read(self) -> list[dict]:
         with open(self.path, newline="") as handle:
@@ -144,14 +145,14 @@ class ResultsTable:
         if self._writer is None:
             new = not self.path.exists() or self.path.stat().st_size == 0
             self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended row by row, closed by close()
-            fields = list(row) if new or not self.rows else list(self.rows[0])
+            self._fields = list(row) if new or not self.rows else list(self.rows[0])
             # A folder begun by an earlier version keeps its columns (figures added since are left out).
-            self._writer = csv.DictWriter(self._file, fieldnames=fields, extrasaction="ignore")
+            self._writer = csv.DictWriter(self._file, fieldnames=self._fields, extrasaction="raise" if new else "ignore")
             if new:
                 self._writer.writeheader()
         self._writer.writerow(row)
         self._file.flush()
-        self.rows.append({k: str(v) for k, v in row.items()})
+        self.rows.append({k: str(row.get(k, "")) for k in self._fields})
 
     def close(self) -> None:
         if self._file is not None:

@@ -35,7 +35,8 @@ from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 #: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
 #: Each surface's own motion and its commanded part (evaluation.py), a table of the report.
-OWN_MOTION = ("aileron_own_share", "aileron_commanded_share", "rudder_own_share", "rudder_commanded_share")
+OWN_MOTION = tuple(f"{surface}_{part}_share" for surface in ("aileron", "rudder")
+                   for part in ("own", "commanded", "fed_back"))
 
 
 @dataclass(frozen=True)
@@ -207,13 +208,13 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
                      f"{f['rudder_rms_deg']:.2f} | "
                      f"{f['sideslip_rms_deg']:.2f} | " + " | ".join(f"{e:+.2f}" for e in extra) + " |")
     lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
-              "does not explain, and the part of it the pilot, the reference model and the excitation command; the "
-              "rest is measurement noise fed back)", "",
-              "| plant | excitation | estimator | aileron own | aileron commanded | rudder own | rudder commanded |",
-              "|---|---|---|---:|---:|---:|---:|"]
+              "does not explain; of it, what the pilot, the reference model and the excitation command, and what "
+              "the measurement noise fed back through the state filter explains beyond them)", "",
+              "| plant | excitation | estimator | aileron own | commanded | noise fed back | rudder own | commanded | "
+              "noise fed back |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for (plant, excitation, estimator), f in by_cell.items():
         lines.append(f"| {plant} | {excitation} | {estimator} | "
-                     + " | ".join(f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
+                     + " | ".join("-" if math.isnan(f[key]) else f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue

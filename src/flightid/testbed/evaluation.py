@@ -14,11 +14,13 @@ parameters), so every run is also scored by its parameters:
   as relative errors are; the headline figures use it, and relative errors on the eight
   sensitive parameters;
 - each input's **own motion**: the share of its variance over the pairs that the true state does
-  not explain (``input_independent_share``), and how much of that the commanded signals explain
-  (``input_commanded_share``: the reference model's state, the pilot's input and the
-  excitation). Feedback makes an input a function of the state; only its own motion separates its
-  column of B from the feedback, and what the commands do not explain is the measurement noise
-  fed back through the state filter and the gains (docs/closed_loop_bias.md section 6).
+  not explain (``input_independent_share``), the part of that the commanded signals explain
+  (``input_commanded_share``: the reference model's state, the pilot's input and the excitation),
+  and the part the state filter's error explains beyond them (``input_fed_back_share``: the
+  measurement noise fed back through the filter and the gains). Feedback makes an input a
+  function of the state; only its own motion separates its column of B from the feedback. What
+  none of the three explains is mostly the gains changing as they adapt (docs/closed_loop_bias.md
+  section 6).
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ class Evaluation:
         typical step entirely.
     surface_rms_deg, sideslip_rms_deg : ndarray (m,), float
         RMS of the applied deflections and of the sideslip over the run.
-    input_independent_share, input_commanded_share : ndarray (m,)
+    input_independent_share, input_commanded_share, input_fed_back_share : ndarray (m,)
         Each input's own motion over the pairs (module docstring), fractions of its variance.
     """
 
@@ -83,6 +85,7 @@ class Evaluation:
     sideslip_rms_deg: float
     input_independent_share: np.ndarray
     input_commanded_share: np.ndarray
+    input_fed_back_share: np.ndarray
 
     def relative_error(self, *, against: str = "reachable") -> np.ndarray:
         reference = self.reachable if against == "reachable" else self.trim
@@ -136,6 +139,7 @@ class Evaluation:
                 "sideslip_rms_deg": self.sideslip_rms_deg,
                 "input_independent_share": self.input_independent_share.tolist(),
                 "input_commanded_share": self.input_commanded_share.tolist(),
+                "input_fed_back_share": self.input_fed_back_share.tolist(),
             },
         }
 
@@ -172,6 +176,7 @@ class Evaluation:
         for i, surface in enumerate(("aileron", "rudder")):
             row[f"{surface}_own_share"] = float(self.input_independent_share[i])
             row[f"{surface}_commanded_share"] = float(self.input_commanded_share[i])
+            row[f"{surface}_fed_back_share"] = float(self.input_fed_back_share[i])
         return row
 
 
@@ -203,9 +208,12 @@ def evaluate(result) -> Evaluation:
     step_rms = np.sqrt(np.mean((x_next - phi[:, :n]) ** 2, axis=0))  # per state
     regressor_rms = np.sqrt(np.mean(phi**2, axis=0))
     scale = step_rms[structure.rows] / regressor_rms[structure.cols]
-    commands = result.history[:, [columns.index(c) for c in columns
-                                  if c.startswith(("model_", "pilot_", "excitation_"))]]
-    independent, commanded = input_own_motion(u[ends - 1], state=phi[:, :n], commands=commands[ends - 1])
+    command_columns = [f"model_{s}" for s in truth.state_names] + [f"{kind}_{i}" for kind in ("pilot", "excitation")
+                                                                    for i in truth.input_names]
+    at_pairs = result.history[ends - 1]
+    own_motion = input_own_motion(
+        phi[:, n:], state=phi[:, :n], commands=at_pairs[:, [columns.index(c) for c in command_columns]],
+        filter_error=at_pairs[:, [columns.index(f"estimated_{s}") for s in truth.state_names]] - phi[:, :n])
     estimates = result.history[:, [columns.index(name) for name in structure.names]]
     stds = result.history[:, [columns.index(f"std_{name}") for name in structure.names]]
     return Evaluation(
@@ -214,24 +222,39 @@ def evaluate(result) -> Evaluation:
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
         surface_rms_deg=np.degrees(np.sqrt(np.mean(u**2, axis=0))),
         sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
-        input_independent_share=independent, input_commanded_share=commanded,
+        input_independent_share=own_motion[0], input_commanded_share=own_motion[1], input_fed_back_share=own_motion[2],
     )
 
 
-def input_own_motion(u: np.ndarray, *, state: np.ndarray, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(independent, commanded) shares (m,) of each input's variance over the samples (rows).
+def input_own_motion(u: np.ndarray, *, state: np.ndarray, commands: np.ndarray,
+                     filter_error: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each input's own motion: how much of its variance the true state leaves unexplained, and
+    what of that the commands and then the state filter's error explain (least squares, one fit
+    over all samples).
 
-    ``independent`` = 1 - R^2 of u_i on the true state (and a constant); ``commanded`` = the R^2 the
-    commanded signals add to the state's. Both 0 for an input that does not move.
+    Parameters
+    ----------
+    u : ndarray (N, m)
+        The inputs at the samples.
+    state, commands, filter_error : ndarray (N, n), (N, c), (N, n)
+        The true state, the commanded signals and x(k|k) - x(k) at the same samples.
+
+    Returns
+    -------
+    independent, commanded, fed_back : ndarray (m,)
+        1 - R^2 of u_i on the state (and a constant); the R^2 the commands add; the R^2 the
+        filter's error adds to both. All 0 for an input that does not move.
     """
     ones = np.ones((len(u), 1))
 
-    def unexplained(regressors):
-        residual = u - regressors @ np.linalg.lstsq(regressors, u, rcond=None)[0]
+    def unexplained(*regressors):
+        design = np.hstack([ones, *regressors])
+        residual = u - design @ np.linalg.lstsq(design, u, rcond=None)[0]
         return np.sum(residual**2, axis=0)
 
-    total = unexplained(ones)
-    # An input that does not move has shares 0 (its residual about the mean is rounding only).
-    total = np.where(total > 1e-12 * np.sum(u**2, axis=0), total, np.inf)
-    by_state = unexplained(np.hstack([ones, state]))
-    return by_state / total, (by_state - unexplained(np.hstack([ones, state, commands]))) / total
+    total = unexplained()
+    total = np.where(total > 1e-12 * np.sum(u**2, axis=0), total, np.inf)   # below that: rounding, not motion
+    nested = [unexplained(state), unexplained(state, commands), unexplained(state, commands, filter_error)]
+    # Nested fits explain more each; rounding alone could make a difference -1e-17.
+    return (nested[0] / total, np.maximum(nested[0] - nested[1], 0.0) / total,
+            np.maximum(nested[1] - nested[2], 0.0) / total)

@@ -67,10 +67,12 @@ def format_summary(summary: dict) -> str:
                   "its row)",
                   f"  surfaces RMS {', '.join(f'{v:.2f}' for v in identification['surface_rms_deg'])} deg (aileron, "
                   f"rudder), sideslip RMS {identification['sideslip_rms_deg']:.2f} deg",
-                  "  surfaces' own motion (variance the state does not explain; commanded part): " + ", ".join(
-                      f"{name} {100 * own:.1f} % ({100 * commanded:.1f} %)" for name, own, commanded in zip(
-                          ("aileron", "rudder"), identification["input_independent_share"],
-                          identification["input_commanded_share"], strict=True))]
+                  "  surfaces' own motion (variance the state does not explain: commanded, noise fed back): "
+                  + ", ".join(f"{name} {100 * own:.1f} % ({100 * commanded:.1f}, {100 * fed_back:.1f} %)"
+                              for name, own, commanded, fed_back in zip(
+                                  ("aileron", "rudder"), identification["input_independent_share"],
+                                  identification["input_commanded_share"], identification["input_fed_back_share"],
+                                  strict=True))]
     else:
         lines.append("  the run ended before the identifier absorbed a pair: nothing to score yet")
     relative = tracking.get("roll_rate_relative_rms_error_after_15s")
