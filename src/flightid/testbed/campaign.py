@@ -147,7 +147,8 @@ class ResultsTable:
             self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended row by row, closed by close()
             self._fields = list(row) if new or not self.rows else list(self.rows[0])
             # A folder begun by an earlier version keeps its columns (figures added since are left out).
-            self._writer = csv.DictWriter(self._file, fieldnames=self._fields, extrasaction="raise" if new else "ignore")
+            self._writer = csv.DictWriter(self._file, fieldnames=self._fields,
+                                          extrasaction="raise" if new else "ignore")
             if new:
                 self._writer.writeheader()
         self._writer.writerow(row)
