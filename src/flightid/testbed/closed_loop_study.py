@@ -7,7 +7,8 @@ pool) and reported against the reachable model and the equation-error bound
 reachable model at each checkpoint; the median worst sensitive error beside the median worst
 bound; the median scale-aware error; the error over the bound; tracking; what the excitation
 costs (surface and sideslip RMS over the same estimator without it); and what each surface moves
-on its own (the share of its variance the true state does not explain, and the part commanded).
+on its own (the share of its variance the true state does not explain, the part commanded and the
+part that is measurement noise fed back).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 
 #: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
-#: Each surface's own motion and its commanded part (evaluation.py), a table of the report.
+#: Each surface's own motion, its commanded part and its noise-fed-back part (evaluation.py).
 OWN_MOTION = tuple(f"{surface}_{part}_share" for surface in ("aileron", "rudder")
                    for part in ("own", "commanded", "fed_back"))
 

@@ -211,7 +211,7 @@ def evaluate(result) -> Evaluation:
     command_columns = [f"model_{s}" for s in truth.state_names] + [f"{kind}_{i}" for kind in ("pilot", "excitation")
                                                                     for i in truth.input_names]
     at_pairs = result.history[ends - 1]
-    own_motion = input_own_motion(
+    own, commanded, fed_back = input_own_motion(
         phi[:, n:], state=phi[:, :n], commands=at_pairs[:, [columns.index(c) for c in command_columns]],
         filter_error=at_pairs[:, [columns.index(f"estimated_{s}") for s in truth.state_names]] - phi[:, :n])
     estimates = result.history[:, [columns.index(name) for name in structure.names]]
@@ -222,7 +222,7 @@ def evaluate(result) -> Evaluation:
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
         surface_rms_deg=np.degrees(np.sqrt(np.mean(u**2, axis=0))),
         sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
-        input_independent_share=own_motion[0], input_commanded_share=own_motion[1], input_fed_back_share=own_motion[2],
+        input_independent_share=own, input_commanded_share=commanded, input_fed_back_share=fed_back,
     )
 
 
