@@ -28,16 +28,13 @@ from flightid.testbed.campaign import (
     finite_median,
     run_campaign,
 )
-from flightid.testbed.evaluation import CHECKPOINTS_S, WITHIN
+from flightid.testbed.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
 from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 
 #: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
-#: Each surface's own motion, its commanded part and its noise-fed-back part (evaluation.py).
-OWN_MOTION = tuple(f"{surface}_{part}_share" for surface in ("aileron", "rudder")
-                   for part in ("own", "commanded", "fed_back"))
 
 
 @dataclass(frozen=True)
@@ -129,7 +126,7 @@ def cell_figures(rows: list[dict]) -> dict:
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
                "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),
                "sideslip_rms_deg": _median(rows, "sideslip_rms_deg"),
-               **{key: _median(rows, key) for key in OWN_MOTION}}
+               **{key: _median(rows, key) for key in OWN_MOTION_KEYS}}
     for t in CHECKPOINTS_S:
         at = f"at_{t:g}s"
         figures[f"worst_error_{at}"] = _scored_median(rows, f"worst_sensitive_error_{at}")
@@ -215,7 +212,8 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
               "noise fed back |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
     for (plant, excitation, estimator), f in by_cell.items():
         lines.append(f"| {plant} | {excitation} | {estimator} | "
-                     + " | ".join("-" if math.isnan(f[key]) else f"{100 * f[key]:.1f} %" for key in OWN_MOTION) + " |")
+                     + " | ".join("-" if math.isnan(f[key]) else f"{100 * f[key]:.1f} %" for key in OWN_MOTION_KEYS)
+                     + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue

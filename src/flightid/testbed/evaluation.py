@@ -44,6 +44,10 @@ CHECKPOINTS_S = (20.0, 60.0, 120.0, 300.0)
 #: The accuracy asked of a parameter: "within" when its relative error against the reachable model
 #: is below this, "identifiable" when its bound is.
 WITHIN = 0.1
+#: The surfaces' own motion in :meth:`Evaluation.row`, surface by surface: its own share, the
+#: commanded part and the noise fed back.
+OWN_MOTION_KEYS = tuple(f"{surface}_{part}_share" for surface in ("aileron", "rudder")
+                        for part in ("own", "commanded", "fed_back"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,10 +177,9 @@ class Evaluation:
                    worst_sensitive_bound=float(figures["worst_sensitive_bound"][-1]),
                    aileron_rms_deg=float(self.surface_rms_deg[0]), rudder_rms_deg=float(self.surface_rms_deg[1]),
                    sideslip_rms_deg=self.sideslip_rms_deg)
-        for i, surface in enumerate(("aileron", "rudder")):
-            row[f"{surface}_own_share"] = float(self.input_independent_share[i])
-            row[f"{surface}_commanded_share"] = float(self.input_commanded_share[i])
-            row[f"{surface}_fed_back_share"] = float(self.input_fed_back_share[i])
+        shares = np.stack([self.input_independent_share, self.input_commanded_share, self.input_fed_back_share],
+                          axis=1)                                 # (surfaces, parts): the keys' order
+        row.update(zip(OWN_MOTION_KEYS, shares.ravel().tolist(), strict=True))
         return row
 
 
