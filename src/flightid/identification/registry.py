@@ -14,7 +14,7 @@ from flightid.errors import InputError
 __all__ = ["METHODS", "estimator_class", "make_estimator"]
 
 #: Method names accepted by :func:`make_estimator` and :func:`identify`.
-METHODS = ("mv", "wls", "ekf", "sa", "bcls", "iv")
+METHODS = ("mv", "wls", "ekf", "sa", "bcls", "iv", "decoupled")
 
 
 def estimator_class(method: str) -> type:
@@ -35,6 +35,7 @@ _CLASSES = {
     "sa": ("stochastic_approximation", "StochasticApproximation"),
     "bcls": ("bias_compensated", "BiasCompensatedLeastSquares"),
     "iv": ("instrumental_variable", "InstrumentalVariable"),
+    "decoupled": ("decoupled", "Decoupled"),
 }
 
 

@@ -13,6 +13,7 @@ VARIANTS = {
     "sa": ("sa", {}),
     "bcls": ("bcls", {}),
     "iv": ("iv", {}),
+    "decoupled": ("decoupled", {}),
 }
 
 #: The closed-loop study's estimators: MV, MV with the paper's correction only, and its peers.
