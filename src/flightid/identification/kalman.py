@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from flightid.arrays import read_only
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
 
@@ -83,7 +84,7 @@ class ExtendedKalman(RecursiveEstimator):
                 "parameter_random_walk": bool(np.any(self.Q_joint[self.structure.n_states:]))}
 
     def _initial_state(self, q, P):
-        return {"x": None, "P_joint": None, "y_last": None}
+        return {"x": None, "P_joint": None, "y_last": None, "P_q": None}
 
     def _step(self, estimate, pair):
         s = self.structure
@@ -99,6 +100,11 @@ class ExtendedKalman(RecursiveEstimator):
             Pj[n:, n:] = estimate.P
         else:
             x, Pj = st["x"], st["P_joint"]
+            if estimate.P is not st["P_q"]:
+                # The caller changed P (widened it after a detected change, or reset it after a
+                # fault): the joint covariance's parameter block takes the change.
+                Pj = Pj.copy()
+                Pj[n:, n:] += estimate.P - st["P_q"]
         xu = np.concatenate((x, u))
         F = np.zeros_like(Pj)
         F[:n, :n] = state_matrix(s, q)                           # d(Theta phi)/dx = A(qh)
@@ -107,5 +113,6 @@ class ExtendedKalman(RecursiveEstimator):
         x_pred = theta_from(s, q) @ xu                           # xh- = Theta(qh) [xh; u]
         P_pred = F @ Pj @ F.T + self.Q_joint                     # P- = F P F^T + Q
         xa, Pj_new, nu, S_inv = regression_step(np.concatenate((x_pred, q)), P_pred, self._H, y_next, self.R)
-        state = {"x": xa[:n], "P_joint": Pj_new, "y_last": y_next}
-        return self._new(estimate, xa[n:], Pj_new[n:, n:].copy(), innovation_diagnostics(nu, S_inv), state)
+        P_q = read_only(Pj_new[n:, n:].copy())
+        state = {"x": xa[:n], "P_joint": Pj_new, "y_last": y_next, "P_q": P_q}
+        return self._new(estimate, xa[n:], P_q, innovation_diagnostics(nu, S_inv), state)
