@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightid.aircraft.condition import FC2, FlightCondition
-from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+from flightid.aircraft.jsbsim_model import SURFACE_SUM, aircraft_spec, load_aircraft
 from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
 
 
@@ -106,6 +106,10 @@ class JSBSimFlight:
         self.dt = JSBSIM_DT_S
         self.steps = 0
         self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
+        self._sums = [SURFACE_SUM.format(index=i) for i in range(len(self.spec.surface_positions))]
+        #: The mean deflection of each surface over the last :meth:`step` (rad), as the aerodynamics
+        #: flew it: the command after the actuator (a rate limit makes it lag a large step).
+        self.mean_deflection_rad = np.zeros(len(self._sums))
         if hold is not None:
             self._engage_hold(hold)
 
@@ -126,8 +130,9 @@ class JSBSimFlight:
         surfaces_rad: np.ndarray,
         duration_s: float,
         on_substep: Callable[[JSBSimFlight], None] | None = None,
-    ) -> bool:
-        """Hold aileron and rudder at ``surfaces_rad`` for ``duration_s`` of JSBSim steps.
+    ) -> None:
+        """Command aileron and rudder to ``surfaces_rad`` for ``duration_s`` of JSBSim steps; the
+        deflections they flew are :attr:`mean_deflection_rad` afterwards.
 
         ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
         """
@@ -136,11 +141,18 @@ class JSBSimFlight:
         fdm["fcs/aileron-cmd-norm"] = min(max(aileron_rad / self.spec.aileron_limit_rad, -1.0), 1.0)
         fdm["fcs/rudder-cmd-norm"] = min(max(rudder_rad / self.spec.rudder_limit_rad, -1.0), 1.0)
         run = fdm.run
-        for _ in range(int(round(duration_s / self.dt))):
+        frames = int(round(duration_s / self.dt))
+        before = self._surface_sums()
+        for _ in range(frames):
             run()
             self.steps += 1
             if on_substep is not None:
                 on_substep(self)
+        self.mean_deflection_rad = (self._surface_sums() - before) / max(frames, 1)
+
+    def _surface_sums(self) -> np.ndarray:
+        fdm = self.fdm
+        return np.array([fdm[name] for name in self._sums])
 
     def _engage_hold(self, hold: LongitudinalHold) -> None:
         """Set the hold system's references (the trim point) and gains, and engage it."""

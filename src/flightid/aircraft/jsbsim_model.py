@@ -50,11 +50,15 @@ class AircraftSpec:
         JSBSim model name.
     aileron_limit_rad, rudder_limit_rad : float
         Surface travel: deflection (rad) at normalised command 1, read from the aircraft file.
+    surface_positions : tuple of str
+        The properties holding each surface's deflection as the aerodynamics use it (rad), in
+        the order of the inputs: after the actuator (the F-16's rudder is rate limited).
     """
 
     name: str
     aileron_limit_rad: float
     rudder_limit_rad: float
+    surface_positions: tuple[str, ...] = ("fcs/aileron-pos-rad", "fcs/rudder-pos-rad")
 
 
 SUPPORTED_AIRCRAFT = ("f16",)
@@ -174,6 +178,20 @@ HOLD_SYSTEM = """
 """
 
 
+#: The running sum of each surface's deflection over JSBSim frames, one property per surface: a
+#: channel at the end of the flight control system adds the frame's deflection (after the
+#: actuators) to it, so that a flight reads the mean deflection over a sample from two values
+#: instead of one property read per frame.
+SURFACE_SUM = "flightid/surfaces/sum-{index}-rad"
+
+
+def surface_sums_channel(positions: tuple[str, ...]) -> str:
+    """The channel of :data:`SURFACE_SUM` summers (each adds its own last value and the deflection)."""
+    summers = "".join(f'<summer name="{SURFACE_SUM.format(index=i)}"><input>{SURFACE_SUM.format(index=i)}</input>'
+                      f"<input>{position}</input></summer>" for i, position in enumerate(positions))
+    return f'<channel name="flightid-surface-sums">{summers}</channel>'
+
+
 @cache
 def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     """A JSBSim root whose ``aircraft`` carries flightid's hold system and, for the bare
@@ -206,6 +224,8 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
                 for pid in channel.findall("pid"):
                     if pid.get("name") == loop:
                         channel.remove(pid)
+    # Last in the flight control, so that each frame adds the deflection it flies with.
+    fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
     tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")

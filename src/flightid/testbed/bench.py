@@ -29,7 +29,8 @@ from flightid.identification.batched import BatchedEstimator
 from flightid.identification.minimum_variance import MinimumVariance
 from flightid.identification.registry import make_estimator
 from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
-from flightid.testbed.loop import ClosedLoop, truth_for
+from flightid.testbed.loop import ClosedLoop
+from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
 
 REPEATS = 7

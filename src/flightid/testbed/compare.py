@@ -9,7 +9,7 @@ import numpy as np
 from flightid.files import write_text_atomic
 from flightid.testbed import interruption
 from flightid.testbed.flights import fly_once
-from flightid.testbed.loop import measurement_noise, truth_for
+from flightid.testbed.parts import measurement_noise, truth_for
 from flightid.testbed.plots import plot_parameters, plot_roll_rate
 from flightid.testbed.run_folder import write_json_atomic
 from flightid.testbed.scenario import Scenario

@@ -16,7 +16,8 @@ import numpy as np
 
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
-from flightid.testbed.loop import run_scenario, truth_for
+from flightid.testbed.loop import run_scenario
+from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
 
 #: (label, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.

@@ -9,10 +9,11 @@ Sensor faults act on the measurements y(k) = x(k) + eta(k):
 
 Actuator faults act between the controller and the plant:
 
-- loss of aileron effectiveness: from ``aileron_loss_time_s`` the aileron deflects only
-  ``aileron_effectiveness`` times the command (a step change in B's aileron column as the
-  identifier sees it, since it is given the commanded deflection);
-- stuck rudder: from ``rudder_stuck_time_s`` the rudder stays at ``rudder_stuck_deg`` (a surface
+- loss of aileron effectiveness: from ``aileron_loss_time_s`` the aileron acts as if it deflected
+  only ``aileron_effectiveness`` times the command (a step change in B's aileron column as the
+  identifier sees it: the loss is aerodynamic, and the surface's position sensor still reads
+  where the actuator went);
+- stuck rudder: from ``rudder_stuck_time_s`` the rudder stays at ``rudder_stuck_deg`` (its
   position sensor reports it, so the identifier is given the stuck position).
 
 Atmosphere (JSBSim plant only): ``turbulence_severity`` 1-7 turns on JSBSim's MIL-spec
@@ -70,6 +71,32 @@ class Faults:
     def any(self) -> bool:
         return self != Faults()
 
+    @property
+    def model_change_time_s(self) -> float:
+        """When the aircraft's model, in the form the identifier is given its inputs, changes (a
+        loss of aileron effectiveness scales B's aileron column); infinite if never. A stuck
+        rudder leaves the model as it was: its sensor reports where it is."""
+        return self.aileron_loss_time_s if self.aileron_effectiveness != 1.0 else NEVER
+
+    def aircraft_at(self, time_s: float) -> Faults:
+        """The faults that change the aircraft itself (its actuators and surfaces, not its sensors
+        or the air), as they are at ``time_s``, acting from the start: the aircraft as it is then."""
+        loss = time_s >= self.aileron_loss_time_s and self.aileron_effectiveness != 1.0
+        stuck = time_s >= self.rudder_stuck_time_s
+        return Faults(aileron_effectiveness=self.aileron_effectiveness if loss else 1.0,
+                      aileron_loss_time_s=0.0 if loss else NEVER,
+                      rudder_stuck_deg=self.rudder_stuck_deg if stuck else 0.0,
+                      rudder_stuck_time_s=0.0 if stuck else NEVER)
+
+    def changed_model(self, theta: np.ndarray, *, n_states: int) -> np.ndarray:
+        """[A B] (n, n+m) of an aircraft whose model was ``theta`` with these changes in it, as the
+        identifier sees it: a loss of aileron effectiveness scales the aileron column of B."""
+        if self.model_change_time_s == NEVER:
+            return theta
+        changed = np.array(theta, dtype=float)
+        changed[:, n_states] *= self.aileron_effectiveness
+        return changed
+
     def events(self) -> list[tuple[float, str]]:
         """(time, text) of each fault's onset, for the run's event log and telemetry."""
         events = []
@@ -117,17 +144,46 @@ class FaultInjector:
             y[self._stuck] = self._stuck_value
         return y
 
-    def actuate(self, u: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """(deflection applied to the plant, input given to the identifier) for the command u."""
+    def actuate(self, u: np.ndarray, k: int) -> np.ndarray:
+        """The deflection the plant's actuators are driven to for the command u: a fraction of it on
+        the aileron after a loss of effectiveness, the stuck position on a stuck rudder."""
         if not self._actuator_faults:
-            return u, u
+            return u
         f, t = self.faults, k * self.dt
-        applied, seen = u.copy(), u.copy()
+        applied = u.copy()
         if t >= f.aileron_loss_time_s:
             applied[0] = u[0] * f.aileron_effectiveness
         if t >= f.rudder_stuck_time_s:
-            applied[1] = seen[1] = math.radians(f.rudder_stuck_deg)
-        return applied, seen
+            applied[1] = math.radians(f.rudder_stuck_deg)
+        return applied
+
+    def surface_reading(self, *, deflection: np.ndarray, command: np.ndarray, k: int, form: str) -> np.ndarray:
+        """What the identifier is given as the input of the sample from k.
+
+        ``form="deflection"``: the surface position sensors, the plant's mean deflection over the
+        sample. A loss of aileron effectiveness is aerodynamic, so the aileron's sensor reads where
+        the actuator went, the plant's deflection over the effectiveness (the command itself at an
+        effectiveness of 0, where the plant's deflection tells nothing). ``form="command"``: the
+        command, but where a surface is stuck its sensor's position.
+        """
+        if form == "command":
+            reading = command if not self._actuator_faults else command.copy()
+            if k * self.dt >= self.faults.rudder_stuck_time_s:
+                reading[1] = math.radians(self.faults.rudder_stuck_deg)
+            return reading
+        if not self._actuator_faults or k * self.dt < self.faults.aileron_loss_time_s:
+            return deflection
+        reading = deflection.copy()
+        effectiveness = self.faults.aileron_effectiveness
+        reading[0] = deflection[0] / effectiveness if effectiveness > 0 else command[0]
+        return reading
+
+    def follows_command(self, k: int) -> np.ndarray:
+        """(m,) bool: whether each input's reading follows its command at sample k (not a stuck surface)."""
+        follows = np.ones(2, dtype=bool)
+        if k * self.dt >= self.faults.rudder_stuck_time_s:
+            follows[1] = False
+        return follows
 
 
 def _state_indices(name: str) -> list[int]:

@@ -11,37 +11,26 @@ One sample every T (paper section 8.2, DESIGN "data flow"), as stages with one d
     record     a frozen SampleRecord to every observer
     fly        x(k+1) = plant.step(u(k)),  x_m(k+1) = A_m x_m + B_m u_m
 
-The collaborators are built by :func:`loop_parts` from the scenario; each is a strategy with one
-job that returns values, and the loop applies them.
+The collaborators are built by :func:`~flightid.testbed.parts.loop_parts` from the scenario;
+each is a strategy with one job that returns values, and the loop applies them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.aircraft.truth_model import TruthModel, build_truth_model
+from flightid.aircraft.truth_model import TruthModel
 from flightid.arrays import read_only
 from flightid.compiled import affine, is_positive_definite, jit
-from flightid.control.model_following import ModelFollowingController
-from flightid.control.reference import HandlingQualities, ReferenceModel
 from flightid.errors import EstimatorError, FlightIdError, InputError
-from flightid.identification.base import ParameterEstimate, RecursiveEstimator
-from flightid.identification.registry import make_estimator
-from flightid.identification.state_filter import StateFilter
-from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
-from flightid.testbed.experiment import Experiment
-from flightid.testbed.faults import FaultInjector
-from flightid.testbed.monitor import Monitor
-from flightid.testbed.pilot import pilot_inputs
-from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
+from flightid.testbed.parts import LoopParts, history_columns, loop_parts
+from flightid.testbed.plants import Plant
 from flightid.testbed.records import (
     Counts,
     Event,
@@ -60,153 +49,6 @@ CHANGE_INFLATION = 0.2
 CHANGE_INFLATION_FLOOR = 1e-3
 #: ``end_reason`` of a run stopped by Ctrl-C or SIGTERM.
 INTERRUPTED = "interrupted"
-
-
-def truth_for(scenario: Scenario) -> TruthModel:
-    """The scenario's truth model, from the one factory (:func:`build_truth_model`)."""
-    flight = scenario.flight
-    return build_truth_model(condition=flight.condition, aircraft=flight.aircraft, airframe=flight.airframe,
-                             dt=scenario.timing.dt_s)
-
-
-def make_plant(scenario: Scenario, truth: TruthModel) -> Plant:
-    if scenario.flight.plant == "linear":
-        return LinearPlant(truth=truth)
-    faults = scenario.faults
-    return JSBSimPlant(truth=truth, turbulence_severity=faults.turbulence_severity,
-                       turbulence_wind_20ft_m_s=faults.turbulence_wind_20ft_m_s, seed=scenario.flight.seed)
-
-
-def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:
-    """The run's measurement noise eta(k) (eq. 2), (samples + 1, n_states), drawn from the scenario's seed.
-
-    Drawn whole before the run, so runs that differ only in the estimator see the same draw.
-    """
-    n_samples = scenario.n_samples
-    rng = np.random.default_rng(scenario.flight.seed)
-    return rng.standard_normal((n_samples + 1, n_states)) * np.asarray(scenario.noise.std_si)
-
-
-@dataclass(frozen=True, eq=False)
-class LoopParts:
-    """The collaborators of one run, built from its scenario by :func:`loop_parts`."""
-
-    scenario: Scenario
-    truth: TruthModel
-    plant: Plant
-    noise: np.ndarray
-    structure: ParameterStructure
-    true_parameters: np.ndarray
-    identifier: RecursiveEstimator
-    initial_estimate: ParameterEstimate
-    state_filter: StateFilter
-    reference: ReferenceModel
-    controller: ModelFollowingController
-    pilot: np.ndarray
-    faults: FaultInjector
-    monitor: Monitor
-    experiment: Experiment
-
-
-def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Plant | None = None,
-               noise: np.ndarray | None = None) -> LoopParts:
-    """Everything one run of ``scenario`` needs; ``truth``, ``plant`` and ``noise`` may be given
-    (a comparison shares one truth model and one noise draw between estimators)."""
-    truth = truth if truth is not None else truth_for(scenario)
-    dt = scenario.timing.dt_s
-    n_samples = scenario.n_samples
-    n_states = truth.A.shape[0]
-    structure = ParameterStructure.fc2(truth.theta, state_names=truth.state_names, input_names=truth.input_names)
-    check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, structure.names)))
-    noise_std = np.asarray(scenario.noise.model_std_si)
-    true_parameters = structure.unknowns(truth.theta)
-    options = dict(scenario.estimator.options)
-    if "ell" not in options and scenario.estimator.method != "ekf":   # the EKF filters every sample
-        options["ell"] = scenario.timing.identification_every
-    identifier = make_estimator(scenario.estimator.method, structure=structure, noise_std=noise_std, **options)
-    targets = scenario.reference_model
-    reference = ReferenceModel.from_plant(
-        A_continuous=truth.A_continuous, B_continuous=truth.B_continuous, dt=dt,
-        input_limits_rad=truth.input_limits_rad, feedback=targets.design,
-        handling_qualities=HandlingQualities(**targets.targets))
-    pilot = scenario.pilot
-    return LoopParts(
-        scenario=scenario, truth=truth,
-        plant=plant if plant is not None else make_plant(scenario, truth),
-        noise=noise if noise is not None else measurement_noise(scenario, n_states=n_states),
-        structure=structure, true_parameters=true_parameters, identifier=identifier,
-        initial_estimate=identifier.initial(
-            theta0=structure.theta_from(true_parameters * scenario.estimator.initial_fraction)),
-        # The state filter's process noise: the model error of 50 % wrong parameters is large
-        # early on; a modest process noise keeps the filter following the measurements.
-        state_filter=StateFilter(noise_std=noise_std, process_noise_std=0.5 * noise_std),
-        reference=reference,
-        controller=ModelFollowingController(
-            reference=reference, input_limits_rad=truth.input_limits_rad,
-            effectiveness_signs=effectiveness_signs(truth) if scenario.monitor.reversal_guard else None),
-        pilot=pilot_inputs(times_s=np.arange(n_samples + 1) * dt,
-                           aileron_amplitude_rad=np.radians(pilot.aileron_amplitude_deg),
-                           rudder_amplitude_rad=np.radians(pilot.rudder_amplitude_deg),
-                           frequency_hz=pilot.frequency_hz),
-        faults=FaultInjector(scenario.faults, n_samples=n_samples, dt=dt,
-                             noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed),
-        monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt, noise_std=noise_std,
-                        state_names=truth.state_names, n_inputs=len(truth.input_names)),
-        experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
-                              noise_var=noise_std**2),
-    )
-
-
-#: Each surface's effect on the identified state it mainly moves, whose sign the airframe fixes:
-#: the aileron rolls, the rudder sideslips. In a starved experiment (the paper's input) MV's early
-#: rudder-to-sideslip estimate can come out reversed; a design on it drives the rudder the wrong
-#: way into its stop and the aircraft departs (4 of 100 JSBSim runs at FC2). ``[monitor]
-#: reversal_guard`` keeps the last good gains instead, which flies a different loop: see README.
-SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta"}
-
-
-def effectiveness_signs(truth: TruthModel) -> np.ndarray:
-    """(n, m): the trim model's sign at each of :data:`SIGN_DEFINITE_EFFECTS`, 0 elsewhere."""
-    signs = np.zeros_like(truth.B)
-    for surface, state in SIGN_DEFINITE_EFFECTS.items():
-        if surface in truth.input_names and state in truth.state_names:
-            row, column = truth.state_names.index(state), truth.input_names.index(surface)
-            signs[row, column] = np.sign(truth.B[row, column])
-    return signs
-
-
-#: Memory a run may take for its history and noise, as a fraction of the machine's.
-MEMORY_FRACTION = 0.5
-
-
-def check_memory(scenario: Scenario, *, n_samples: int, n_columns: int) -> None:
-    """Refuse a run whose history would not fit in memory (one line, before anything is allocated)."""
-    needed = (n_samples + 1) * (n_columns + 16) * 8
-    try:
-        available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") * MEMORY_FRACTION
-    except (ValueError, OSError, AttributeError):   # not a POSIX machine: no limit known
-        return
-    if needed > available:
-        fits = available / ((n_columns + 16) * 8) * scenario.timing.dt_s
-        raise InputError(f"flight.duration_s = {scenario.flight.duration_s:g} s needs {needed / 2**30:.1f} GiB of "
-                         f"history; this machine holds about {fits:.3g} s "
-                         f"({MEMORY_FRACTION:.0%} of its {available / MEMORY_FRACTION / 2**30:.0f} GiB)")
-
-
-def history_columns(truth: TruthModel, parameter_names) -> list[str]:
-    """The columns of history.csv (and of :attr:`RunResult.history`), in order (docs/run_folder.md)."""
-    return (["time_s"]
-            + [f"true_{s}" for s in truth.state_names]
-            + [f"measured_{s}" for s in truth.state_names]
-            + [f"estimated_{s}" for s in truth.state_names]
-            + [f"model_{s}" for s in truth.state_names]
-            + [f"pilot_{i}" for i in truth.input_names]
-            + [f"excitation_{i}" for i in truth.input_names]
-            + [f"control_{i}" for i in truth.input_names]
-            + [f"saturated_{i}" for i in truth.input_names]
-            + ["identified"]
-            + list(parameter_names)
-            + [f"std_{name}" for name in parameter_names])
 
 
 class ClosedLoop:
@@ -259,6 +101,8 @@ class _Run:
         self.estimate = parts.initial_estimate
         self._std_of = self._std_value = None
         self._noise_var = parts.state_filter.noise_std**2
+        self.input_form = parts.scenario.estimator.input
+        self._no_input = np.full(len(parts.truth.input_names), np.nan)    # row 0: no sample has ended yet
 
     # ------------------------------------------------------------------ the sample loop
     def fly(self, progress) -> tuple[bool, str]:
@@ -297,14 +141,13 @@ class _Run:
                 command = p.controller.command(gains, x_plant=state.x, x_model=x_model, u_model=u_model,
                                                excitation=None if experiment.at_reference else excitation,
                                                check_inputs=False)
-                applied, u_previous = p.faults.actuate(command.u, k)
-                for surface in p.monitor.surfaces(command=command.u, position=u_previous):
-                    self._surface_stuck(k, surface, u_previous)
+                applied = p.faults.actuate(command.u, k)
                 saturated = any(command.saturated.tolist())
                 if saturated:
                     self.counts.saturated_samples += 1
                 identified = self.estimate.updates > updates
                 row = read_only(np.concatenate([[time_s], x, y, state.x, x_model, p.pilot[k], excitation, applied,
+                                                self._no_input if u_previous is None else u_previous,
                                                 command.saturated, [identified], self.estimate.q, self._std()],
                                                out=self.history[k]))
                 self.counts.samples += 1
@@ -317,9 +160,14 @@ class _Run:
                 if k == n:
                     break
                 if (k + 1) % identify_every == 0:            # u(k) starts the next identified pair
-                    cross_previous = self._input_noise_cross_covariance(gains, state, command, u_previous)
+                    cross_previous = self._input_noise_cross_covariance(gains, state, command, k)
                 y_previous, x_previous = (y_used if k > 0 else y), state.x
                 x = p.plant.step(surfaces_rad=applied, on_substep=self.on_substep)
+                # u(k): the input of the pair (k, k+1), as the identifier is given it.
+                u_previous = p.faults.surface_reading(deflection=p.plant.deflection, command=command.u, k=k,
+                                                      form=self.input_form)
+                for surface in p.monitor.surfaces(command=command.u, position=u_previous):
+                    self._surface_stuck(k, surface, u_previous)
                 x_model = p.reference.step(x_model, u_model, check_inputs=False)
                 if p.plant.end_reason:
                     self._event(time_s + dt, f"run ended: {p.plant.end_reason}")
@@ -389,12 +237,12 @@ class _Run:
                 self.counts.divergence_warnings += 1
                 self._event(k * self.dt, warning)
 
-    def _input_noise_cross_covariance(self, gains, state, command, u_seen) -> np.ndarray:
+    def _input_noise_cross_covariance(self, gains, state, command, k: int) -> np.ndarray:
         """E{u(k) eta(k)^T} = -K Ks(k) R: the feedback carries the filter's share of eta(k) into u(k)
-        (docs/closed_loop_bias.md); nothing of it on a clipped surface or one the identifier is told
-        is elsewhere (a stuck rudder)."""
-        return feedback_noise_covariance(gains.feedback, state.gain, self._noise_var, command.saturated,
-                                         u_seen, command.u)
+        (docs/closed_loop_bias.md); nothing of it on a clipped surface or one whose reading does not
+        follow its command (a stuck rudder)."""
+        ignored = command.saturated | ~self.parts.faults.follows_command(k)
+        return feedback_noise_covariance(gains.feedback, state.gain, self._noise_var, ignored)
 
     def _surface_stuck(self, k: int, surface: int, position) -> None:
         self.counts.stuck_surface_detections += 1
@@ -437,13 +285,13 @@ class _Run:
 
 
 @jit
-def feedback_noise_covariance(K, Ks, noise_var, saturated, u_seen, u_command):
-    """E{u eta^T} = -K Ks R (m, n) for R = diag(noise_var), zero on the rows of the inputs that were
-    clipped or that the identifier is told are elsewhere (as loops: every other sample)."""
+def feedback_noise_covariance(K, Ks, noise_var, ignored):
+    """E{u eta^T} = -K Ks R (m, n) for R = diag(noise_var), zero on the rows of the ``ignored``
+    inputs (clipped, or read elsewhere than commanded) (as loops: every other sample)."""
     m, n = K.shape
     out = np.zeros((m, n))
     for i in range(m):
-        if saturated[i] or u_seen[i] != u_command[i]:
+        if ignored[i]:
             continue
         for j in range(n):
             total = 0.0

@@ -19,8 +19,9 @@ decisions (a monitor that wants the parameter covariance opened says so, the loo
   the model predicts that state to change by more than half its noise is stuck. Until it moves
   again the channel reads as missing (NaN), so neither the state filter nor the identifier
   absorbs it; no spike test could see it, since a stuck reading stays plausible.
-- Stuck surface: a surface whose position reading repeats exactly for 3 samples while it is more
-  than 0.5 deg from its (limited) command is stuck. The identifier already sees where it is; what
+- Stuck surface: a surface whose position reading repeats (to 1e-9 rad: the mean of a running
+  sum over the sample rounds) for 3 samples while it is more than 0.5 deg from its (limited)
+  command is stuck. The identifier already sees where it is; what
   the loop must stop is the excitation on it, which the aircraft can no longer fly (a rudder stuck
   at 5 deg with the multisine still asking for sideslip tracked at 0.53; with it stopped, 0.185).
 """
@@ -52,8 +53,11 @@ REARM_NIS_FACTOR = 2.0
 STUCK_SAMPLES = 3
 #: A predicted change counts when it exceeds this fraction of the channel's noise sigma.
 STUCK_CHANGE_FRACTION = 0.5
-#: A surface reading this far from its command (rad), repeating exactly, counts towards stuck.
+#: A surface reading this far from its command (rad), repeating, counts towards stuck.
 STUCK_SURFACE_GAP_RAD = math.radians(0.5)
+#: Two surface readings this close (rad) repeat: a reading is the mean of a running sum over the
+#: sample, whose rounding moves a held surface's by about 1e-14 rad.
+SURFACE_REPEAT_RAD = 1e-9
 
 
 class Screening(NamedTuple):
@@ -77,10 +81,11 @@ _NONE_STUCK = np.zeros(0, dtype=int)
 
 
 @jit
-def any_equal(a, b):
-    """Some entry of ``a`` equals its counterpart in ``b`` (every sample: one compiled pass)."""
+def any_close(a, b, tolerance):
+    """Some entry of ``a`` is within ``tolerance`` of its counterpart in ``b`` (every sample: one
+    compiled pass)."""
     for i in range(a.shape[0]):
-        if a[i] == b[i]:
+        if abs(a[i] - b[i]) <= tolerance:
             return True
     return False
 
@@ -113,13 +118,13 @@ class Monitor:
 
     def surfaces(self, *, command: np.ndarray, position: np.ndarray) -> np.ndarray:
         """The surfaces found stuck at this sample (indices; each reported once): the reading
-        repeats exactly while it is more than STUCK_SURFACE_GAP_RAD from the command."""
+        repeats while it is more than STUCK_SURFACE_GAP_RAD from the command."""
         last, self._last_surface = self._last_surface, position
-        if not any_equal(position, last):              # a moving surface: every healthy sample
+        if not any_close(position, last, SURFACE_REPEAT_RAD):     # a moving surface: every healthy sample
             if self._surface_repeats.any():
                 self._surface_repeats[:] = 0
             return _NONE_STUCK
-        held = (position == last) & (np.abs(command - position) > STUCK_SURFACE_GAP_RAD)
+        held = (np.abs(position - last) <= SURFACE_REPEAT_RAD) & (np.abs(command - position) > STUCK_SURFACE_GAP_RAD)
         self._surface_repeats = np.where(held, self._surface_repeats + 1, 0)
         newly = np.flatnonzero(~self.surface_stuck & (self._surface_repeats >= STUCK_SAMPLES))
         self.surface_stuck[newly] = True
@@ -129,7 +134,7 @@ class Monitor:
         """Find stuck readings in y(k); ``predicted_change()`` gives the model's x(k|k-1) - x(k-1|k-1)
         (called only when a reading repeats: every sample of a healthy flight takes the fast path)."""
         last, self._last_reading = self._last_reading, y
-        if not (self._any_stuck or any_equal(y, last)):
+        if not (self._any_stuck or any_close(y, last, 0.0)):
             if self._any_repeats:
                 self._repeats[:] = 0
                 self._any_repeats = False

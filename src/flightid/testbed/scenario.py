@@ -22,7 +22,12 @@ experiment (section 8.2)::
 
     [estimator]
     method = "mv"             # mv, wls, ekf, sa, bcls, iv
-    initial_fraction = 0.5    # every unknown starts at 50 % of its true value
+    rows = ["p", "beta"]      # the states whose rows of [A B] are identified; the others are the start model's
+    start = "trim"            # the model the estimates start from: "trim" or a truth-model JSON file
+    initial_fraction = 0.5    # every unknown starts at 50 % of its start-model value
+    prior_relative_std = 0.0  # 0: an uninformed start; else each unknown's prior standard deviation as a
+                              # fraction of its start value (at least of a tenth of its row's largest)
+    input = "deflection"      # the surfaces' position sensors (mean over each sample), or "command"
     options = {}              # keyword options of the method, e.g. {bias_reduction = true}
 
     [noise]
@@ -137,17 +142,48 @@ class Timing:
         return max(1, int(round(self.adaptation_period_s / self.dt_s)))
 
 
+#: What the identifier is given as each sample's input: the surface position sensors' mean
+#: deflection over the sample (after the actuators: the F-16's rudder is rate limited), or the
+#: command the controller sent.
+INPUT_FORMS = ("deflection", "command")
+
+
 @dataclass(frozen=True)
 class Estimator:
+    """The identifier, what it identifies and where it starts.
+
+    The unknowns are the ``rows`` of [A B] (the paper: p and beta); the other rows are the start
+    model's. Every unknown starts at ``initial_fraction`` times its value in the ``start`` model
+    (the paper: 50 % of the truth). With ``prior_relative_std`` 0 the start is uninformed (each
+    method's default covariance, about 100 % of the value); above 0 it is a prior, a stated
+    standard deviation of that fraction of each value (at least of a tenth of its row's largest
+    value, so that near-zero entries are not pinned): a flight-test engineer's start from the
+    wind-tunnel model.
+    """
+
     method: str = "mv"
+    rows: tuple[str, ...] = ("p", "beta")
+    start: str = "trim"
     initial_fraction: float = 0.5
+    prior_relative_std: float = 0.0
+    input: str = "deflection"
     options: dict = field(default_factory=dict)
 
     def check(self, where: str) -> None:
         if self.method not in METHODS:
             raise InputError(f"{where}: estimator.method = {self.method!r}; expected one of: {', '.join(METHODS)}")
+        if self.input not in INPUT_FORMS:
+            raise InputError(f"{where}: estimator.input = {self.input!r}; expected one of: {', '.join(INPUT_FORMS)}")
         if not math.isfinite(self.initial_fraction):
             raise InputError(f"{where}: estimator.initial_fraction must be a finite number")
+        if not (math.isfinite(self.prior_relative_std) and self.prior_relative_std >= 0):
+            raise InputError(f"{where}: estimator.prior_relative_std = {self.prior_relative_std}; expected a "
+                             "number >= 0 (0: an uninformed start)")
+        if not self.rows or len(set(self.rows)) != len(self.rows):
+            raise InputError(f"{where}: estimator.rows = {list(self.rows)}; expected the names of one or more "
+                             "different states")
+        if not self.start:
+            raise InputError(f"{where}: estimator.start is empty; expected \"trim\" or a truth-model JSON file")
 
 
 @dataclass(frozen=True)
@@ -418,9 +454,10 @@ def _coerce(value, hint, where: str):
             raise InputError(f"{where} = {value!r}; expected a table")
         return dict(value)
     if origin is tuple:
+        item = typing.get_args(hint)[0]
         if not isinstance(value, list):
-            raise InputError(f"{where} = {value!r}; expected a list of numbers")
-        return tuple(_coerce(v, float, where) for v in value)
+            raise InputError(f"{where} = {value!r}; expected a list of {'names' if item is str else 'numbers'}")
+        return tuple(_coerce(v, item, where) for v in value)
     raise TypeError(hint)  # pragma: no cover - a field type this reader does not know
 
 

@@ -19,10 +19,14 @@ class Plant(ABC):
         Sample time, s.
     end_reason : str or None
         Why the plant can fly no further (non-finite state, left the envelope), else None.
+    deflection : ndarray (m,)
+        Each surface's mean deflection over the last :meth:`step`, rad: what a surface position
+        sensor reports of the sample, after the actuator (the command itself on the linear plant).
     """
 
     dt: float
     end_reason: str | None = None
+    deflection: np.ndarray
 
     @abstractmethod
     def lateral_state(self) -> np.ndarray:

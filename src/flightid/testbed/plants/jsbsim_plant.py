@@ -28,6 +28,7 @@ class JSBSimPlant(Plant):
         self.truth = truth
         self.dt = truth.dt
         self.flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe)
+        self.deflection = self.flight.mean_deflection_rad
         if turbulence_severity > 0:
             # JSBSim's MIL-F-8785C (Dryden) turbulence, seeded for a repeatable draw.
             fdm = self.flight.fdm
@@ -42,6 +43,7 @@ class JSBSimPlant(Plant):
     def step(self, *, surfaces_rad, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
         callback = None if on_substep is None else (lambda flight: on_substep(flight.state()))
         self.flight.step(surfaces_rad=surfaces_rad, duration_s=self.dt, on_substep=callback)
+        self.deflection = self.flight.mean_deflection_rad
         x = self.flight.lateral_state()
         fdm = self.flight.fdm
         bank, altitude = fdm["attitude/phi-rad"], fdm["position/h-sl-meters"]

@@ -37,14 +37,14 @@ class LinearPlant(Plant):
         self._east_m = 0.0
         self._A, self._B = truth.A, truth.B
         self._A_sub, self._B_sub = discretize(truth.A_continuous, truth.B_continuous, truth.dt / SUBSTEPS)
-        self._last_u = np.zeros(truth.B.shape[1])
+        self.deflection = np.zeros(truth.B.shape[1])
 
     def lateral_state(self) -> np.ndarray:
         return self.x.copy()
 
     def step(self, *, surfaces_rad, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
         u = np.asarray(surfaces_rad, dtype=float)
-        self._last_u = u
+        self.deflection = u
         if on_substep is None:
             self._advance_track(self.x, self.dt)
             self.x = self._A @ self.x + self._B @ u
@@ -83,5 +83,5 @@ class LinearPlant(Plant):
             alpha_rad=trim.alpha_rad, mach=trim.mach, airspeed_m_s=speed, groundspeed_m_s=speed, climb_rate_m_s=0.0,
             throttle=trim.throttle, velocity_north_m_s=speed * math.cos(self._heading),
             velocity_east_m_s=speed * math.sin(self._heading), velocity_down_m_s=0.0,
-            aileron_rad=float(self._last_u[0]), rudder_rad=float(self._last_u[1]), elevator_rad=trim.elevator_rad,
+            aileron_rad=float(self.deflection[0]), rudder_rad=float(self.deflection[1]), elevator_rad=trim.elevator_rad,
         )
