@@ -25,6 +25,7 @@ parameters), so every run is also scored by its parameters:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,10 +61,13 @@ class Evaluation:
     sensitive : ndarray of bool (p,)
     times_s : ndarray
         The checkpoints the run reached, and its end.
-    trim : ndarray (p,)
-        The truth model's values (the trim linearisation).
+    trim : ndarray (checkpoints, p)
+        The trim linearisation's values, of the aircraft as it is at each checkpoint (after a loss
+        of aileron effectiveness, with the loss in its aileron column).
     estimate, estimator_std, reachable, bound_std : ndarray (checkpoints, p)
         The estimate and sqrt(diag P) it reported; the reachable model; the equation-error bound.
+        After a change of the aircraft the reachable model and the bound are those of the pairs
+        flown since (:class:`FlownPairs`).
     filter_error_bound_std : ndarray (p,)
         The output-error (filter-error) bound at the end, about the reachable model.
     scale : ndarray (p,)
@@ -122,6 +126,7 @@ class Evaluation:
         return {
             "parameters": {
                 "sensitive": [n for n, s in zip(self.names, self.sensitive, strict=True) if s],
+                "trim": self.trim[end].tolist(),
                 "reachable": self.reachable[end].tolist(),
                 "relative_error_vs_reachable": self.relative_error()[end].tolist(),
                 "estimator_std": self.estimator_std[end].tolist(),
@@ -183,47 +188,113 @@ class Evaluation:
         return row
 
 
+@dataclass(frozen=True, eq=False)
+class FlownPairs:
+    """A run's training flight as the identifier's pairs, and what counts at each checkpoint.
+
+    Attributes
+    ----------
+    x : ndarray (N+1, n)
+        The true states.
+    u : ndarray (N+1, m)
+        Row k: the input of the pair (k-1, k) as the identifier was given it (NaN at row 0).
+    ends : ndarray of int
+        The rows k whose pair (k-1, k) the identifier absorbed.
+    times_s : ndarray
+        The checkpoints the run reached (:data:`CHECKPOINTS_S`), and its end.
+    rows : ndarray of int
+        The history row at each checkpoint.
+    first, last : ndarray of int
+        The pairs (indices into ``ends``) that count at each checkpoint: ``first:last``. After a
+        change of the aircraft's model (:meth:`~flightid.testbed.faults.Faults.model_change_time_s`)
+        only the pairs that start at or after it: the aircraft as it is then.
+    change_row : int
+        The first row of the changed aircraft (N+1 when it never changed).
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    ends: np.ndarray
+    times_s: np.ndarray
+    rows: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    change_row: int
+
+    @property
+    def phi(self) -> np.ndarray:
+        """[x(k-1); u(k-1)] of every absorbed pair (pairs, n+m)."""
+        return np.hstack([self.x[self.ends - 1], self.u[self.ends]])
+
+    @property
+    def x_next(self) -> np.ndarray:
+        return self.x[self.ends]
+
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, u) of the flight at the end, from the change on when the aircraft changed."""
+        start = self.change_row if self.change_row < len(self.x) - 1 else 0
+        return self.x[start:], self.u[start + 1:]
+
+    @classmethod
+    def of(cls, result) -> FlownPairs:
+        truth, columns, history = result.truth, result.columns, result.history
+        x = history[:, [columns.index(f"true_{s}") for s in truth.state_names]]
+        u = history[:, [columns.index(f"input_{i}") for i in truth.input_names]]
+        time_s = result.column("time_s")
+        ends = np.flatnonzero(result.column("identified") > 0)           # pair (k - 1, k) absorbed at k
+        ends = ends[ends > 0]
+        times = np.array([t for t in CHECKPOINTS_S if t < time_s[-1] - 1e-9] + [time_s[-1]])
+        rows = np.searchsorted(time_s, times - 1e-9)
+        change_row = int(np.searchsorted(time_s, result.scenario.faults.model_change_time_s - 1e-9))
+        last = np.searchsorted(ends, rows, side="right")                  # pairs absorbed by then
+        after_change = int(np.searchsorted(ends - 1, change_row))         # the first pair starting there
+        first = np.where(rows >= change_row, np.minimum(after_change, last), 0)
+        return cls(x=x, u=u, ends=ends, times_s=times, rows=rows, first=first, last=last, change_row=change_row)
+
+
 def evaluate(result) -> Evaluation:
     """Score a :class:`~flightid.testbed.records.RunResult` (module docstring)."""
     structure: ParameterStructure = result.structure
     truth, columns = result.truth, result.columns
-    states = [f"true_{s}" for s in truth.state_names]
-    x = result.history[:, [columns.index(c) for c in states]]
-    u = result.history[:, [columns.index(f"control_{i}") for i in truth.input_names]]
-    time_s = result.column("time_s")
-    ends = np.flatnonzero(result.column("identified") > 0)           # pair (k - 1, k) absorbed at k
-    ends = ends[ends > 0]
-    phi, x_next = np.hstack([x[ends - 1], u[ends - 1]]), x[ends]
-    times = np.array([t for t in CHECKPOINTS_S if t < time_s[-1] - 1e-9] + [time_s[-1]])
-    rows = np.searchsorted(time_s, times - 1e-9)                      # the history row at each time
-    in_pairs = np.searchsorted(ends, rows, side="right")              # pairs absorbed by then
-    reachable = np.array([reachable_fit(structure, phi[:count], x_next[:count]) for count in in_pairs])
-    final = reachable[-1]
-    theta = structure.theta_from(np.where(np.isfinite(final), final, result.true_parameters))
+    flown = FlownPairs.of(result)
+    x, phi, x_next = flown.x, flown.phi, flown.x_next
     n = structure.n_states
+    reachable = np.array([reachable_fit(structure, phi[a:b], x_next[a:b])
+                          for a, b in zip(flown.first, flown.last, strict=True)])
+    changed = result.scenario.faults.aircraft_at(math.inf)
+    trim = np.array([structure.unknowns(changed.changed_model(truth.theta, n_states=n)) if row >= flown.change_row
+                     else result.true_parameters for row in flown.rows])
+    final = reachable[-1]
+    theta = structure.theta_from(np.where(np.isfinite(final), final, trim[-1]))
     noise_var = np.asarray(result.scenario.noise.model_std_si) ** 2
-    information = equation_error_information(structure, phi, ends - 1, noise_var=noise_var, A=theta[:, :n])
-    bound = np.array([bound_std(information[count - 1]) if count else np.full(structure.n_unknowns, np.inf)
-                      for count in in_pairs])
+    bound = np.full(reachable.shape, np.inf)
+    for start in np.unique(flown.first):                   # the information of each aircraft's own pairs
+        information = equation_error_information(structure, phi[start:], flown.ends[start:] - 1,
+                                                 noise_var=noise_var, A=theta[:, :n])
+        for i in np.flatnonzero((flown.first == start) & (flown.last > start)):
+            bound[i] = bound_std(information[flown.last[i] - start - 1])
+    x_flown, u_flown = flown.trajectory()
     filter_error = bound_std(filter_error_information(
-        structure, theta[:, :n], theta[:, n:], x, u[:-1], noise_var=noise_var,
+        structure, theta[:, :n], theta[:, n:], x_flown, u_flown, noise_var=noise_var,
         process_var=(DEFAULT_STATE_PROCESS_FRACTION**2) * noise_var))
     step_rms = np.sqrt(np.mean((x_next - phi[:, :n]) ** 2, axis=0))  # per state
     regressor_rms = np.sqrt(np.mean(phi**2, axis=0))
     scale = step_rms[structure.rows] / regressor_rms[structure.cols]
     command_columns = [f"model_{s}" for s in truth.state_names] + [f"{kind}_{i}" for kind in ("pilot", "excitation")
                                                                     for i in truth.input_names]
-    at_pairs = result.history[ends - 1]
+    at_pairs = result.history[flown.ends - 1]
     own, commanded, fed_back = input_own_motion(
         phi[:, n:], state=phi[:, :n], commands=at_pairs[:, [columns.index(c) for c in command_columns]],
         filter_error=at_pairs[:, [columns.index(f"estimated_{s}") for s in truth.state_names]] - phi[:, :n])
     estimates = result.history[:, [columns.index(name) for name in structure.names]]
     stds = result.history[:, [columns.index(f"std_{name}") for name in structure.names]]
+    applied = result.history[:, [columns.index(f"control_{i}") for i in truth.input_names]]
+    rows = flown.rows
     return Evaluation(
-        names=structure.names, sensitive=np.isin(structure.names, SENSITIVE_PARAMETERS), times_s=times,
-        trim=result.true_parameters, estimate=estimates[rows], estimator_std=stds[rows], reachable=reachable,
+        names=structure.names, sensitive=np.isin(structure.names, SENSITIVE_PARAMETERS), times_s=flown.times_s,
+        trim=trim, estimate=estimates[rows], estimator_std=stds[rows], reachable=reachable,
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
-        surface_rms_deg=np.degrees(np.sqrt(np.mean(u**2, axis=0))),
+        surface_rms_deg=np.degrees(np.sqrt(np.mean(applied**2, axis=0))),
         sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
         input_independent_share=own, input_commanded_share=commanded, input_fed_back_share=fed_back,
     )

@@ -80,7 +80,7 @@ def reachable_against_trim(scenario: Scenario, *, truth: TruthModel,
         points.append(ValidityPoint(
             scale=float(scale), excitation_deg=amplitude, sideslip_rms_deg=scored.sideslip_rms_deg,
             roll_rate_rms_deg_s=float(np.degrees(np.sqrt(np.mean(roll_rate**2)))), names=scored.names,
-            sensitive=scored.sensitive, trim=scored.trim, reachable=scored.reachable[-1],
+            sensitive=scored.sensitive, trim=scored.trim[-1], reachable=scored.reachable[-1],
             end_reason=result.end_reason))
     return points
 
