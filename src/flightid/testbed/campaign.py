@@ -27,8 +27,10 @@ import numpy as np
 
 from flightid.errors import InputError
 from flightid.testbed import interruption
-from flightid.testbed.loop import run_scenario, truth_for
+from flightid.testbed.loop import run_scenario
 from flightid.testbed.parallel import process_pool
+from flightid.testbed.parts import truth_for
+from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.variants import VARIANTS
 
@@ -120,7 +122,12 @@ def run_task(task: Task, base: Scenario) -> dict:
     for name, value, true in zip(result.parameter_names, final, result.true_parameters, strict=True):
         row[f"final_{name}"] = float(value)
         row[f"relative_error_{name}"] = float((value - true) / abs(true))   # signed, against the trim model
-    return {**row, **result.evaluation().row()}
+    row.update(result.evaluation().row())
+    if result.identified_any:
+        # (The training flight's output-error ceiling is left to single runs, fly and validate: a
+        # least-squares fit per run would double a study's time.)
+        row.update(predict(result, ceilings=False).row())
+    return row
 
 
 class ResultsTable:

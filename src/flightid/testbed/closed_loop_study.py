@@ -225,8 +225,76 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
             lines.append(f"| {name}{mark} | " + " | ".join(_percent(fractions[t]) for t in checkpoints) + " |")
         lines.append("| **all 8 sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
                                                             for t in checkpoints) + " |")
+    lines += ["", *prediction_report(rows_by_cell)]
     lines += ["", "## The floors of issue 11", ""] + floor_checks(by_cell, checkpoints, rows_by_cell)
     return "\n".join(lines) + "\n", {"|".join(cell): figures for cell, figures in by_cell.items()}
+
+
+#: The validation fits the report shows: (group, time label), the first ranking the estimators.
+PREDICTION_COLUMNS = (("regime", "end"), ("regime", "at_20s"), ("regime", "at_60s"), ("other", "end"),
+                      ("small", "end"))
+
+
+def _fit_states(rows: list[dict], group: str) -> list[str]:
+    prefix = f"fit_trim_{group}_"
+    return [key[len(prefix):-len("_end")] for key in rows[0] if key.startswith(prefix) and key.endswith("_end")]
+
+
+def prediction_figures(rows: list[dict]) -> dict:
+    """Per (group, time label) of :data:`PREDICTION_COLUMNS`: the median over the seeds of the
+    identified model's validation fit minus the trim model's, per state (a run that did not
+    complete counts as minus infinity), the trim model's fit itself and the reachable model's
+    margin at the end."""
+    figures = {}
+    for group, label in PREDICTION_COLUMNS:
+        states = _fit_states(rows, group)
+        if not states:
+            continue
+        margin = [_median_counting_failures(_scored(rows, f"fit_identified_{group}_{state}_{label}", failed=-math.inf)
+                                            - column_values(rows, f"fit_trim_{group}_{state}_{label}"))
+                  for state in states]
+        figures[(group, label)] = {
+            "states": states, "margin": margin,
+            "trim": [_median(rows, f"fit_trim_{group}_{state}_{label}") for state in states],
+            "reachable": [_median(rows, f"fit_reachable_{group}_{state}_{label}")
+                          - _median(rows, f"fit_trim_{group}_{state}_{label}") for state in states]}
+    return figures
+
+
+def _points(values) -> str:
+    return "/".join("-" if math.isnan(v) else "failed" if math.isinf(v) else f"{v:+.1f}" for v in values)
+
+
+def prediction_report(rows_by_cell: dict) -> list[str]:
+    """The validation-fit table: per plant and excitation the trim model's fit, then each estimator's
+    margin over it, ranked by the regime flown at the end."""
+    by_cell = {cell: prediction_figures(rows) for cell, rows in rows_by_cell.items() if _fit_states(rows, "regime")}
+    if not by_cell:
+        return []
+    any_cell = next(iter(by_cell.values()))
+    states = "/".join(any_cell[("regime", "end")]["states"])
+    columns = [key for key in PREDICTION_COLUMNS if key in any_cell]
+    header = " | ".join(f"{group} {label.replace('at_', '').replace('end', 'at the end')}" for group, label in columns)
+    lines = ["## What the models predict: validation fit on fresh flights", "",
+             "Each model simulated in 10 s segments from the true state on validation flights of the aircraft as it "
+             "is (regime: fresh realisations of the flight's excitation; other: the other waveforms; small: half the "
+             f"amplitude), fit % per state ({states}). First line of each plant and excitation: the trim model's fit; "
+             "then the median over the seeds of each estimator's model's fit minus the trim model's, points, ranked "
+             "by the regime flown at the end; last, the reachable model's margin at the end.", "",
+             f"| plant | excitation | rank | model | {header} |", "|---|---|---:|---|" + "---:|" * len(columns)]
+    plants = sorted({(plant, excitation) for plant, excitation, _ in by_cell})
+    for plant, excitation in plants:
+        mine = {estimator: f for (p, e, estimator), f in by_cell.items() if (p, e) == (plant, excitation)}
+        first = next(iter(mine.values()))
+        lines.append(f"| {plant} | {excitation} | | trim model (fit %) | "
+                     + " | ".join("/".join(f"{v:.1f}" for v in first[key]["trim"]) for key in columns) + " |")
+        ranked = sorted(mine, key=lambda name: -np.mean(mine[name][("regime", "end")]["margin"]))
+        for rank, estimator in enumerate(ranked, 1):
+            lines.append(f"| {plant} | {excitation} | {rank} | {estimator} | "
+                         + " | ".join(_points(mine[estimator][key]["margin"]) for key in columns) + " |")
+        lines.append(f"| {plant} | {excitation} | | reachable model, {ranked[0]}'s runs | "
+                     + " | ".join(_points(mine[ranked[0]][key]["reachable"]) for key in columns) + " |")
+    return lines
 
 
 def median_difference_interval(a: np.ndarray, b: np.ndarray, *, resamples: int = 4000,

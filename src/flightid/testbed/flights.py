@@ -9,16 +9,19 @@ from pathlib import Path
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.testbed.loop import ClosedLoop
-from flightid.testbed.plots import plot_parameters, plot_roll_rate, plot_surfaces
+from flightid.testbed.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces
+from flightid.testbed.predictions import predict
 from flightid.testbed.records import RunResult
 from flightid.testbed.run_folder import RunRecorder
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.telemetry.observer import TelemetryObserver
+from flightid.testbed.validation_set import validation_set
 
 
 def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | None = None, noise=None,
              progress=None) -> tuple[RunResult, dict]:
-    """Run ``scenario`` into the run folder ``out``; return (result, summary).
+    """Run ``scenario`` into the run folder ``out``; return (result, summary). The summary holds
+    what its models predict on the validation set of the aircraft (``prediction``).
 
     ``progress(k, n)`` is called after every sample (a progress bar). The telemetry link opens
     before the run folder, so a link that cannot open leaves no folder behind.
@@ -36,8 +39,15 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
     finally:
         if link is not None:
             link.close()
-    summary = recorder.finish(result, extra={"telemetry": link.report()} if link is not None else None)
+    extra = {"telemetry": link.report()} if link is not None else {}
+    if result.identified_any:
+        extra["prediction"] = predict(result).summary()
+    summary = recorder.finish(result, extra=extra)
     results = {label: result}
+    if result.identified_any:
+        faults = scenario.faults.aircraft_at(result.column("time_s")[-1])
+        plot_prediction(validation_set(scenario, aircraft=faults), path=out / "prediction.png",
+                        models={"trim model": result.truth.theta, label: result.final_estimate.theta})
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")
     plot_surfaces(result, path=out / "surfaces.png")

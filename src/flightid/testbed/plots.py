@@ -238,3 +238,39 @@ def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
     tracking_axis.set_ylabel("roll-rate RMS error / model RMS after 15 s")
     tracking_axis.set_title("tracking, each run", fontsize=9)
     return _save(plt, figure, path)
+
+
+def plot_prediction(validation, models: dict, *, path: Path, title: str = "") -> Path:
+    """What the models predict on the validation set: for the first flight of each group, each
+    state as flown (black) and each model's segment simulation (restarted from the true state at
+    the faint vertical lines), the fit % of the flight in the legend."""
+    from flightid.identification.prediction import simulate_segments, simulation_fit
+
+    plt = _pyplot()
+    flights = [next(f for f in validation.flights if f.manoeuvre.group == group and f.end_reason == "completed")
+               for group in validation.groups]
+    names = validation.state_names
+    n = len(names)
+    figure, axes = plt.subplots(len(flights), n, figsize=(3.6 * n, 2.4 * len(flights)), sharex=True, squeeze=False)
+    L = validation.segment_samples
+    for row, flight in enumerate(flights):
+        t = np.arange(len(flight.x)) * validation.dt
+        for column, name in enumerate(names):
+            axis = axes[row, column]
+            axis.plot(t, np.degrees(flight.x[:, column]), "k", lw=1.2, label="flown")
+            for colour, (label, theta) in enumerate(models.items()):
+                A, B = theta[:, :n], theta[:, n:]
+                x_hat = simulate_segments(A, B, flight.x, flight.u, segment_samples=L)
+                fit = simulation_fit(A, B, flight.x, flight.u, segment_samples=L)[column]
+                axis.plot(t, np.degrees(x_hat[:, column]), color=f"C{colour}", lw=0.9, label=f"{label}: {fit:.0f} %")
+            for start in t[::L][1:]:
+                axis.axvline(start, color="0.8", lw=0.6, zorder=0)
+            axis.set_title(f"{flight.manoeuvre.group}: {name}", fontsize=9)
+            axis.legend(fontsize=6, loc="upper right")
+            axis.tick_params(labelsize=7)
+        axes[row, 0].set_ylabel(flight.manoeuvre.label, fontsize=7)
+    for axis in axes[-1]:
+        axis.set_xlabel("time (s)", fontsize=8)
+    figure.suptitle(f"{title}Validation flights (deg, deg/s) and the models' predictions, simulated in "
+                    f"{L} sample segments from the true state", fontsize=9)
+    return _save(plt, figure, path)

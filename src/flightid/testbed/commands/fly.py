@@ -54,7 +54,7 @@ def format_summary(summary: dict) -> str:
                      f"{'error vs reachable':>20}{'scale-aware':>13}")
         for i, name in enumerate(parameters["names"]):
             mark = " *" if name in sensitive else ""
-            lines.append(f"  {name + mark:<12}{parameters['true'][i]:9.4f}{parameters['reachable'][i]:11.4f}"
+            lines.append(f"  {name + mark:<12}{parameters['trim'][i]:9.4f}{parameters['reachable'][i]:11.4f}"
                          f"{parameters['final'][i]:10.4f}{2 * parameters['estimator_std'][i]:11.4f}"
                          f"{parameters['bound_std'][i]:9.4f}"
                          f"{100 * parameters['relative_error_vs_reachable'][i]:19.1f}%"
@@ -73,6 +73,8 @@ def format_summary(summary: dict) -> str:
                                   ("aileron", "rudder"), identification["input_independent_share"],
                                   identification["input_commanded_share"], identification["input_fed_back_share"],
                                   strict=True))]
+        if "prediction" in summary:
+            lines += ["", *format_prediction(summary["prediction"])]
     else:
         lines.append("  the run ended before the identifier absorbed a pair: nothing to score yet")
     relative = tracking.get("roll_rate_relative_rms_error_after_15s")
@@ -94,6 +96,34 @@ def format_summary(summary: dict) -> str:
     if "telemetry" in summary:
         lines += ["", summary["telemetry"]["table"]]
     return "\n".join(lines)
+
+
+def fit_table(rows: list[tuple[str, list]], *, groups, states, flights: dict) -> list[str]:
+    """Validation fits as a text table: one line per (label, fit (groups, n)), a column per group and state."""
+    width = 7 * len(states)
+    lines = [f"  {'':<32}" + "".join(f"{f'{g} ({len(flights[g])} flights)':>{width}}   " for g in groups),
+             f"  {'model':<32}" + "".join("".join(f"{s:>7}" for s in states) + "   " for _ in groups)]
+    for label, values in rows:
+        lines.append(f"  {label:<32}" + "".join("".join(f"{v:7.1f}" for v in row) + "   " for row in values))
+    return lines
+
+
+def format_prediction(prediction: dict) -> list[str]:
+    """The validation-fit table of a run (``summary.json``'s ``prediction``): each model's simulation
+    fit per group and state, at the checkpoints and the end, then the ceilings."""
+    fit, checkpoints = prediction["fit_percent"], prediction["checkpoints_s"]
+    rows = [("trim model", fit["trim"][-1])]
+    rows += [(f"identified at {t:g} s" + (" (end)" if i == len(checkpoints) - 1 else ""), fit["identified"][i])
+             for i, t in enumerate(checkpoints)]
+    rows += [("reachable model (end)", fit["reachable"][-1]), *prediction["ceilings_fit_percent"].items()]
+    lines = [f"  validation fit, % (each model simulated in {prediction['segment_s']:g} s segments from the true state "
+             "on fresh flights of the aircraft as it is; 100: perfect, 0: no better than predicting trim)",
+             *fit_table(rows, groups=prediction["groups"], states=prediction["states"],
+                        flights=prediction["manoeuvres"])]
+    if prediction.get("changed_at_s") is not None:
+        lines.append(f"  (the aircraft changed at {prediction['changed_at_s']:g} s: later checkpoints are scored on "
+                     "the changed aircraft's flights)")
+    return lines
 
 
 def run_fly(args: argparse.Namespace) -> int:

@@ -53,7 +53,76 @@ def run_linearize(args: argparse.Namespace) -> int:
     return 0
 
 
+def model_to_validate(path: Path, *, plant: str | None):
+    """(label, [A B], scenario, structure, the aircraft's changes) of a run folder's final model or of
+    a truth-model JSON file, scored on the validation set of the aircraft it was flown or linearised on."""
+    import json
+
+    from flightid.aircraft.truth_model import TruthModel
+    from flightid.errors import InputError
+    from flightid.testbed.parts import identified_structure, truth_for
+    from flightid.testbed.scenario import Scenario
+
+    if path.is_dir():
+        config, summary_path = path / "config.toml", path / "summary.json"
+        if not (config.exists() and summary_path.exists()):
+            raise InputError(f"--model {path}: a run folder holds config.toml and summary.json; expected a run "
+                             "folder or a truth-model JSON file")
+        scenario = Scenario.load(config)
+        summary = json.loads(summary_path.read_text())
+        final = summary.get("parameters", {}).get("final")
+        if not final:
+            raise InputError(f"--model {path}: summary.json holds no final parameters (the run identified nothing)")
+        if plant:
+            scenario = scenario.replace(flight={"plant": plant})
+        structure = identified_structure(scenario, truth_for(scenario))
+        if list(structure.names) != summary["parameters"]["names"]:
+            raise InputError(f"--model {path}: its parameters {summary['parameters']['names']} are not those of "
+                             f"its config.toml ({list(structure.names)})")
+        aircraft = scenario.faults.aircraft_at(summary.get("duration_s", scenario.flight.duration_s))
+        return (f"{summary['estimator']} at {summary.get('duration_s', 0):g} s",
+                structure.theta_from(final), scenario, structure, aircraft)
+    model = TruthModel.load(path)
+    condition = model.condition
+    scenario = Scenario().replace(flight={"plant": plant or "jsbsim", "mach": condition.mach,
+                                          "altitude_m": condition.altitude_m, "aircraft": model.aircraft,
+                                          "airframe": model.airframe}, timing={"dt_s": model.dt})
+    return path.name, model.theta, scenario, identified_structure(scenario, model), None
+
+
+def run_validate_model(args: argparse.Namespace) -> int:
+    """``flightid validate --model``: a model's validation fit beside the trim model's and the ceilings."""
+    from flightid.files import write_text_atomic
+    from flightid.testbed.commands.fly import fit_table
+    from flightid.testbed.parts import truth_for
+    from flightid.testbed.plots import plot_prediction
+    from flightid.testbed.predictions import model_fits
+
+    label, theta, scenario, structure, aircraft = model_to_validate(args.model, plant=args.plant)
+    truth = truth_for(scenario)
+    out = out_folder(args)
+    validation, fits = model_fits(scenario, {label: theta, "trim model": truth.theta}, structure=structure,
+                                  aircraft=aircraft)
+    flights = {g: [f.manoeuvre.label for f in validation.flights if f.manoeuvre.group == g]
+               for g in validation.groups}
+    print(f"{label} on {scenario.flight.plant}, {truth.condition.label}: validation fit, % (simulated in "
+          f"{validation.segment_samples * validation.dt:g} s segments from the true state)")
+    print("\n".join(fit_table(list(fits.items()), groups=validation.groups, states=validation.state_names,
+                              flights=flights)))
+    out.mkdir(parents=True, exist_ok=True)
+    import json
+
+    write_text_atomic(out / "validation_fit.json", json.dumps(
+        {"model": label, "groups": list(validation.groups), "states": list(validation.state_names),
+         "manoeuvres": flights, "fit_percent": {k: v.tolist() for k, v in fits.items()}}, indent=2) + "\n")
+    figure = plot_prediction(validation, {"trim model": truth.theta, label: theta}, path=out / "prediction.png")
+    print(f"\nwrote {out / 'validation_fit.json'} and {figure}")
+    return 0
+
+
 def run_validate(args: argparse.Namespace) -> int:
+    if args.model is not None:
+        return run_validate_model(args)
     from flightid.aircraft.validation import validate_truth_model
     from flightid.testbed.plots import plot_validation
     from flightid.testbed.validity import reachable_against_trim, validity_table, write_validity_csv
@@ -115,5 +184,12 @@ def add_parsers(subparsers) -> None:
                           "skip)")
     validate.add_argument("--flight-duration", type=float, default=60.0, metavar="SECONDS",
                           help="length of each of those closed-loop flights, s (default 60)")
+    validate.add_argument("--model", type=Path, metavar="RUN_FOLDER_OR_JSON",
+                          help="score this run's final model (a run folder) or this truth-model JSON on the "
+                               "validation flights of its aircraft, beside the trim model and the best models of "
+                               "its structure (instead of the doublets)")
+    validate.add_argument("--plant", choices=("jsbsim", "linear"), default=None,
+                          help="with --model: the plant the validation flights are flown on (default: the run's, "
+                               "or jsbsim for a JSON)")
     add_out_option(validate, "validate")
     validate.set_defaults(func=run_validate)

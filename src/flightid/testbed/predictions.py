@@ -1,0 +1,200 @@
+"""What a run's models predict on the validation manoeuvres of the aircraft as it is.
+
+The first yardstick of an identification: each model is simulated on the validation set
+(:mod:`flightid.testbed.validation_set`) of the aircraft as it is at the moment judged, and scored
+by its simulation fit and one-step NRMSE per state (:mod:`flightid.identification.prediction`).
+Scored, at each checkpoint (:data:`~flightid.testbed.evaluation.CHECKPOINTS_S` and the end):
+
+- ``identified``: the identifier's model then (its unknowns, the known rows of the structure);
+- ``trim``: the trim linearisation as linearised (it knows no change of the aircraft);
+- ``reachable``: the reachable model of the pairs flown by then (the noise-free equation-error
+  fit of the training flight, of the aircraft as it is);
+
+and at the end the ceilings of the structure: ``trim, changed`` (the trim model with the
+aircraft's change in it, when it changed), the best output-error model of the training flight
+(what its data allowed), and the best equation-error and output-error models of each group's
+validation flights themselves (what the model class allows).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightid.identification.information import reachable_fit
+from flightid.identification.prediction import equation_error_model, output_error_model
+from flightid.identification.structure import ParameterStructure
+from flightid.testbed.evaluation import FlownPairs
+from flightid.testbed.validation_set import SEGMENT_S, ValidationSet, validation_set
+
+#: The models scored at every checkpoint, and the ceilings scored at the end.
+CHECKPOINT_MODELS = ("identified", "trim", "reachable")
+CEILINGS = ("trim, changed", "best output-error, training", "best equation-error, validation",
+            "best output-error, validation")
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """A run's models scored on the validation set.
+
+    Attributes
+    ----------
+    groups, state_names : tuple of str
+    manoeuvres : dict
+        Each group's flights (labels).
+    times_s : ndarray (checkpoints,)
+    fit, nrmse : dict of str to ndarray (checkpoints, groups, n)
+        Per model of :data:`CHECKPOINT_MODELS`: simulation fit % and one-step NRMSE.
+    ceilings : dict of str to ndarray (groups, n)
+        Fit % at the end of each model of :data:`CEILINGS` the run has.
+    segment_s : float
+    changed_at_s : float
+        When the aircraft changed (inf: never); checkpoints from then on are scored on the changed
+        aircraft's set.
+    """
+
+    groups: tuple[str, ...]
+    state_names: tuple[str, ...]
+    manoeuvres: dict
+    times_s: np.ndarray
+    fit: dict
+    nrmse: dict
+    ceilings: dict
+    segment_s: float
+    changed_at_s: float
+
+    def margin(self, model: str = "identified", *, over: str = "trim") -> np.ndarray:
+        """fit(model) - fit(over), points (checkpoints, groups, n)."""
+        return self.fit[model] - self.fit[over]
+
+    def summary(self) -> dict:
+        """The ``prediction`` table of ``summary.json``."""
+        return {"groups": list(self.groups), "states": list(self.state_names), "manoeuvres": self.manoeuvres,
+                "checkpoints_s": self.times_s.tolist(), "segment_s": self.segment_s,
+                "changed_at_s": None if math.isinf(self.changed_at_s) else self.changed_at_s,
+                "fit_percent": {model: values.tolist() for model, values in self.fit.items()},
+                "one_step_nrmse": {model: values.tolist() for model, values in self.nrmse.items()},
+                "ceilings_fit_percent": {model: values.tolist() for model, values in self.ceilings.items()}}
+
+    def row(self) -> dict[str, float]:
+        """Flat figures for a results table: ``fit_<model>_<group>_<state>_at_<t>s`` at each checkpoint
+        of :data:`~flightid.testbed.evaluation.CHECKPOINTS_S` the run reached (the end as ``_end``), and
+        ``<ceiling>_<group>_<state>`` for the ceilings."""
+        from flightid.testbed.evaluation import CHECKPOINTS_S
+
+        row = {}
+        labels = [f"at_{t:g}s" for t in CHECKPOINTS_S]
+        reached = {float(t): i for i, t in enumerate(self.times_s[:-1])}
+        for model, values in self.fit.items():
+            for label, t in zip(labels, CHECKPOINTS_S, strict=True):
+                i = reached.get(t, len(self.times_s) - 1 if math.isclose(self.times_s[-1], t) else None)
+                for g, group in enumerate(self.groups):
+                    for j, state in enumerate(self.state_names):
+                        row[f"fit_{model}_{group}_{state}_{label}"] = float(values[i, g, j]) if i is not None \
+                            else math.nan
+            for g, group in enumerate(self.groups):
+                for j, state in enumerate(self.state_names):
+                    row[f"fit_{model}_{group}_{state}_end"] = float(values[-1, g, j])
+        for model, values in self.ceilings.items():
+            key = model.replace(", ", "_").replace(" ", "_").replace("-", "_")
+            for g, group in enumerate(self.groups):
+                for j, state in enumerate(self.state_names):
+                    row[f"fit_{key}_{group}_{state}"] = float(values[g, j])
+        return row
+
+
+def predict(result, *, ceilings: bool = True) -> Prediction:
+    """Score a run's models on the validation set of its aircraft (module docstring); ``ceilings``
+    False leaves out the output-error ceilings (least-squares fits, the costly part)."""
+    structure: ParameterStructure = result.structure
+    truth, scenario = result.truth, result.scenario
+    flown = FlownPairs.of(result)
+    changed_at = scenario.faults.model_change_time_s
+    sets = {row >= flown.change_row: validation_set(scenario, aircraft=scenario.faults.aircraft_at(t))
+            for row, t in zip(flown.rows, flown.times_s, strict=True)}
+    groups = sets[flown.rows[-1] >= flown.change_row].groups
+    estimates = result.history[:, [result.columns.index(name) for name in structure.names]]
+    phi, x_next = flown.phi, flown.x_next
+    fit = {model: [] for model in CHECKPOINT_MODELS}
+    nrmse = {model: [] for model in CHECKPOINT_MODELS}
+    for row, a, b in zip(flown.rows, flown.first, flown.last, strict=True):
+        chosen = sets[row >= flown.change_row]
+        reachable = _reachable(structure, phi[a:b], x_next[a:b], fallback=truth.theta)
+        for model, theta in (("identified", structure.theta_from(estimates[row])), ("trim", truth.theta),
+                             ("reachable", reachable)):
+            scored = _scored(chosen, theta, groups)
+            fit[model].append(scored["fit"])
+            nrmse[model].append(scored["nrmse"])
+    final_set = sets[flown.rows[-1] >= flown.change_row]
+    at_end = {}
+    changed = scenario.faults.aircraft_at(math.inf).changed_model(truth.theta, n_states=structure.n_states)
+    if flown.rows[-1] >= flown.change_row and not np.array_equal(changed, truth.theta):
+        at_end["trim, changed"] = _scored(final_set, changed, groups)["fit"]
+    if ceilings:
+        x, u = flown.trajectory()
+        if len(u) > final_set.segment_samples:
+            trained = output_error_model(structure, [(x, u)], segment_samples=final_set.segment_samples,
+                                         start=reachable)
+            at_end["best output-error, training"] = _scored(final_set, trained, groups)["fit"]
+        for model, values in _class_ceilings(final_set, _structure_key(structure, truth.theta)).items():
+            at_end[model] = np.array([values[g] for g in groups])
+    return Prediction(
+        groups=groups, state_names=truth.state_names,
+        manoeuvres={g: [f.manoeuvre.label for f in final_set.flights if f.manoeuvre.group == g] for g in groups},
+        times_s=flown.times_s, fit={m: np.array(v) for m, v in fit.items()},
+        nrmse={m: np.array(v) for m, v in nrmse.items()}, ceilings=at_end, segment_s=SEGMENT_S, changed_at_s=changed_at)
+
+
+def model_fits(scenario, models: dict, *, structure: ParameterStructure, aircraft=None) -> tuple[ValidationSet, dict]:
+    """The validation set of ``scenario``'s aircraft (with the changes ``aircraft``), and the fit %
+    (groups, n) of each of ``models`` (label: [A B]) on it, then of the ceilings of ``structure``
+    (the best equation-error and output-error models of each group's own flights)."""
+    validation = validation_set(scenario, aircraft=aircraft)
+    fits = {label: validation.score(theta)["fit"] for label, theta in models.items()}
+    ceilings = _class_ceilings(validation, _structure_key(structure, structure.theta))
+    for model, values in ceilings.items():
+        fits[model] = np.array([values[g] for g in validation.groups])
+    return validation, fits
+
+
+def _reachable(structure: ParameterStructure, phi: np.ndarray, x_next: np.ndarray, *,
+               fallback: np.ndarray) -> np.ndarray:
+    """[A B] of the reachable model of these pairs; ``fallback``'s values where they do not determine it."""
+    q = reachable_fit(structure, phi, x_next) if len(phi) else np.full(structure.n_unknowns, np.nan)
+    return structure.theta_from(np.where(np.isfinite(q), q, structure.unknowns(fallback)))
+
+
+def _scored(validation: ValidationSet, theta: np.ndarray, groups: tuple[str, ...]) -> dict:
+    """The set's scores of theta over ``groups`` (NaN for a group the set has no flight of)."""
+    scored = validation.score(theta)
+    rows = {g: i for i, g in enumerate(validation.groups)}
+    n = len(validation.state_names)
+    return {key: np.array([values[rows[g]] if g in rows else np.full(n, np.nan) for g in groups])
+            for key, values in scored.items()}
+
+
+def _structure_key(structure: ParameterStructure, fallback: np.ndarray) -> tuple:
+    """A hashable form of the structure, its unknowns at ``fallback``'s values."""
+    theta = structure.theta_from(structure.unknowns(fallback))
+    return structure.mask.tobytes(), structure.mask.shape, theta.tobytes()
+
+
+@functools.lru_cache(maxsize=32)
+def _class_ceilings(validation: ValidationSet, key: tuple) -> dict:
+    """The best equation-error and output-error models of the structure (``key``:
+    :func:`_structure_key`) on each group's own validation flights, scored there: computed once
+    per set and structure."""
+    mask = np.frombuffer(key[0], dtype=bool).reshape(key[1])
+    theta = np.frombuffer(key[2]).reshape(key[1])
+    structure = ParameterStructure(mask=mask, theta=theta)
+    best = {"best equation-error, validation": {}, "best output-error, validation": {}}
+    for g, group in enumerate(validation.groups):
+        flights = validation.trajectories(group)
+        ee = equation_error_model(structure, flights, fallback=theta)
+        oe = output_error_model(structure, flights, segment_samples=validation.segment_samples, start=ee)
+        best["best equation-error, validation"][group] = validation.score(ee)["fit"][g]
+        best["best output-error, validation"][group] = validation.score(oe)["fit"][g]
+    return best
