@@ -119,3 +119,13 @@ def test_identify_shape_errors(fc2, flight):
         identify(x[:-1], u, fc2, noise_std=SIGMA)
     with pytest.raises(InputError, match=r"`u` \(300, 3\).*Expected \(N, 2\)"):
         identify(x, np.zeros((300, 3)), fc2, noise_std=SIGMA)
+
+
+def test_a_widened_covariance_reaches_every_method(run, method):
+    # A loop that detects a change widens P; the filters that carry a joint covariance (the EKF)
+    # ignored it once, and change detection did nothing for them.
+    estimator, _, est, y, u = run
+    k = len(u) - 2
+    plain = estimator.update(est, y=y[k], u=u[k], y_next=y[k + 1])
+    widened = estimator.update(est.widened(relative_std=0.2, absolute_std=1e-3), y=y[k], u=u[k], y_next=y[k + 1])
+    assert np.all(np.diag(widened.P) > np.diag(plain.P))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flightid.arrays import read_only
 from flightid.identification.base import (
     InnovationCovarianceError,
     RecursiveEstimator,
@@ -49,7 +50,7 @@ class InstrumentalVariable(RecursiveEstimator):
         self.W = information_weight(structure, self.noise_var)
 
     def _initial_state(self, q, P):
-        return {"P_iv": P, "info_zz": np.linalg.inv(P), "y_delayed": None}
+        return {"P_iv": P, "info_zz": np.linalg.inv(P), "y_delayed": None, "P": P}
 
     def _step(self, estimate, pair):
         s = self.structure
@@ -58,6 +59,9 @@ class InstrumentalVariable(RecursiveEstimator):
         phi, C, z = pair.phi, pair.C, pair.z
         Z = C if st["y_delayed"] is None else regressor(s, np.concatenate((st["y_delayed"], phi[n:])))
         P_iv = st["P_iv"]
+        if estimate.P is not st["P"]:
+            # The caller widened P (a detected change) or reset it: the gain matrix takes the change.
+            P_iv = P_iv + (estimate.P - st["P"])
         PZt = P_iv @ Z.T                                          # P Z^T        (p, n)
         G = self.R + C @ PZt                                      # R + C P Z^T  (n, n)
         try:
@@ -71,7 +75,7 @@ class InstrumentalVariable(RecursiveEstimator):
         P_iv = P_iv - K @ (C @ P_iv)                              # (P0^-1 + sum Z^T W C)^-1
         info_zz = st["info_zz"] + Z.T @ self.W @ Z                # P0^-1 + sum Z^T W Z
         P = P_iv @ info_zz @ P_iv.T
-        P = 0.5 * (P + P.T)
+        P = read_only(0.5 * (P + P.T))
         diagnostics = innovation_diagnostics(nu, 0.5 * (G_inv + G_inv.T))
-        state = {"P_iv": P_iv, "info_zz": info_zz, "y_delayed": phi[:n]}
+        state = {"P_iv": P_iv, "info_zz": info_zz, "y_delayed": phi[:n], "P": P}
         return self._new(estimate, q, P, diagnostics, state)
