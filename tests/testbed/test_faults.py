@@ -121,7 +121,7 @@ def test_stuck_rudder_is_survived(truth):
 def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monkeypatch):
     # Ungated spikes of 1e150 sigma overflow MV's arithmetic (a certain fault, not round-off's
     # luck): each failure is reset to the last good estimate; the run flies on until its reason.
-    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0},
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 60.0}, estimator={"method": "mv"},
                                   faults={"outlier_rate": 0.02, "outlier_size": 1e150},
                                   monitor={"gate_probability": 0.0})
     degenerate = run_scenario(scenario, truth=truth)

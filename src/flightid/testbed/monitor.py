@@ -6,7 +6,7 @@ decisions (a monitor that wants the parameter covariance opened says so, the loo
 - Gate: a chi-square test on the state filter's normalised innovation squared (n degrees of
   freedom) rejects spikes: ``gate(k)`` is the threshold for sample k, None while the gate is off
   (the first ``gate_after_s`` seconds, when the estimates are still far off, or while suspended).
-- Change: spikes are isolated; rejections that keep coming (3 in 10 samples) mean the aircraft
+- Change: spikes are isolated; rejections that keep coming (5 in 10 samples) mean the aircraft
   changed, which the identifier must learn. The parameter covariance is to be opened and the gate
   stands aside, at least ``gate_after_s`` and until the identifier's innovations fit their
   predicted size again (mean normalised innovation squared of the last 10 identifications below
@@ -40,8 +40,11 @@ from flightid.testbed.scenario import Monitor as MonitorSettings
 
 #: Identifications over which the mean normalised innovation squared is watched for divergence.
 NIS_WINDOW = 25
-#: Rejections within the last REJECTION_WINDOW samples that mean a change, not spikes.
-REJECTIONS_FOR_CHANGE = 3
+#: Rejections within the last REJECTION_WINDOW samples that mean a change, not spikes. Spikes on
+#: 2 % of each of 4 channels hit 7.8 % of samples: 3 of 10 then come by chance in 4 % of windows
+#: (a false change within a minute, which widened the EKF's covariance and doubled its error),
+#: 5 of 10 in 0.03 %; a changed aircraft has nearly every sample rejected.
+REJECTIONS_FOR_CHANGE = 5
 REJECTION_WINDOW = 10
 
 
