@@ -154,7 +154,7 @@ def test_fly_draws_the_surfaces_with_units(tmp_path, capsys):
 def test_a_run_that_ends_before_its_first_pair_still_reports(tmp_path):
     # (a Ctrl-C in the first 0.4 s ended `flightid fly` with KeyError: 'reachable', exit 1)
     done = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-m", "flightid.cli", "fly", "--plant",
-                           "linear", "--duration", "0.2", "--out", str(tmp_path / "run")],
+                           "linear", "--duration", "0.2", "--estimator", "mv", "--out", str(tmp_path / "run")],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "nothing to score yet" in done.stdout and "ended before 15 s" in done.stdout

@@ -49,9 +49,10 @@ def test_malformed_scenario_names_file_and_key(tmp_path, text, message):
 
 
 def test_loop_timing_counts(truth):
-    # 10 s at T = 0.2 s: 51 samples, an identification every 2 samples (25), gains at start
-    # and every 5 samples (1 + 10).
-    result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 10.0}), truth=truth)
+    # 10 s at T = 0.2 s: 51 samples, an identification every 2 samples (25: the paper's schedule for
+    # MV), gains at start and every 5 samples (1 + 10).
+    result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 10.0},
+                                             estimator={"method": "mv"}), truth=truth)
     assert result.completed
     assert result.counts.samples == 51
     assert result.counts.identifications == 25
@@ -63,9 +64,11 @@ def test_loop_timing_counts(truth):
     assert changed.tolist() == list(range(2, 51, 2))
 
 
-def test_ekf_identifies_every_sample(truth):
+@pytest.mark.parametrize("method", ["ekf", "decoupled"])
+def test_the_filtering_methods_identify_every_sample(truth, method):
+    # they carry a state estimate from pair to pair: thinned pairs would restart it every time
     result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 4.0},
-                                             estimator={"method": "ekf"}), truth=truth)
+                                             estimator={"method": method}), truth=truth)
     assert result.counts.identifications == 20
 
 
@@ -152,7 +155,8 @@ def test_jsbsim_loop_stays_bounded_and_tracks(truth):
 def test_reversal_guard_keeps_a_starved_loop_in_the_envelope(truth):
     # Seed 60 with the paper's input: MV's rudder-to-sideslip estimate turns negative at 4 s; a
     # design on it drove the rudder into its stop and the F-16 past 80 deg of bank at 11.6 s.
-    starved = Scenario().replace(flight={"seed": 60, "duration_s": 20.0}, excitation={"kind": "none"})
+    starved = Scenario().replace(flight={"seed": 60, "duration_s": 20.0}, excitation={"kind": "none"},
+                                 estimator={"method": "mv"})
     guarded = run_scenario(starved.replace(monitor={"reversal_guard": True}), truth=truth)
     assert guarded.completed, guarded.end_reason
     assert guarded.counts.kept_previous_gains > 0

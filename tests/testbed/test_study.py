@@ -169,7 +169,7 @@ def test_the_closed_loop_term_stops_mvs_drift_without_excitation(truth):
 
     def worst(seed, options):
         scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 120.0, "seed": seed},
-                                      excitation={"kind": "none"}, estimator={"options": options})
+                                      excitation={"kind": "none"}, estimator={"method": "mv", "options": options})
         scored = run_scenario(scenario, truth=truth).evaluation()
         return scored.worst_sensitive(scored.relative_error())[-1]
 

@@ -294,6 +294,9 @@ class RecursiveEstimator:
 
     method: ClassVar[str] = ""
     default_ell: ClassVar[int] = 1
+    #: Whether the method carries a state estimate from one pair to the next, and so needs every
+    #: consecutive pair (the EKF, the decoupled filter): a closed loop then does not thin its pairs.
+    filters_every_sample: ClassVar[bool] = False
     #: Whether ``_step`` runs numpy arithmetic that may warn on overflow (a compiled one does not).
     _numpy_step: bool = True
 

@@ -49,6 +49,7 @@ class Decoupled(RecursiveEstimator):
 
     method = "decoupled"
     default_ell = 1
+    filters_every_sample = True
 
     def __init__(self, *, structure, noise_std, state_process_std=None, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)

@@ -13,9 +13,15 @@ current estimate:
 
 The measurement update is the shared regression step with C = H and z = y(k+1).
 
-Tuning (documented defaults): ``state_process_std`` sigma_w per state, default 0.01 * noise_std
-(the plant model (1) is exact, a little process noise keeps the joint covariance well
-conditioned and lets the filter forget its linearisation errors); ``parameter_process_noise``
+Tuning (documented defaults): ``state_process_std`` sigma_w per state, default
+``state_process_fraction`` (1.0) times noise_std. The process noise stands for what the linear
+model (1) does not explain. With sigma_w near 0 the filter trusts its model over the whole
+flight, an output-error estimator: on an exactly linear plant that is close to maximum
+likelihood, but on the nonlinear aircraft it settled 25 % from the reachable model and predicted
+fresh manoeuvres worse than the trim model on roll rate. With sigma_w equal to the measurement
+noise (a filter-error estimator) its parameters come within 3 % of the reachable model on JSBSim
+and its model predicts fresh manoeuvres better than the trim model from 20 s on, at the price of
+about a point of fit on the linear plant (docs/prediction.md). ``parameter_process_noise``
 Q_q (p, p) or (p,), default 0 (constant parameters). The state block starts at x = y(k) of the
 first pair with covariance R + Q_x, uncorrelated with q.
 
@@ -31,13 +37,14 @@ from typing import Any
 import numpy as np
 
 from flightid.arrays import read_only
+from flightid.errors import InputError
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
 
 __all__ = ["DEFAULT_STATE_PROCESS_FRACTION", "ExtendedKalman"]
 
 #: The state process noise sigma_w as a fraction of the measurement noise sigma, by default.
-DEFAULT_STATE_PROCESS_FRACTION = 0.01
+DEFAULT_STATE_PROCESS_FRACTION = 1.0
 
 
 class ExtendedKalman(RecursiveEstimator):
@@ -48,7 +55,9 @@ class ExtendedKalman(RecursiveEstimator):
     structure : ParameterStructure
     noise_std : array_like (n,) or float
     state_process_std : array_like (n,) or float, optional
-        sigma_w of the state process noise; default 0.01 * noise_std.
+        sigma_w of the state process noise; default ``state_process_fraction * noise_std``.
+    state_process_fraction : float, default 1.0
+        sigma_w as a fraction of the measurement noise's sigma (when ``state_process_std`` is not given).
     parameter_process_noise : array_like (p, p) or (p,), optional
         Q_q of the parameter random walk; default 0.
     ell : int, default 1
@@ -56,12 +65,16 @@ class ExtendedKalman(RecursiveEstimator):
 
     method = "ekf"
     default_ell = 1
+    filters_every_sample = True
 
-    def __init__(self, *, structure, noise_std, state_process_std=None, parameter_process_noise=None,
+    def __init__(self, *, structure, noise_std, state_process_std=None,
+                 state_process_fraction: float = DEFAULT_STATE_PROCESS_FRACTION, parameter_process_noise=None,
                  ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         n, p = structure.n_states, structure.n_unknowns
-        w = (DEFAULT_STATE_PROCESS_FRACTION * self.noise_std if state_process_std is None
+        if not (np.isfinite(state_process_fraction) and state_process_fraction >= 0):
+            raise InputError(f"`state_process_fraction` is {state_process_fraction!r}. Expected a number >= 0.")
+        w = (float(state_process_fraction) * self.noise_std if state_process_std is None
              else np.asarray(state_process_std, float))
         if w.ndim == 0:
             w = np.full(n, float(w))

@@ -17,7 +17,7 @@ from flightid.control.model_following import ModelFollowingController
 from flightid.control.reference import HandlingQualities, ReferenceModel
 from flightid.errors import InputError
 from flightid.identification.base import ParameterEstimate, RecursiveEstimator
-from flightid.identification.registry import make_estimator
+from flightid.identification.registry import estimator_class, make_estimator
 from flightid.identification.state_filter import StateFilter
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed.experiment import Experiment
@@ -87,7 +87,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
     noise_std = np.asarray(scenario.noise.model_std_si)
     true_parameters = structure.unknowns(truth.theta)
     options = dict(scenario.estimator.options)
-    if "ell" not in options and scenario.estimator.method != "ekf":   # the EKF filters every sample
+    if "ell" not in options and not estimator_class(scenario.estimator.method).filters_every_sample:
         options["ell"] = scenario.timing.identification_every
     identifier = make_estimator(scenario.estimator.method, structure=structure, noise_std=noise_std, **options)
     reference = reference_model_for(scenario, truth)

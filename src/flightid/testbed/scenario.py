@@ -21,7 +21,7 @@ experiment (section 8.2)::
     adaptation_period_s = 1.0 # controller gains from the latest estimates
 
     [estimator]
-    method = "mv"             # mv, wls, ekf, sa, bcls, iv
+    method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled (README: why the EKF)
     rows = ["p", "beta"]      # the states whose rows of [A B] are identified; the others are the start model's
     start = "trim"            # the model the estimates start from: "trim" or a truth-model JSON file
     initial_fraction = 0.5    # every unknown starts at 50 % of its start-model value
@@ -161,7 +161,7 @@ class Estimator:
     wind-tunnel model.
     """
 
-    method: str = "mv"
+    method: str = "ekf"
     rows: tuple[str, ...] = ("p", "beta")
     start: str = "trim"
     initial_fraction: float = 0.5

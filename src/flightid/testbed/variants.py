@@ -2,7 +2,8 @@
 
 #: label -> (method, options). ``mv_paper``: the bias correction of eq. (21) as the paper has it,
 #: without its closed-loop extension; ``mv_prior``: the paper's prior second moment T (29, 30)
-#: instead of the conditional one; ``mv_nobr``: no bias correction at all.
+#: instead of the conditional one; ``mv_nobr``: no bias correction at all; ``ekf_oe``: the EKF with
+#: almost no state process noise (1 % of the measurement noise), close to an output-error estimator.
 VARIANTS = {
     "mv": ("mv", {}),
     "mv_paper": ("mv", {"closed_loop_correction": False}),
@@ -10,14 +11,16 @@ VARIANTS = {
     "mv_nobr": ("mv", {"bias_reduction": False}),
     "wls": ("wls", {}),
     "ekf": ("ekf", {}),
+    "ekf_oe": ("ekf", {"state_process_fraction": 0.01}),
     "sa": ("sa", {}),
     "bcls": ("bcls", {}),
     "iv": ("iv", {}),
     "decoupled": ("decoupled", {}),
 }
 
-#: The closed-loop study's estimators: MV, MV with the paper's correction only, and its peers.
-CLOSED_LOOP_ESTIMATORS = ("mv", "mv_paper", "wls", "ekf", "bcls", "sa", "iv")
+#: The closed-loop study's estimators: the default (the EKF), MV, MV with the paper's correction only,
+#: and the other peers.
+CLOSED_LOOP_ESTIMATORS = ("ekf", "mv", "mv_paper", "wls", "ekf_oe", "decoupled", "bcls", "sa", "iv")
 
 #: The open-loop study's variants. Its known rows are the truth model's, exactly, so MV keeps their
 #: equation errors' correlation with the identified rows' (known_rows="correlated", SPEC section 2),
