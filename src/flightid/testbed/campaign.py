@@ -109,8 +109,9 @@ def identity(task: Task, scenario: Scenario) -> dict:
             "fingerprint": fingerprint(scenario)}
 
 
-def run_task(task: Task, base: Scenario) -> dict:
-    """Fly one task; its row of the results table."""
+def run_task(task: Task, base: Scenario, ceilings: bool = False) -> dict:
+    """Fly one task; its row of the results table (``ceilings``: with the training flight's best
+    output-error model's validation fit, a least-squares fit per run)."""
     scenario = task.scenario(base)
     result = run_scenario(scenario, truth=truth_for(scenario))
     summary = result.summary()
@@ -124,9 +125,7 @@ def run_task(task: Task, base: Scenario) -> dict:
         row[f"relative_error_{name}"] = float((value - true) / abs(true))   # signed, against the trim model
     row.update(result.evaluation().row())
     if result.identified_any:
-        # (The training flight's output-error ceiling is left to single runs, fly and validate: a
-        # least-squares fit per run would double a study's time.)
-        row.update(predict(result, ceilings=False).row())
+        row.update(predict(result, ceilings=ceilings).row())
     return row
 
 
@@ -191,7 +190,7 @@ def check_resume(out: Path, base: Scenario, tasks: list[Task]) -> None:
 
 
 def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int = 2, dask: str | None = None,
-                 resume: bool = False, progress=None) -> ResultsTable:
+                 resume: bool = False, progress=None, ceilings: bool = False) -> ResultsTable:
     """Run the tasks not yet in ``out/results.csv`` and append each as it finishes.
 
     Stops handing out tasks at a Ctrl-C or SIGTERM (:mod:`flightid.testbed.interruption`); the
@@ -210,7 +209,7 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
     if progress:
         progress(len(tasks) - len(todo), len(tasks))
     try:
-        for row in _execute(todo, base, workers=workers, dask=dask):
+        for row in _execute(todo, base, workers=workers, dask=dask, ceilings=ceilings):
             table.append(row)
             if progress:
                 progress(len(table.rows), len(tasks))
@@ -221,7 +220,7 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
     return table
 
 
-def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | None):
+def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | None, ceilings: bool):
     """Rows in completion order, from a process pool, a Dask cluster, or this process (workers=1)."""
     if not tasks:
         return
@@ -235,7 +234,7 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
                                dashboard_address=None) if dask == "local" else None
         client = Client(cluster if cluster is not None else dask)
         try:
-            futures = client.map(run_task, tasks, base=base, pure=False)
+            futures = client.map(run_task, tasks, base=base, ceilings=ceilings, pure=False)
             for future in dask_completed(futures):
                 yield future.result()
         finally:
@@ -247,10 +246,10 @@ def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | Non
         for task in tasks:
             if interruption.requested():
                 return
-            yield run_task(task, base)
+            yield run_task(task, base, ceilings)
         return
     with process_pool(workers) as pool:
-        futures = [pool.submit(run_task, task, base) for task in tasks]
+        futures = [pool.submit(run_task, task, base, ceilings) for task in tasks]
         try:
             for future in as_completed(futures):
                 yield future.result()

@@ -48,6 +48,7 @@ class ClosedLoopStudyConfig:
     estimators: tuple[str, ...] = CLOSED_LOOP_ESTIMATORS
     first_seed: int = 0
     workers: int = 2
+    ceilings: bool = False
 
     def check(self) -> None:
         if self.runs < 1:
@@ -72,7 +73,8 @@ def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out:
     grid = {"plant": list(config.plants), "excitation": list(config.excitations)}
     tasks = campaign_tasks(runs=config.runs, grid=grid, estimators=list(config.estimators),
                            first_seed=config.first_seed)
-    return run_campaign(base, tasks, out=out, workers=config.workers, resume=resume, progress=progress)
+    return run_campaign(base, tasks, out=out, workers=config.workers, resume=resume, progress=progress,
+                        ceilings=config.ceilings)
 
 
 def _median(rows: list[dict], key: str) -> float:
@@ -253,11 +255,13 @@ def prediction_figures(rows: list[dict]) -> dict:
         margin = [_median_counting_failures(_scored(rows, f"fit_identified_{group}_{state}_{label}", failed=-math.inf)
                                             - column_values(rows, f"fit_trim_{group}_{state}_{label}"))
                   for state in states]
+        trim = [_median(rows, f"fit_trim_{group}_{state}_{label}") for state in states]
         figures[(group, label)] = {
-            "states": states, "margin": margin,
-            "trim": [_median(rows, f"fit_trim_{group}_{state}_{label}") for state in states],
-            "reachable": [_median(rows, f"fit_reachable_{group}_{state}_{label}")
-                          - _median(rows, f"fit_trim_{group}_{state}_{label}") for state in states]}
+            "states": states, "margin": margin, "trim": trim,
+            "reachable": [_median(rows, f"fit_reachable_{group}_{state}_{label}") - t
+                          for state, t in zip(states, trim, strict=True)],
+            "output_error": [_median(rows, f"fit_best_output_error_training_{group}_{state}") - t
+                             if label == "end" else math.nan for state, t in zip(states, trim, strict=True)]}
     return figures
 
 
@@ -280,7 +284,9 @@ def prediction_report(rows_by_cell: dict) -> list[str]:
              "is (regime: fresh realisations of the flight's excitation; other: the other waveforms; small: half the "
              f"amplitude), fit % per state ({states}). First line of each plant and excitation: the trim model's fit; "
              "then the median over the seeds of each estimator's model's fit minus the trim model's, points, ranked "
-             "by the regime flown at the end; last, the reachable model's margin at the end.", "",
+             "by the regime flown at the end; last, the same margin of the best models of each estimator's training "
+             "flights: the reachable (equation-error) one and, with --ceilings, the output-error one (at the end "
+             "only).", "",
              f"| plant | excitation | rank | model | {header} |", "|---|---|---:|---|" + "---:|" * len(columns)]
     plants = sorted({(plant, excitation) for plant, excitation, _ in by_cell})
     for plant, excitation in plants:
@@ -292,8 +298,12 @@ def prediction_report(rows_by_cell: dict) -> list[str]:
         for rank, estimator in enumerate(ranked, 1):
             lines.append(f"| {plant} | {excitation} | {rank} | {estimator} | "
                          + " | ".join(_points(mine[estimator][key]["margin"]) for key in columns) + " |")
-        lines.append(f"| {plant} | {excitation} | | reachable model, {ranked[0]}'s runs | "
-                     + " | ".join(_points(mine[ranked[0]][key]["reachable"]) for key in columns) + " |")
+        for ceiling, name in (("reachable", "reachable model"), ("output_error", "best output-error model")):
+            for estimator in ranked:
+                values = [mine[estimator][key][ceiling] for key in columns]
+                if not all(np.isnan(v).all() for v in map(np.array, values)):
+                    lines.append(f"| {plant} | {excitation} | | {name} of {estimator}'s training flights | "
+                                 + " | ".join(_points(v) for v in values) + " |")
     return lines
 
 

@@ -15,6 +15,7 @@ from flightid.testbed.commands.options import (
     out_folder,
     truth_model_from_args,
     truth_model_scenario,
+    with_faults,
 )
 from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_VARIANTS, VARIANTS
 
@@ -49,6 +50,10 @@ def run_study_command(args: argparse.Namespace) -> int:
     if args.closed_loop:
         return run_closed_loop_study_command(args)
     from flightid.testbed.study import StudyConfig, run_study, write_study
+
+    if args.fault or args.ceilings:
+        raise InputError(f"--{'fault' if args.fault else 'ceilings'} is an option of the closed-loop study "
+                         "(--closed-loop); the open-loop study flies the linear model without faults")
 
     for name, default in OPEN_LOOP_DEFAULTS.items():
         if getattr(args, name) is None:
@@ -86,10 +91,12 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
     config = ClosedLoopStudyConfig(runs=100 if args.runs is None else args.runs, duration_s=args.duration,
                                    plants=_names(args.plants, "--plants"),
                                    excitations=_names(args.excitations, "--excitations"),
-                                   estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers)
+                                   estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers,
+                                   ceilings=args.ceilings)
     config.check()
     out = out_folder(args)
-    base = truth_model_scenario(args).replace(estimator={"initial_fraction": args.initial_fraction})
+    base = with_faults(truth_model_scenario(args).replace(estimator={"initial_fraction": args.initial_fraction}),
+                       args.fault)
     total = config.runs * len(config.plants) * len(config.excitations) * len(config.estimators)
     with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
@@ -136,4 +143,9 @@ def add_parsers(subparsers) -> None:
     closed.add_argument("--excitations", default="none,multisine",
                         help="excitation kinds of the cells (default none,multisine)")
     closed.add_argument("--resume", action="store_true", help="continue the study in --out")
+    closed.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
+                        help="a [faults] setting of every run, e.g. aileron_effectiveness=0.5 (repeatable)")
+    closed.add_argument("--ceilings", action="store_true",
+                        help="also fit each run's best output-error model of its training flight and score it on "
+                             "the validation flights (a least-squares fit per run)")
     study.set_defaults(func=run_study_command)
