@@ -2,7 +2,7 @@
 
 One :class:`Mode` type serves the truth model (:mod:`flightid.aircraft`) and the reference model
 (:mod:`flightid.control`), which is why it lives beside them rather than in either. The limits
-are MIL-F-8785C level 1 for category A flight phases of a class IV aircraft, as SPEC section 8
+are MIL-F-8785C level 1 for category A flight phases of a class IV aircraft, as docs/method.md section 8
 restates them.
 """
 

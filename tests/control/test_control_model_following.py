@@ -20,7 +20,7 @@ INPUT_WEIGHT = np.diag(1.0 / np.square(LIMITS_RAD))
 
 
 def _pilot(k):
-    """Aileron square wave, 5 deg, 0.4 Hz, cosine phase (SPEC sections 9 and 10)."""
+    """Aileron square wave, 5 deg, 0.4 Hz, cosine phase (docs/method.md sections 9 and 10)."""
     return np.array([np.deg2rad(5.0) * np.sign(np.cos(2 * np.pi * 0.4 * k * DT) + 1e-12), 0.0])
 
 

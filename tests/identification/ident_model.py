@@ -26,7 +26,7 @@ B_CONT = np.array([
     [0.0, 0.05],
     [0.0, 0.0],
 ])
-#: Noise levels of SPEC section 10: 2, 1, 0.5, 1 deg (/s) on p, r, beta, phi.
+#: Noise levels of docs/method.md section 10: 2, 1, 0.5, 1 deg (/s) on p, r, beta, phi.
 SIGMA = np.deg2rad([2.0, 1.0, 0.5, 1.0])
 
 
@@ -37,7 +37,7 @@ def discrete_model() -> np.ndarray:
 
 
 def inputs(N: int) -> np.ndarray:
-    """(N, 2): aileron square wave 5 deg at 0.4 Hz (cosine phase, SPEC section 10) and a rudder
+    """(N, 2): aileron square wave 5 deg at 0.4 Hz (cosine phase, docs/method.md section 10) and a rudder
     square wave 2 deg at 0.17 Hz so that every parameter is excited."""
     t = T * np.arange(N)
     aileron = np.deg2rad(5.0) * np.where(np.cos(2 * np.pi * 0.4 * t) >= 0, 1.0, -1.0)

@@ -107,7 +107,7 @@ def test_compiled_needs_the_exact_noise_model(fc2):
 
 
 def test_the_closed_loop_term_is_the_same_in_every_form(fc2, theta_true, flight):
-    # E{u eta^T} of a closed loop (SPEC-style derivation in docs/closed_loop_bias.md), random but
+    # E{u eta^T} of a closed loop (derivation in docs/closed_loop_bias.md), random but
     # fixed: the numpy path, the compiled single-run kernel and the batch kernel agree on it.
     x, u = flight
     runs = 3

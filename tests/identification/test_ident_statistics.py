@@ -4,7 +4,7 @@
 truth), noise 2, 1, 0.5, 1 deg on p, r, beta, phi. A standard error is the run-to-run standard
 deviation over sqrt(runs); "within 3 standard errors" is per parameter. The known rows are exact
 here, so the paper's claims are checked with MV keeping their correlations (known_rows="correlated",
-SPEC section 2); the library's default drops them, which leaves a larger but still small share of
+docs/method.md section 2); the library's default drops them, which leaves a larger but still small share of
 the raw bias.
 """
 

@@ -1,4 +1,4 @@
-"""What a new user meets in the first hour (issue 13): nothing silently wrong, one spelling, clear errors."""
+"""What a new user meets in the first hour: nothing silently wrong, one spelling, clear errors."""
 
 import csv
 import json
@@ -166,7 +166,7 @@ def test_robust_limits_keep_a_large_transient_from_flattening_the_rest():
 
     t = np.linspace(0, 60, 301)
     calm = [1.0 + 0.01 * np.sin(t), 1.0 + 0.02 * np.cos(t)]
-    wild = np.where(t < 5, -350.0, 1.0)                      # IV's transient in the issue
+    wild = np.where(t < 5, -350.0, 1.0)                      # IV's transient in the default compare
     low, high = robust_limits([*calm, wild], keep=[1.0, 1.5])
     assert -1.0 < low < 1.0 and 1.5 < high < 3.0
 

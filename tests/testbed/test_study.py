@@ -94,7 +94,7 @@ def test_closed_loop_study_writes_its_report_and_counts_every_cell(tmp_path, cap
                  "--excitations", "none,multisine", "--estimator", "mv,wls", "--workers", "1",
                  "--out", str(out)]) == 0
     report = (out / "closed_loop.md").read_text()
-    assert "worst error / bound at 20 s" in report and "## The floors of issue 11" in report
+    assert "worst error / bound at 20 s" in report and "## MV against its targets" in report
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 1 * 2 * 2                       # seeds x plants x excitations x estimators
     assert "| linear | multisine | mv | 2 (2) |" in report

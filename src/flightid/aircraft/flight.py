@@ -1,7 +1,7 @@
 """Flying the nonlinear JSBSim aircraft from trim: surface commands in, lateral state out.
 
 The paper's experiment is lateral only and assumes the longitudinal motion stays at trim. On
-the nonlinear aircraft it does not by itself (SPEC section 10): in bank the lift's vertical part
+the nonlinear aircraft it does not by itself (docs/method.md section 10): in bank the lift's vertical part
 drops and the bare F-16 loses about 1200 m in a minute of the pilot's square wave. A simple
 altitude hold on the elevator and a Mach hold on the throttle, run at JSBSim's own rate, keep
 the trim the lateral model was linearised about.

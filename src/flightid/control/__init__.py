@@ -1,6 +1,6 @@
 """flightid.control: reference model, discrete LQR and the Alag–Kaufman model-following law.
 
-Paper section 8.1 and SPEC section 8. Depends on numpy, scipy and python-control, and on the
+Paper section 8.1 and docs/method.md section 8. Depends on numpy, scipy and python-control, and on the
 small compiled kernels of :mod:`flightid.compiled`. Names are imported from their modules on
 first use (:mod:`flightid.exports`).
 """

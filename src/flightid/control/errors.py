@@ -8,6 +8,6 @@ class ControlError(FlightIdError, ArithmeticError):
 
     Raised when a pair (A, B) is not stabilisable, the discrete algebraic Riccati equation
     has no stabilising solution, ``B^T B`` is too ill-conditioned to solve the feedforward of
-    SPEC section 8, or the resulting closed loop ``A - B K`` is not stable, and there are no
+    docs/method.md section 8, or the resulting closed loop ``A - B K`` is not stable, and there are no
     earlier gains to fall back on.
     """

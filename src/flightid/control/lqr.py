@@ -1,4 +1,4 @@
-"""Discrete linear-quadratic regulator gain (the feedback u2 of SPEC section 8)."""
+"""Discrete linear-quadratic regulator gain (the feedback u2 of docs/method.md section 8)."""
 
 import math
 
@@ -53,7 +53,7 @@ def unstabilisable_modes(A, B, *, tolerance=STABILISABILITY_TOLERANCE):
 def lqr_gain(A, B, *, Q, R):
     """Discrete LQR gain ``K`` minimising ``sum x^T Q x + u^T R u`` with ``u = -K x``.
 
-    This is the feedback gain of the Alag–Kaufman law (paper section 8.1, SPEC section 8):
+    This is the feedback gain of the Alag–Kaufman law (paper section 8.1, docs/method.md section 8):
     ``u2 = K (x_m - x_p)`` makes the following error obey ``e(k+1) = (A - B K) e(k)``. The
     Riccati equation is solved by structure-preserving doubling (:func:`solve_dare_doubling`:
     the solution of :func:`control.dlqr` to about 1e-15 here, in a fraction of its time, which

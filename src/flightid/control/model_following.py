@@ -1,4 +1,4 @@
-"""The Alag–Kaufman adaptive model-following law (paper section 8.1, SPEC section 8).
+"""The Alag–Kaufman adaptive model-following law (paper section 8.1, docs/method.md section 8).
 
 Plant ``x_p(k+1) = A_p x_p + B_p u_p``, reference ``x_m(k+1) = A_m x_m + B_m u_m``:
 
@@ -8,7 +8,7 @@ Plant ``x_p(k+1) = A_p x_p + B_p u_p``, reference ``x_m(k+1) = A_m x_m + B_m u_m
 
 With ``e = x_m - x_p`` and the model in the range of ``B_p`` the error obeys
 ``e(k+1) = (A_p - B_p K) e(k)``. The paper prints ``u_2 = -K (x_m - x_p)``; that sign is an OCR
-slip (SPEC section 8): only ``+K`` gives these error dynamics.
+slip (docs/method.md section 8): only ``+K`` gives these error dynamics.
 
 ``A_p``, ``B_p`` are the identifier's latest ``Ah``, ``Bh``; :meth:`ModelFollowingController.adapt`
 recomputes the gains from them and keeps the last good gains when it cannot trust new ones.
@@ -112,7 +112,7 @@ class ControlCommand:
 
 
 class ModelFollowingController:
-    """Alag–Kaufman adaptive model-following controller (paper section 8.1, SPEC section 8).
+    """Alag–Kaufman adaptive model-following controller (paper section 8.1, docs/method.md section 8).
 
     Parameters
     ----------
@@ -187,7 +187,7 @@ class ModelFollowingController:
         """Gains of the law for the latest plant estimate, or the last good ones.
 
         ``F_x``, ``F_u`` solve ``B_p [F_x F_u] = [A_m - A_p, B_m]`` in the least-squares sense
-        (through the SVD of ``B_p``, the same solution as the normal equations of SPEC section 8
+        (through the SVD of ``B_p``, the same solution as the normal equations of docs/method.md section 8
         without squaring the conditioning); ``K`` is :func:`lqr_gain`.
 
         The estimate is refused when it has non-finite entries, when
@@ -262,7 +262,7 @@ class ModelFollowingController:
         gains : ControllerGains
             From :meth:`adapt`.
         x_plant : array_like, shape (n,)
-            Plant state estimate (the filter of SPEC eq. (24)).
+            Plant state estimate (the filter of eq. (24)).
         x_model : array_like, shape (n,)
             Reference-model state.
         u_model : array_like, shape (m,)

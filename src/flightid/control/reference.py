@@ -1,4 +1,4 @@
-"""The reference model the aircraft is made to follow (SPEC section 8, paper section 8.1).
+"""The reference model the aircraft is made to follow (docs/method.md section 8, paper section 8.1).
 
 The paper does not give its reference model. Here it is the nominal plant with its three
 lateral-directional modes moved, by state feedback through the plant's own surfaces, to
@@ -44,7 +44,7 @@ class HandlingQualities:
     """Targets for the reference model's lateral-directional modes.
 
     The defaults sit inside MIL-F-8785C level 1 for category A flight phases of a class IV
-    aircraft (SPEC section 8):
+    aircraft (docs/method.md section 8):
 
     - ``roll_time_constant_s`` = 0.4 s: roll-mode time constant, level 1 needs <= 1.0 s
       (MIL-F-8785C 3.3.1.2). 0.4 s is a crisp fighter roll response.
@@ -54,7 +54,7 @@ class HandlingQualities:
       it asks the rudder only for damping, not for stiffness.
     - ``spiral_time_constant_s`` = 5.0 s: a stable spiral; level 1 allows a stable spiral or a
       divergence doubling in no less than 12 s (3.3.1.3). A stable spiral of a few seconds keeps
-      the model's bank from drifting under the pilot's square wave (SPEC section 10).
+      the model's bank from drifting under the pilot's square wave (docs/method.md section 10).
 
     Parameters
     ----------
@@ -104,7 +104,7 @@ class HandlingQualities:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ReferenceModel:
-    """Discrete reference model ``x_m(k+1) = A x_m(k) + B u_m(k)`` (SPEC section 8).
+    """Discrete reference model ``x_m(k+1) = A x_m(k) + B u_m(k)`` (docs/method.md section 8).
 
     Build it with :meth:`from_plant`; direct construction takes any ``A``, ``B``, ``dt``.
 

@@ -5,7 +5,7 @@ and the options, never the running estimate. The running estimate is a frozen
 :class:`ParameterEstimate` value; :meth:`RecursiveEstimator.update` returns a *new* one.
 
 Every estimator identifies on sample pairs ``(y(k), u(k), y(k+1))``; the caller schedules the
-pairs (every ``ell``-th sample, SPEC section 3). The template :meth:`RecursiveEstimator.update`
+pairs (every ``ell``-th sample, docs/method.md section 3). The template :meth:`RecursiveEstimator.update`
 checks shapes, skips and counts a non-finite sample (the estimate is returned unchanged apart from
 ``skipped``), then calls the subclass's ``_step``.
 
@@ -250,7 +250,7 @@ def default_P0(q0: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------- the template
 class RegressionPair(NamedTuple):
-    """One identification's data: the pair (y(k), u(k)) -> y(k+1) and its regression (SPEC 2).
+    """One identification's data: the pair (y(k), u(k)) -> y(k+1) and its regression (docs/method.md section 2).
 
     Attributes
     ----------
@@ -322,7 +322,7 @@ class RecursiveEstimator:
     # ------------------------------------------------------------------ public interface
     @property
     def options(self) -> dict[str, Any]:
-        """Every choice this estimator runs with (recorded in results, SPEC section 3)."""
+        """Every choice this estimator runs with (recorded in results, docs/method.md section 3)."""
         return {"method": self.method, "ell": self.ell, "noise_std": self.noise_std.tolist()}
 
     def initial(self, theta0=None, P0=None, *, q0=None) -> ParameterEstimate:

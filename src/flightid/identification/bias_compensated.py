@@ -2,7 +2,7 @@
 
 Least squares with weight W = R^-1 solves (Phi_k) q = b_k with Phi_k = P0^-1 + sum C^T W C and
 b_k = P0^-1 q0 + sum C^T W z. With y = x + eta the noise adds, in expectation per update
-(SPEC sections 2, 4; C_eta = C(eta, 0), D_eta s = A_s eta):
+(docs/method.md sections 2, 4; C_eta = C(eta, 0), D_eta s = A_s eta):
 
     E{C^T W C} = S + H,           H = E{C_eta^T W C_eta}         (noise power N of eq. 18)
     E{C^T W z} = S q - g_s,       g_s = E{C_eta^T W D_eta s},  (g_s)_k = sigma_{c_k}^2 (W A_s)_{r_k c_k}

@@ -1,4 +1,4 @@
-"""Designed inputs that make a flight informative: orthogonal multisines, doublets, 3-2-1-1 (SPEC 11).
+"""Designed inputs that make a flight informative: orthogonal multisines, doublets, 3-2-1-1 (docs/method.md section 11).
 
 Orthogonal phase-optimised multisines in the manner of Morelli's flight-test inputs: over a window
 of T_w seconds, input j is

@@ -1,4 +1,4 @@
-"""What the data allow: the reachable model and the Cramér–Rao bounds of an identification (SPEC 11).
+"""What the data allow: the reachable model and the Cramér–Rao bounds of an identification (docs/method.md section 11).
 
 All of these take the *true* flown trajectory (states x(k), applied inputs u(k)), which only a
 simulation has; they score an estimator against what no estimator could beat on that flight.

@@ -1,4 +1,4 @@
-"""Extended Kalman filter on the augmented state [x; q] (the paper's main peer, SPEC section 7).
+"""Extended Kalman filter on the augmented state [x; q] (the paper's main peer, docs/method.md section 7).
 
 The unknown parameters are appended to the state and the joint model is linearised about the
 current estimate:

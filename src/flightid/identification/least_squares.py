@@ -1,4 +1,4 @@
-"""Recursive weighted least squares (WLS), the paper's main peer (SPEC section 7).
+"""Recursive weighted least squares (WLS), the paper's main peer (docs/method.md section 7).
 
 It treats the regression z = C q + e as if the regressor were exact and the equation error had
 covariance R (the measurement noise alone): weight R^-1, no omega, no bias term. It therefore

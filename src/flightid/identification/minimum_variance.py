@@ -1,4 +1,4 @@
-"""The on-line minimum-variance (MV) identifier of Kotob & Kaufman (SPEC sections 3-5).
+"""The on-line minimum-variance (MV) identifier of Kotob & Kaufman (docs/method.md sections 3-5).
 
 Per identification on the pair (y(k), u(k)) -> y(k+1) (every ``ell``-th sample):
 
@@ -8,7 +8,7 @@ Per identification on the pair (y(k), u(k)) -> y(k+1) (every ``ell``-th sample):
     P(k)    = (I - K C) M (I - K C)^T + K R_omega K^T          (15), (28) in Joseph form
     qh(k)   = qh(k-1) + K (z - C qh(k-1)) + P(k) g             (9), (21)
 
-Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
+Choices (docs/method.md section 3, all recorded in :attr:`MinimumVariance.options`):
 
 ``noise_model="exact"`` (default)
     R_omega = E{e e^T} = R + E{A R A^T}, cross terms between known and unknown entries included:
@@ -16,8 +16,8 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     is g_k = sigma_{c_k}^2 (R_omega^-1 Ah)_{r_k c_k} with Ah the full current A.
 ``known_rows="independent"`` (default) or ``"correlated"``
     With the exact R_omega, the equation errors of the known rows (r and phi for FC2) correlate
-    with the identified rows' through A R A^T. ``"correlated"`` keeps those cross terms (SPEC
-    section 2: the known rows then carry information); ``"independent"`` drops them, so the known
+    with the identified rows' through A R A^T. ``"correlated"`` keeps those cross terms
+    (docs/method.md section 2: the known rows then carry information); ``"independent"`` drops them, so the known
     rows carry neither information nor their own model error into the estimates. Known rows are
     never exactly right outside a simulation of the linear model: on the nonlinear aircraft they
     are the trim model's, and after a 50 % aileron failure the r row's aileron entry is wrong too,
@@ -48,7 +48,7 @@ Choices (SPEC section 3, all recorded in :attr:`MinimumVariance.options`):
     of the first updates, when the estimates are far from truth, is forgotten; the design uses the
     current Ah. The next update uses the new R.
 
-All rows of z are kept, also rows without unknowns (SPEC section 2). With the exact R_omega and
+All rows of z are kept, also rows without unknowns (docs/method.md section 2). With the exact R_omega and
 ``known_rows="correlated"`` their equation errors correlate with the identified rows' and carry
 information; by default (``known_rows="independent"``) that coupling is dropped, since known rows
 that are not exactly right (the trim model's rows on a nonlinear aircraft, a row after a failure)
@@ -224,7 +224,7 @@ class MinimumVariance(RecursiveEstimator):
     noise_std : array_like (n,) or float
         sigma of the measurement noise (the initial guess when ``estimate_noise``).
     bias_reduction : bool, default True
-        Apply the correction of eq. (21) (matched to ``noise_model``, SPEC section 4).
+        Apply the correction of eq. (21) (matched to ``noise_model``, docs/method.md section 4).
     ell : int, default 2
         Identification period; the caller identifies on disjoint pairs (y(0), y(1)),
         (y(ell), y(ell+1)), ... With ell = 1 the cross terms of section 4.2 are ignored.

@@ -1,4 +1,4 @@
-"""Noise moments of the regression z = C q + e (SPEC sections 2-4) and on-line noise estimation.
+"""Noise moments of the regression z = C q + e (docs/method.md sections 2-4) and on-line noise estimation.
 
 With y = x + eta, eta ~ N(0, R), R = diag(sigma^2), the regressor noise is C_eta = C(eta(k), 0)
 (input columns carry no noise) and the equation error is e(k) = eta(k+1) - A eta(k). For the
@@ -12,7 +12,7 @@ The bias terms of section 4 need only
     g_k = sigma_{c_k}^2 (W A)_{r_k c_k}      (state columns; 0 for input columns)
 
 ``bias_vector``: with A the unknown part of A it is H q of eq. (21), H = E{C_eta^T W C_eta};
-with the full A it is the exact-R_omega correction of SPEC section 4; with the known part of A
+with the full A it is the exact-R_omega correction of docs/method.md section 4; with the known part of A
 it is the cross term E{C_eta^T W D_eta s} that bias-compensated least squares adds back. In a
 closed loop the input regressors carry the noise too, through the feedback; ``bias_vector``
 takes that cross-covariance and extends g to the input columns (docs/closed_loop_bias.md).

@@ -60,7 +60,7 @@ def identify(y, u, structure: ParameterStructure, method: str = "mv", *, noise_s
     """Identify the unknown entries of [A B] from recorded states and inputs.
 
     The pairs (y(k), u(k)) -> y(k+1) for k = 0, ell, 2 ell, ... < N are fed in order to the
-    estimator ``method`` (SPEC section 3: disjoint pairs for ell >= 2).
+    estimator ``method`` (docs/method.md section 3: disjoint pairs for ell >= 2).
 
     Parameters
     ----------

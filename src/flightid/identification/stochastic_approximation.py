@@ -1,4 +1,4 @@
-"""Stochastic approximation (Robbins-Monro), the paper's slow peer (SPEC section 7).
+"""Stochastic approximation (Robbins-Monro), the paper's slow peer (docs/method.md section 7).
 
     qh(k) = qh(k-1) + Gamma_k C^T W (z - C qh(k-1)),   W = R^-1
     Gamma_k = (gain / p_row) diag(I_k)^-1,   I_k = diag(P0)^-1 + sum_{i<=k} diag(C_i^T W C_i)

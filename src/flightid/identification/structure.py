@@ -1,4 +1,4 @@
-"""Which entries of Theta = [A B] are identified: the parameter structure of SPEC section 2.
+"""Which entries of Theta = [A B] are identified: the parameter structure of docs/method.md section 2.
 
 The plant is x(k+1) = A x(k) + B u(k), y(k) = x(k) + eta(k) (paper eqs. 1, 2). Theta = [A B] is
 ``(n, n+m)``. A boolean mask marks the unknown entries; q is the vector of unknown entries in
@@ -7,7 +7,7 @@ state, phi(k) = [y(k); u(k)], the paper writes (eqs. 3, 7, 8)
 
     z(k) = y(k+1) - D(y(k), u(k)) s         (pseudo-measurement, eq. 7)
     C(k) = C(y(k), u(k))                    (row i holds phi(k) in the columns of row i's unknowns)
-    z(k) = C(k) q + e(k),  e(k) = eta(k+1) - A eta(k)   (SPEC section 2)
+    z(k) = C(k) q + e(k),  e(k) = eta(k+1) - A eta(k)   (docs/method.md section 2)
 
 :class:`ParameterStructure` precomputes index arrays from the mask so that C, z and the noise
 moments are built with a handful of vectorised numpy operations (no Python loop over entries).
@@ -28,7 +28,7 @@ __all__ = ["ParameterStructure", "check_shape", "as_array"]
 
 @dataclass(frozen=True, eq=False)
 class ParameterStructure:
-    """Unknown and known entries of Theta = [A B] (paper section 3, SPEC section 2).
+    """Unknown and known entries of Theta = [A B] (paper section 3, docs/method.md section 2).
 
     Parameters
     ----------
@@ -218,7 +218,7 @@ def state_matrix(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
 
 
 def regression_terms(structure: ParameterStructure, phi: np.ndarray, y_next: np.ndarray):
-    """(C, z) of the regression z = C q + e for one pair or a stack of pairs (SPEC section 2).
+    """(C, z) of the regression z = C q + e for one pair or a stack of pairs (docs/method.md section 2).
 
     C(y(k), u(k)) (..., n, p) and z(k) = y(k+1) - D(y(k), u(k)) s (..., n), eqs. (3), (7), (8):
     the one place the estimators' regression is built. A single pair takes one compiled call.

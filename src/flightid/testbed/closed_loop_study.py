@@ -1,4 +1,4 @@
-"""The closed-loop identification study (``flightid study --closed-loop``), SPEC section 11.
+"""The closed-loop identification study (``flightid study --closed-loop``), docs/method.md section 11.
 
 Seeds x plant {linear, jsbsim} x excitation {none, multisine} x estimator, each a closed-loop run
 of the default scenario at one flight condition, flown as a campaign (resumable, in a process
@@ -33,7 +33,7 @@ from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
 from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
 
-#: The issue's floor: MV's median worst sensitive error within this factor of the median bound.
+#: The target for MV: its median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
 
 
@@ -228,7 +228,8 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
         lines.append("| **all 8 sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
                                                             for t in checkpoints) + " |")
     lines += ["", *prediction_report(rows_by_cell)]
-    lines += ["", "## The floors of issue 11", ""] + floor_checks(by_cell, checkpoints, rows_by_cell)
+    lines += ["", "## MV against its targets: the bound, WLS and 10 % of the reachable model", ""]
+    lines += floor_checks(by_cell, checkpoints, rows_by_cell)
     return "\n".join(lines) + "\n", {"|".join(cell): figures for cell, figures in by_cell.items()}
 
 

@@ -1,4 +1,4 @@
-"""How well a run identified: against the trim model, the reachable model and the bound (SPEC 11).
+"""How well a run identified: against the trim model, the reachable model and the bound (docs/method.md section 11).
 
 Tracking alone hides identification failure (an adaptive loop follows its model with wrong
 parameters), so every run is also scored by its parameters:

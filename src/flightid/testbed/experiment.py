@@ -17,7 +17,7 @@ from flightid.identification.information import bound_std
 from flightid.identification.structure import ParameterStructure, regressor, state_matrix
 from flightid.testbed.scenario import Excitation
 
-#: The FC2 parameters the paper's experiment can determine (SPEC section 11); the other four
+#: The FC2 parameters the paper's experiment can determine (docs/method.md section 11); the other four
 #: (a14, a31, a34, b31) are small, and relative errors on them say little.
 SENSITIVE_PARAMETERS = ("a11", "a12", "a13", "b11", "b12", "a32", "a33", "b32")
 

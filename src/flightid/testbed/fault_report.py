@@ -19,6 +19,7 @@ from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
+from flightid.testbed.variants import FAULT_TABLE_METHODS
 
 #: (label, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
 FAULT_CASES = [
@@ -99,7 +100,7 @@ def fault_cases(plant: str) -> list[tuple[str, dict]]:
     return [(label, faults) for label, faults in FAULT_CASES if plant == "jsbsim" or label not in JSBSIM_ONLY]
 
 
-def run_fault_table(base: Scenario, *, methods=("mv", "mv_rw", "wls"), progress=None) -> list[dict]:
+def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, progress=None) -> list[dict]:
     """Fly every case of :data:`FAULT_CASES` the base scenario's plant can fly, with each method;
     one row per run (stopping early at a Ctrl-C or SIGTERM). Each case's faults go on top of the
     base scenario's own ``[faults]`` (none by default; ``--fault`` sets a background fault for the

@@ -11,7 +11,7 @@ def square_wave(time_s: float, *, amplitude: float, frequency_hz: float) -> floa
     """A square wave phased as a cosine: the first pulse is half a pulse wide.
 
     Phased so, the bank it commands oscillates about wings level rather than about one side
-    (SPEC section 10).
+    (docs/method.md section 10).
     """
     return amplitude if math.cos(2.0 * math.pi * frequency_hz * time_s) >= 0.0 else -amplitude
 

@@ -93,7 +93,7 @@ from flightid.identification.registry import METHODS
 from flightid.testbed.faults import Faults
 
 PLANTS = ("jsbsim", "linear")
-#: Measurement noise, 1 sigma, of p, r [deg/s], beta, phi [deg] (SPEC section 10).
+#: Measurement noise, 1 sigma, of p, r [deg/s], beta, phi [deg] (docs/method.md section 10).
 DEFAULT_NOISE_STD_DEG = (2.0, 1.0, 0.5, 1.0)
 
 
@@ -226,7 +226,7 @@ EXCITATION_ENTRIES = ("reference", "surface")
 
 @dataclass(frozen=True)
 class Excitation:
-    """A designed input that makes the flight informative (SPEC section 11)."""
+    """A designed input that makes the flight informative (docs/method.md section 11)."""
 
     kind: str = "multisine"
     enters: str = "reference"

@@ -1,4 +1,4 @@
-"""Monte Carlo evidence for the identifiers (paper sections 6 and 8; SPEC sections 4 and 6).
+"""Monte Carlo evidence for the identifiers (paper sections 6 and 8; docs/method.md sections 4 and 6).
 
 Open loop on the linear FC2 truth model: one input history (the paper's aileron square wave,
 5 deg at 0.4 Hz, plus a rudder square wave so every parameter is excited), many measurement-noise

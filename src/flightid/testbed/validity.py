@@ -1,5 +1,5 @@
 """The linear model's range of validity: how far the reachable model moves from the trim model
-as the manoeuvre grows (SPEC section 11, ``flightid validate``).
+as the manoeuvre grows (docs/method.md section 11, ``flightid validate``).
 
 The trim linearisation is the truth of an infinitesimal manoeuvre only. For each multiple of the
 scenario's excitation amplitude, the default closed loop is flown on the nonlinear JSBSim

@@ -15,6 +15,7 @@ from flightid.testbed.commands.options import (
     out_folder,
     scenario_from_args,
 )
+from flightid.testbed.variants import FAULT_TABLE_METHODS
 
 #: The fault table's default length of each run, s.
 FAULT_RUN_S = 90.0
@@ -49,6 +50,6 @@ def add_parsers(subparsers) -> None:
         "otherwise), and "
         "report survival, tracking, recovery and what the monitors did.")
     add_flight_options(faults, duration_s=FAULT_RUN_S)
-    add_estimator_option(faults, allowed=(*METHODS, "mv_rw"), default=("mv", "mv_rw", "wls"), several=True)
+    add_estimator_option(faults, allowed=(*METHODS, "mv_rw"), default=FAULT_TABLE_METHODS, several=True)
     add_out_option(faults, "faults")
     faults.set_defaults(func=run_faults)
