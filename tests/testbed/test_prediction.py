@@ -150,3 +150,21 @@ def test_fly_prints_and_keeps_the_validation_fit(tmp_path, capsys):
     summary = json.loads((tmp_path / "f" / "summary.json").read_text())
     assert summary["prediction"]["groups"] == list(GROUPS)
     assert (tmp_path / "f" / "prediction.png").stat().st_size > 20_000
+
+
+def test_validate_scores_a_run_folder_and_a_truth_model_json(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["fly", "--plant", "linear", "--duration", "20", "--estimator", "wls", "--out", str(run)]) == 0
+    assert main(["validate", "--model", str(run), "--out", str(tmp_path / "v")]) == 0
+    out = capsys.readouterr().out
+    assert "wls at 20 s on linear" in out and "trim model" in out and "best output-error, validation" in out
+    scored = json.loads((tmp_path / "v" / "validation_fit.json").read_text())
+    np.testing.assert_allclose(scored["fit_percent"]["trim model"], 100.0, atol=1e-6)   # the linear plant
+    summary = json.loads((run / "summary.json").read_text())
+    np.testing.assert_allclose(scored["fit_percent"]["wls at 20 s"], summary["prediction"]["fit_percent"]
+                               ["identified"][-1], rtol=1e-9)                             # the same set and model
+    assert main(["linearize", "--json", str(tmp_path / "fc2.json")]) == 0
+    assert main(["validate", "--model", str(tmp_path / "fc2.json"), "--plant", "linear",
+                 "--out", str(tmp_path / "w")]) == 0
+    assert "fc2.json on linear" in capsys.readouterr().out
+    assert main(["validate", "--model", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2

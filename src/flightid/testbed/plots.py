@@ -90,6 +90,10 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
             if np.isfinite(bound):
                 axis.fill_between([0.8 * end, end], reachable - 2 * bound, reachable + 2 * bound, color="0.5",
                                   alpha=0.35, lw=0, label="reachable +-2 bound")
+        for time_s, text in first.events:
+            if text.startswith("fault:") or "change suspected" in text:
+                axis.axvline(time_s, color="r" if text.startswith("fault:") else "0.6", lw=0.7, ls="-.",
+                             label=("fault" if text.startswith("fault:") else "change detected"))
         axis.set_ylim(*robust_limits(shown, keep=[first.true_parameters[index], reachable - 2 * bound,
                                                    reachable + 2 * bound]))
         axis.set_title(f"{name}{' (sensitive)' if name in SENSITIVE_PARAMETERS else ''}", fontsize=9)
@@ -98,9 +102,11 @@ def plot_parameters(results: dict, *, path: Path) -> Path:
         axis.set_visible(False)
     for axis in axes[-1]:
         axis.set_xlabel("time (s)", fontsize=8)
-    axes.flat[0].legend(fontsize=6)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    axes.flat[0].legend(unique.values(), unique.keys(), fontsize=6)
     figure.suptitle("Parameter estimates +-2 sigma (discrete [A B], per sample; dashed: trim model, dotted: "
-                    "reachable model, grey: +-2 bound)", fontsize=9)
+                    "reachable model, grey: +-2 bound; vertical: faults and detected changes)", fontsize=9)
     return _save(plt, figure, path)
 
 

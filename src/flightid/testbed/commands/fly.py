@@ -111,8 +111,12 @@ def fit_table(rows: list[tuple[str, list]], *, groups, states, flights: dict) ->
 def format_prediction(prediction: dict) -> list[str]:
     """The validation-fit table of a run (``summary.json``'s ``prediction``): each model's simulation
     fit per group and state, at the checkpoints and the end, then the ceilings."""
-    fit, checkpoints = prediction["fit_percent"], prediction["checkpoints_s"]
-    rows = [("trim model", fit["trim"][-1])]
+    fit, checkpoints, changed = prediction["fit_percent"], prediction["checkpoints_s"], prediction.get("changed_at_s")
+    before = [i for i, t in enumerate(checkpoints) if changed is None or t < changed]
+    rows = [("trim model" + (", before the change" if changed is not None else ""), fit["trim"][before[0]])
+            ] if before else []
+    if changed is not None:
+        rows.append(("trim model, changed aircraft", fit["trim"][-1]))
     rows += [(f"identified at {t:g} s" + (" (end)" if i == len(checkpoints) - 1 else ""), fit["identified"][i])
              for i, t in enumerate(checkpoints)]
     rows += [("reachable model (end)", fit["reachable"][-1]), *prediction["ceilings_fit_percent"].items()]
@@ -120,9 +124,9 @@ def format_prediction(prediction: dict) -> list[str]:
              "on fresh flights of the aircraft as it is; 100: perfect, 0: no better than predicting trim)",
              *fit_table(rows, groups=prediction["groups"], states=prediction["states"],
                         flights=prediction["manoeuvres"])]
-    if prediction.get("changed_at_s") is not None:
-        lines.append(f"  (the aircraft changed at {prediction['changed_at_s']:g} s: later checkpoints are scored on "
-                     "the changed aircraft's flights)")
+    if changed is not None:
+        lines.append(f"  (the aircraft changed at {changed:g} s: later checkpoints are scored on the changed "
+                     "aircraft's flights; \"trim, changed\" is the trim model with the change in it)")
     return lines
 
 
