@@ -16,10 +16,10 @@ import sys
 from flightid import __version__
 from flightid.errors import FlightIdError
 from flightid.testbed import interruption
-from flightid.testbed.commands import bench, campaign, faults, fly, identify, linearize, study
+from flightid.testbed.commands import bench, campaign, estimators, faults, fly, identify, linearize, study
 
 #: Modules that each add subcommands, in the order ``flightid --help`` lists them.
-COMMAND_MODULES = (linearize, fly, identify, study, campaign, bench, faults)
+COMMAND_MODULES = (linearize, fly, identify, study, campaign, bench, faults, estimators)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,13 +26,13 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
+from flightid.identification.registry import expanded_variant
 from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parallel import process_pool
 from flightid.testbed.parts import truth_for
 from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.variants import VARIANTS
 
 #: Grid keys, the scenario key each sets and the type of its values.
 GRID_KEYS = {"mach": ("flight", "mach", float), "altitude_m": ("flight", "altitude_m", float),
@@ -72,8 +72,10 @@ class Task:
     point: tuple[tuple[str, float | str], ...]
 
     def scenario(self, base: Scenario) -> Scenario:
-        """The base scenario with this task's seed, estimator variant (:data:`VARIANTS`) and grid point."""
-        method, options = VARIANTS[self.estimator]
+        """The base scenario with this task's seed, estimator and grid point. A variant with fixed options
+        is written as its built-in method and options (:func:`expanded_variant`), as the rows and
+        fingerprints of earlier campaigns hold it; any other name as itself."""
+        method, options = expanded_variant(self.estimator)
         sections: dict[str, dict] = {"flight": {"seed": self.seed},
                                      "estimator": {"method": method, "options": dict(options)}}
         for key, value in self.point:

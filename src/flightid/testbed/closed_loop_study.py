@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
+from flightid.identification.registry import resolve_method
 from flightid.testbed.campaign import (
     ResultsTable,
     campaign_tasks,
@@ -31,7 +32,7 @@ from flightid.testbed.campaign import (
 from flightid.testbed.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
-from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, VARIANTS
+from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS
 
 #: The target for MV: its median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
@@ -57,12 +58,18 @@ class ClosedLoopStudyConfig:
             raise InputError(f"study --closed-loop: duration {self.duration_s:g} s; expected at least "
                              f"{CHECKPOINTS_S[0]:g} s (the first checkpoint the report scores)")
         for name, values, allowed in (("plant", self.plants, PLANTS),
-                                      ("excitation", self.excitations, EXCITATION_KINDS),
-                                      ("estimator", self.estimators, tuple(VARIANTS))):
+                                      ("excitation", self.excitations, EXCITATION_KINDS)):
             unknown = [v for v in values if v not in allowed]
             if unknown or not values:
                 raise InputError(f"study --closed-loop: {name} {unknown or values}; expected some of: "
                                  f"{', '.join(allowed)}")
+        if not self.estimators:
+            raise InputError("study --closed-loop: estimator (); expected one or more methods")
+        for estimator in self.estimators:
+            try:
+                resolve_method(estimator)
+            except InputError as error:
+                raise InputError(f"study --closed-loop: estimator {estimator}: {error}") from None
 
 
 def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out: Path, resume: bool = False,

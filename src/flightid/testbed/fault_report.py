@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 
-from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import truth_for
@@ -35,17 +34,12 @@ FAULT_CASES = [
 #: Cases that need the nonlinear aircraft (JSBSim's turbulence model).
 JSBSIM_ONLY = ("moderate turbulence",)
 WINDOW_S = 5.0
-#: Random-walk standard deviation per identification, as a fraction of each parameter (MV's
-#: time-varying form, eqs. 25-28, for the aileron failure).
-RANDOM_WALK_FRACTION = 1e-2
 
 
-def estimator_choice(label: str, truth) -> dict:
-    """The [estimator] keys of a table column: a method name, or "mv_rw" for MV with a random walk."""
-    if label != "mv_rw":
-        return {"method": label, "options": {}}
-    q = np.abs(ParameterStructure.fc2(truth.theta).unknowns(truth.theta))
-    return {"method": "mv", "options": {"process_noise": ((RANDOM_WALK_FRACTION * (q + 0.01)) ** 2).tolist()}}
+def estimator_choice(label: str) -> dict:
+    """The [estimator] keys of a table column: the method name, any form the registry resolves
+    (``mv_rw``, MV with a random walk scaled to the start model, among them)."""
+    return {"method": label, "options": {}}
 
 
 def _onset(faults: dict) -> float:
@@ -112,7 +106,7 @@ def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, progress=Non
         for method in methods:
             if interruption.requested():
                 return rows
-            scenario = base.replace(faults=faults, estimator=estimator_choice(method, truth))
+            scenario = base.replace(faults=faults, estimator=estimator_choice(method))
             result = run_scenario(scenario, truth=truth)
             rows.append({"fault": label, "plant": base.flight.plant, "estimator": method,
                          **fault_metrics(result, faults)})

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel, build_truth_model
-from flightid.control.model_following import ModelFollowingController
+from flightid.control.base import ControlLaw, make_law
 from flightid.control.reference import HandlingQualities, ReferenceModel
 from flightid.errors import InputError
 from flightid.identification.base import ParameterEstimate, RecursiveEstimator
-from flightid.identification.registry import estimator_class, make_estimator
+from flightid.identification.registry import estimator_class, estimator_options, make_estimator
 from flightid.identification.state_filter import StateFilter
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed.experiment import Experiment
@@ -67,7 +67,7 @@ class LoopParts:
     initial_estimate: ParameterEstimate
     state_filter: StateFilter
     reference: ReferenceModel
-    controller: ModelFollowingController
+    controller: ControlLaw
     pilot: np.ndarray
     faults: FaultInjector
     monitor: Monitor
@@ -86,10 +86,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
     check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, structure.names)))
     noise_std = np.asarray(scenario.noise.model_std_si)
     true_parameters = structure.unknowns(truth.theta)
-    options = dict(scenario.estimator.options)
-    if "ell" not in options and not estimator_class(scenario.estimator.method).filters_every_sample:
-        options["ell"] = scenario.timing.identification_every
-    identifier = make_estimator(scenario.estimator.method, structure=structure, noise_std=noise_std, **options)
+    identifier = identifier_for(scenario, truth, structure, noise_std=noise_std)
     reference = reference_model_for(scenario, truth)
     return LoopParts(
         scenario=scenario, truth=truth,
@@ -101,9 +98,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         # early on; a modest process noise keeps the filter following the measurements.
         state_filter=StateFilter(noise_std=noise_std, process_noise_std=0.5 * noise_std),
         reference=reference,
-        controller=ModelFollowingController(
-            reference=reference, input_limits_rad=truth.input_limits_rad,
-            effectiveness_signs=effectiveness_signs(truth) if scenario.monitor.reversal_guard else None),
+        controller=controller_for(scenario, truth, reference),
         pilot=pilot_for(scenario, n_samples=n_samples),
         faults=FaultInjector(scenario.faults, n_samples=n_samples, dt=dt,
                              noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed),
@@ -112,6 +107,46 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
                               noise_var=noise_std**2),
     )
+
+
+def identifier_for(scenario: Scenario, truth: TruthModel, structure: ParameterStructure, *,
+                   noise_std: np.ndarray) -> RecursiveEstimator:
+    """The ``[estimator]`` identifier, any name the registry resolves, with its options; it
+    identifies every ``timing.identification_every``-th pair unless its options say otherwise, or
+    it filters every sample, or its class takes no ``ell``."""
+    method = scenario.estimator.method
+    options = dict(scenario.estimator.options)
+    ell = identification_period(scenario)
+    if "ell" not in options and ell is not None:
+        options["ell"] = ell
+    return make_estimator(method, structure=structure, noise_std=noise_std,
+                          start_theta=start_model(scenario, truth), **options)
+
+
+def identification_period(scenario: Scenario, *, method: str | None = None, options: dict | None = None) -> int | None:
+    """The ell a run gives ``method`` (default the scenario's, with its options): its ``ell`` option,
+    else every sample for a method that filters every sample, else ``timing.identification_every``;
+    None for a class that takes no ``ell``."""
+    if method is None:
+        method, options = scenario.estimator.method, scenario.estimator.options
+    options = options or {}
+    if "ell" in options:
+        return int(options["ell"])
+    cls = estimator_class(method)
+    taken = estimator_options(cls)
+    if taken is not None and "ell" not in taken:
+        return None
+    return cls.default_ell if cls.filters_every_sample else scenario.timing.identification_every
+
+
+def controller_for(scenario: Scenario, truth: TruthModel, reference: ReferenceModel) -> ControlLaw:
+    """The ``[controller]`` law, built from what the loop knows before the flight (flightid.control.base)."""
+    theta = start_model(scenario, truth)
+    n_states = truth.A.shape[0]
+    context = {"reference": reference, "input_limits_rad": truth.input_limits_rad,
+               "A_start": theta[:, :n_states], "B_start": theta[:, n_states:], "dt": scenario.timing.dt_s,
+               "effectiveness_signs": effectiveness_signs(truth) if scenario.monitor.reversal_guard else None}
+    return make_law(scenario.controller.law, context=context, options=scenario.controller.options)
 
 
 def identified_structure(scenario: Scenario, truth: TruthModel) -> ParameterStructure:

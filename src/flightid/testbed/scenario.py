@@ -21,7 +21,8 @@ experiment (section 8.2)::
     adaptation_period_s = 1.0 # controller gains from the latest estimates
 
     [estimator]
-    method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled (README: why the EKF)
+    method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled, a variant (mv_paper, ...), an entry
+                              # point or module:Class (flightid estimators lists them; README: why the EKF)
     rows = ["p", "beta"]      # the states whose rows of [A B] are identified; the others are the start model's
     start = "trim"            # the model the estimates start from: "trim" or a truth-model JSON file
     initial_fraction = 0.5    # every unknown starts at 50 % of its start-model value
@@ -29,6 +30,10 @@ experiment (section 8.2)::
                               # fraction of its start value (at least of a tenth of its row's largest)
     input = "deflection"      # the surfaces' position sensors (mean over each sample), or "command"
     options = {}              # keyword options of the method, e.g. {bias_reduction = true}
+
+    [controller]
+    law = "model_following"   # the Alag-Kaufman law, an entry point or module:Class (docs/extending.md)
+    options = {}              # keyword options of the law, e.g. {condition_limit = 1e6}
 
     [noise]
     std = [2.0, 1.0, 0.5, 1.0]  # p, r [deg/s], beta, phi [deg]
@@ -86,10 +91,11 @@ from pathlib import Path
 import tomli_w
 
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
+from flightid.control.base import DEFAULT_LAW, resolve_law
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
 from flightid.identification.excitation import KINDS as DESIGNED_INPUTS
-from flightid.identification.registry import METHODS
+from flightid.identification.registry import resolve_method
 from flightid.testbed.faults import Faults
 
 PLANTS = ("jsbsim", "linear")
@@ -170,8 +176,10 @@ class Estimator:
     options: dict = field(default_factory=dict)
 
     def check(self, where: str) -> None:
-        if self.method not in METHODS:
-            raise InputError(f"{where}: estimator.method = {self.method!r}; expected one of: {', '.join(METHODS)}")
+        try:
+            resolve_method(self.method)
+        except InputError as error:
+            raise InputError(f"{where}: estimator.method = {self.method!r}: {error}") from None
         if self.input not in INPUT_FORMS:
             raise InputError(f"{where}: estimator.input = {self.input!r}; expected one of: {', '.join(INPUT_FORMS)}")
         if not math.isfinite(self.initial_fraction):
@@ -184,6 +192,22 @@ class Estimator:
                              "different states")
         if not self.start:
             raise InputError(f"{where}: estimator.start is empty; expected \"trim\" or a truth-model JSON file")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The control law the loop adapts to the estimates: ``law`` the built-in model-following law,
+    an installed entry point of group ``flightid.controllers`` or ``module:Class``
+    (flightid.control.base); ``options`` its keyword options."""
+
+    law: str = DEFAULT_LAW
+    options: dict = field(default_factory=dict)
+
+    def check(self, where: str) -> None:
+        try:
+            resolve_law(self.law)
+        except InputError as error:
+            raise InputError(f"{where}: controller.law = {self.law!r}: {error}") from None
 
 
 @dataclass(frozen=True)
@@ -334,6 +358,7 @@ _SECTIONS = {
     "flight": Flight,
     "timing": Timing,
     "estimator": Estimator,
+    "controller": Controller,
     "noise": Noise,
     "pilot": Pilot,
     "excitation": Excitation,
@@ -351,6 +376,7 @@ class Scenario:
     flight: Flight = Flight()
     timing: Timing = Timing()
     estimator: Estimator = Estimator()
+    controller: Controller = Controller()
     noise: Noise = Noise()
     pilot: Pilot = Pilot()
     excitation: Excitation = Excitation()
@@ -378,9 +404,13 @@ class Scenario:
         return dataclasses.replace(self, **changed)
 
     def to_dict(self) -> dict:
-        """The scenario as TOML tables (keys left None, which TOML cannot hold, are left out)."""
+        """The scenario as TOML tables (keys left None, which TOML cannot hold, are left out; the
+        [controller] table when it is the default, so that a scenario's TOML and fingerprint are what
+        they were before the table existed)."""
         data = {}
         for name in _SECTIONS:
+            if name == "controller" and self.controller == Controller():
+                continue
             table = dataclasses.asdict(getattr(self, name))
             data[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items() if v is not None}
         return data

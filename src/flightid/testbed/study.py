@@ -27,14 +27,14 @@ from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
 from flightid.files import write_text_atomic
 from flightid.identification.information import bound_std, equation_error_information
-from flightid.identification.registry import make_estimator
+from flightid.identification.registry import make_estimator, resolve_method
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
 from flightid.testbed.parallel import process_pool
 from flightid.testbed.pilot import square_wave
 from flightid.testbed.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
 from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
-from flightid.testbed.variants import OPEN_LOOP_VARIANTS as VARIANTS
+from flightid.testbed.variants import OPEN_LOOP_ESTIMATORS, OPEN_LOOP_REFUSED, open_loop_options
 
 #: The paper's insensitive parameters and others its text singles out (section 8.2).
 INSENSITIVE = ("a13", "b11", "a33", "b12")
@@ -51,7 +51,7 @@ class StudyConfig:
     horizons_s: tuple[float, ...] = (20.0, 60.0, 300.0)
     noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0)
     noise_std_deg: tuple[float, ...] = DEFAULT_NOISE_STD_DEG
-    variants: tuple[str, ...] = tuple(VARIANTS)
+    variants: tuple[str, ...] = OPEN_LOOP_ESTIMATORS
     aileron_amplitude_deg: float = 5.0
     rudder_amplitude_deg: float = 2.0
     frequency_hz: float = 0.4
@@ -69,11 +69,17 @@ class StudyConfig:
         bad = [h for h in self.horizons_s if not 0 < h <= self.duration_s]
         if bad:
             raise InputError(f"study: horizons {bad} s; expected within (0, {self.duration_s}] s")
-        unknown = [v for v in self.variants if v not in VARIANTS]
-        if unknown:
-            raise InputError(f"study: {unknown} are not open-loop variants (mv_paper differs from mv only in a "
+        refused = [v for v in self.variants if v in OPEN_LOOP_REFUSED]
+        if refused:
+            raise InputError(f"study: {refused} are not open-loop variants (mv_paper differs from mv only in a "
                              "closed loop; mv_prior's R_omega can lose definiteness with the open loop's "
-                             f"correlated known rows); expected some of: {', '.join(VARIANTS)}")
+                             "correlated known rows); expected other methods, e.g. "
+                             f"{', '.join(OPEN_LOOP_ESTIMATORS)}")
+        for variant in self.variants:
+            try:
+                resolve_method(variant)
+            except InputError as error:
+                raise InputError(f"study: {error}") from None
         if any(not s > 0 for s in self.noise_scales):
             raise InputError(f"study: noise scales {list(self.noise_scales)}; expected numbers > 0")
 
@@ -117,8 +123,8 @@ def _run_seed(job: _Job) -> dict:
     horizon_samples = [int(round(h / job.dt)) for h in job.horizons_s]
     out = {}
     for label in job.variants:
-        method, options = VARIANTS[label]
-        estimator = make_estimator(method, structure=structure, noise_std=job.noise_std, **options)
+        estimator = make_estimator(label, structure=structure, noise_std=job.noise_std, start_theta=job.theta,
+                                   **open_loop_options(resolve_method(label).base))
         estimate = estimator.initial(theta0=theta0)
         ell = estimator.ell
         at_horizon = {}
@@ -306,5 +312,5 @@ def write_study(result: StudyResult, out: Path) -> list[Path]:
     ]
 
 
-__all__ = ["INSENSITIVE", "VARIANTS", "StudyConfig", "StudyResult", "open_loop_flight",
+__all__ = ["INSENSITIVE", "StudyConfig", "StudyResult", "open_loop_flight",
            "run_study", "study_report", "write_study"]

@@ -7,7 +7,6 @@ import time
 
 from flightid.errors import InputError
 from flightid.files import write_text_atomic
-from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
     ProgressBar,
     add_estimator_option,
@@ -57,11 +56,14 @@ def add_parsers(subparsers) -> None:
         "Each finished run is appended to FOLDER/results.csv at once; --resume runs only what is missing (and "
         "refuses a folder made with another scenario).")
     add_flight_options(campaign)
-    add_estimator_option(campaign, allowed=METHODS, default=("mv", "wls"), several=True)
+    add_estimator_option(campaign, default=("mv", "wls"), several=True)
     add_out_option(campaign, "campaign")
     campaign.add_argument("--runs", type=int, default=100,
                           help="seeds per grid point and estimator, from --seed on (default 100)")
-    campaign.add_argument("--grid", help='conditions, e.g. "mach=0.6,0.9 altitude_m=3000,6000 noise_scale=0.5,1,2"')
+    campaign.add_argument("--grid", metavar="KEY=VALUE,...",
+                          help="conditions, each KEY=comma-separated values, the keys separated by spaces: mach, "
+                               "altitude_m (m), noise_scale (multiples of the default noise), plant, excitation; "
+                               'e.g. "mach=0.6,0.9 altitude_m=3000,6000 noise_scale=0.5,1,2"')
     campaign.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     campaign.add_argument("--dask", metavar="ADDRESS",
                           help="run on a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")

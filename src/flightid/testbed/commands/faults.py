@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
     ProgressBar,
     add_estimator_option,
@@ -50,6 +49,6 @@ def add_parsers(subparsers) -> None:
         "otherwise), and "
         "report survival, tracking, recovery and what the monitors did.")
     add_flight_options(faults, duration_s=FAULT_RUN_S)
-    add_estimator_option(faults, allowed=(*METHODS, "mv_rw"), default=FAULT_TABLE_METHODS, several=True)
+    add_estimator_option(faults, default=FAULT_TABLE_METHODS, several=True)
     add_out_option(faults, "faults")
     faults.set_defaults(func=run_faults)

@@ -172,11 +172,11 @@ def run_compare(args: argparse.Namespace) -> int:
 
 def add_parsers(subparsers) -> None:
     fly = subparsers.add_parser(
-        "fly", help="fly the adaptive model-following loop (JSBSim F-16, MV identifier by default)",
+        "fly", help="fly the adaptive model-following loop (JSBSim F-16, EKF identifier by default)",
         description="Fly the paper's FC2 experiment: identify the lateral model on-line, adapt the model-following "
         "controller to the estimates, follow the reference model. Writes a run folder.")
     add_flight_options(fly)
-    add_estimator_option(fly, allowed=METHODS, default=(DEFAULTS.estimator.method,), several=False)
+    add_estimator_option(fly, default=(DEFAULTS.estimator.method,), several=False)
     add_out_option(fly, "fly")
     link = fly.add_argument_group("telemetry")
     link.add_argument("--mavlink", nargs="?", const="udpout:127.0.0.1:14550", default=None, metavar="URL",
@@ -193,6 +193,6 @@ def add_parsers(subparsers) -> None:
         description="Fly the same scenario with each estimator on the same measurement-noise draw and compare their "
         "final parameter errors (which method is most accurate on each parameter, and how often).")
     add_flight_options(compare)
-    add_estimator_option(compare, allowed=METHODS, default=METHODS, several=True)
+    add_estimator_option(compare, default=METHODS, several=True)
     add_out_option(compare, "compare")
     compare.set_defaults(func=run_compare)

@@ -7,13 +7,20 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.errors import InputError
 from flightid.testbed.commands.options import (
     add_out_option,
     add_truth_model_options,
+    comma_separated,
+    comma_separated_numbers,
     out_folder,
     truth_model_from_args,
     truth_model_scenario,
 )
+
+#: ``flightid validate``'s doublet amplitudes, deg, and excitation scales by default.
+DOUBLET_AMPLITUDES_DEG = (1.0, 5.0, 15.0)
+EXCITATION_SCALES = (0.0, 0.5, 1.0, 1.5)
 
 
 def format_matrix(name: str, matrix: np.ndarray, rows, columns) -> str:
@@ -120,6 +127,22 @@ def run_validate_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def validate_lists(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(``--amplitudes-deg``, ``--excitation-scales``): comma-separated numbers (the older
+    space-separated form read too), their defaults when not given; no scales for "none"."""
+    amplitudes = (DOUBLET_AMPLITUDES_DEG if args.amplitudes_deg is None
+                  else tuple(comma_separated_numbers(args.amplitudes_deg, "--amplitudes-deg")))
+    if not amplitudes:
+        raise InputError("--amplitudes-deg: no amplitude given; expected comma-separated degrees, e.g. 1,5,15")
+    if args.excitation_scales is None:
+        scales = EXCITATION_SCALES
+    elif comma_separated(args.excitation_scales) == ["none"]:
+        scales = ()
+    else:
+        scales = tuple(comma_separated_numbers(args.excitation_scales, "--excitation-scales"))
+    return amplitudes, scales
+
+
 def run_validate(args: argparse.Namespace) -> int:
     if args.model is not None:
         return run_validate_model(args)
@@ -127,9 +150,10 @@ def run_validate(args: argparse.Namespace) -> int:
     from flightid.testbed.plots import plot_validation
     from flightid.testbed.validity import reachable_against_trim, validity_table, write_validity_csv
 
+    amplitudes_deg, scales = validate_lists(args)
     truth = truth_model_from_args(args)
     out = out_folder(args)
-    cases = validate_truth_model(truth, amplitudes_deg=tuple(args.amplitudes_deg), duration_s=args.duration)
+    cases = validate_truth_model(truth, amplitudes_deg=amplitudes_deg, duration_s=args.duration)
     out.mkdir(parents=True, exist_ok=True)
     print(f"Truth model ({truth.condition.label}, {truth.airframe}) against nonlinear JSBSim, doublets from trim,")
     print(f"{args.duration:g} s each. Normalised RMS error (RMS of the difference / RMS of the JSBSim response):\n")
@@ -141,14 +165,14 @@ def run_validate(args: argparse.Namespace) -> int:
               + f"   {verdict}")
     figure = plot_validation(cases, state_names=truth.state_names, path=out / "validation.png")
     truth.save(out / "truth_model.json")
-    if args.excitation_scales:
+    if scales:
         scenario = truth_model_scenario(args, duration_s=args.flight_duration)
         amplitude = "/".join(f"{a:g}" for a in scenario.excitation.amplitude_deg)
         print(f"\nReachable model (noise-free fit of the flown trajectory) against the trim model: the default "
               f"closed loop on JSBSim,\n{args.flight_duration:g} s, excitation ({scenario.excitation.kind}, "
               f"{amplitude} deg aileron/rudder peaks) scaled; |reachable - trim| / |trim| of the sensitive "
               "parameters:\n")
-        points = reachable_against_trim(scenario, truth=truth, scales=tuple(args.excitation_scales))
+        points = reachable_against_trim(scenario, truth=truth, scales=scales)
         print(validity_table(points))
         table = write_validity_csv(points, out / "reachable_vs_trim.csv")
         print(f"\nwrote {figure}, {table} and {out / 'truth_model.json'}")
@@ -173,15 +197,16 @@ def add_parsers(subparsers) -> None:
         "default closed loop with growing excitation and report how far the reachable model moves from the trim "
         "model: the linear model's range of validity.")
     add_truth_model_options(validate)
-    validate.add_argument("--amplitudes-deg", type=float, nargs="+", default=[1.0, 5.0, 15.0],
-                          help="doublet amplitudes, degrees of surface deflection (default 1 5 15)")
+    validate.add_argument("--amplitudes-deg", nargs="+", default=None, metavar="DEG,...",
+                          help="doublet amplitudes, deg of surface deflection, comma-separated (default "
+                               f"{','.join(f'{a:g}' for a in DOUBLET_AMPLITUDES_DEG)})")
     validate.add_argument("--duration", type=float, default=10.0, metavar="SECONDS",
                           help="length of each case, s (default 10)")
-    validate.add_argument("--excitation-scales", type=float, nargs="*", default=[0.0, 0.5, 1.0, 1.5],
-                          metavar="SCALE",
-                          help="multiples of the default scenario's excitation amplitude at which to fly the closed "
-                          "loop and set its reachable model against the trim model (default 0 0.5 1 1.5; none to "
-                          "skip)")
+    validate.add_argument("--excitation-scales", nargs="*", default=None, metavar="SCALE,...",
+                          help="multiples (dimensionless) of the default scenario's excitation amplitude at which to "
+                               "fly the closed loop and set its reachable model against the trim model, "
+                               f"comma-separated (default {','.join(f'{a:g}' for a in EXCITATION_SCALES)}; none, "
+                               "or the flag alone, to skip)")
     validate.add_argument("--flight-duration", type=float, default=60.0, metavar="SECONDS",
                           help="length of each of those closed-loop flights, s (default 60)")
     validate.add_argument("--model", type=Path, metavar="RUN_FOLDER_OR_JSON",

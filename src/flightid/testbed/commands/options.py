@@ -19,7 +19,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from flightid.aircraft.condition import FC2, FlightCondition
+from flightid.control.base import resolve_law
 from flightid.errors import InputError
+from flightid.identification.registry import METHODS, UnknownMethodError, expected_methods, resolve_method
 from flightid.testbed.faults import Faults
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario, section_from_table
 
@@ -40,7 +42,7 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
     group.add_argument("--mach", type=float, help=f"trim Mach number (default {flight.mach:g}, FC2)")
     group.add_argument("--altitude-m", type=float, help=f"trim altitude, m (default {flight.altitude_m:g}, FC2)")
     group.add_argument("--duration", type=float, metavar="SECONDS",
-                       help=f"simulated seconds (default {duration_s:g})")
+                       help=f"simulated time, s (default {duration_s:g})")
     group.add_argument("--seed", type=int, help=f"measurement-noise seed (default {flight.seed})")
     group.add_argument("--noise-scale", type=float,
                        help="multiply the noise standard deviations "
@@ -48,18 +50,28 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
     group.add_argument("--excitation", choices=EXCITATION_KINDS,
                        help=f"designed input for identification (default {DEFAULTS.excitation.kind}; "
                             "none: the paper's inputs only)")
+    group.add_argument("--controller", metavar="LAW",
+                       help=f"control law: {DEFAULTS.controller.law} (default), an installed entry point or "
+                            "module:Class; flightid estimators lists them")
     group.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
-                       help="a [faults] setting, e.g. outlier_rate=0.02 or aileron_effectiveness=0.5 (repeatable)")
+                       help="[faults] settings, comma-separated or repeated, e.g. outlier_rate=0.02 or "
+                            "aileron_effectiveness=0.5,aileron_loss_time_s=30 (rates per sample, times in s, angles "
+                            "in deg; the keys: flightid.testbed.faults)")
 
 
-def add_estimator_option(parser: argparse.ArgumentParser, *, allowed: Sequence[str], default: Sequence[str],
-                         several: bool) -> None:
-    """``--estimator``: one method, or (``several``) a list, repeatable or comma-separated."""
-    what = "methods, repeatable or comma-separated" if several else "method"
+def add_estimator_option(parser: argparse.ArgumentParser, *, default: Sequence[str], several: bool,
+                         allowed: Sequence[str] | None = None, default_text: str | None = None) -> None:
+    """``--estimator``: one method, or (``several``) a list, comma-separated or repeated. Any name the
+    registry resolves is taken (a built-in, a variant, an entry point, module:Class); ``allowed``
+    only says which the help names first (default: the built-ins); ``default_text`` says the default
+    in the help where it is not simply ``default``."""
+    what = "methods, comma-separated or repeated" if several else "method"
+    named = ", ".join(allowed if allowed is not None else METHODS)
     parser.add_argument("--estimator", action="append", default=[], metavar="METHOD",
-                        help=f"identifier {what}: {', '.join(allowed)} (default {','.join(default)})")
-    parser.set_defaults(estimator_allowed=tuple(allowed), estimator_default=tuple(default),
-                        estimator_several=several)
+                        help=f"identifier {what}: {named}, a variant (mv_paper, ...), an installed entry point or "
+                             f"module:Class; flightid estimators lists them "
+                             f"(default {default_text or ','.join(default)})")
+    parser.set_defaults(estimator_default=tuple(default), estimator_several=several)
 
 
 def add_out_option(parser: argparse.ArgumentParser, command: str) -> None:
@@ -69,16 +81,42 @@ def add_out_option(parser: argparse.ArgumentParser, command: str) -> None:
 
 
 def estimators(args: argparse.Namespace) -> list[str]:
-    """The methods ``--estimator`` names (each checked), or the command's default."""
-    names = [name.strip() for value in args.estimator for name in value.split(",") if name.strip()]
+    """The methods ``--estimator`` names (each resolved by the registry), or the command's default."""
+    names = comma_separated(args.estimator)
     names = names or list(args.estimator_default)
-    unknown = [name for name in names if name not in args.estimator_allowed]
+    unknown = []
+    for name in names:
+        try:
+            resolve_method(name)
+        except UnknownMethodError:
+            unknown.append(name)
+        except InputError as error:
+            raise InputError(f"--estimator {name}: {error}") from None
     if unknown:
-        raise InputError(f"--estimator: unknown {', '.join(unknown)}; expected some of: "
-                         f"{', '.join(args.estimator_allowed)}")
+        raise InputError(f"--estimator: unknown {', '.join(unknown)}; expected {expected_methods()}")
     if not args.estimator_several and len(names) > 1:
         raise InputError(f"--estimator: one method here, got {','.join(names)} (flightid compare flies several)")
     return names
+
+
+def comma_separated(values: Sequence[str] | str | None) -> list[str]:
+    """The items of a list option: each value split at commas, blanks dropped (a repeated flag's
+    values, or the words of the older space-separated form, one after the other)."""
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    return [item.strip() for value in values for item in value.split(",") if item.strip()]
+
+
+def comma_separated_numbers(values: Sequence[str] | str | None, option: str) -> list[float]:
+    """The numbers of a list option (:func:`comma_separated`); an :class:`InputError` naming ``option``."""
+    items = comma_separated(values)
+    try:
+        return [float(item) for item in items]
+    except ValueError:
+        shown = values if isinstance(values, str) else " ".join(values or ())
+        raise InputError(f"{option} {shown!r}: expected comma-separated numbers, e.g. 1,5,15") from None
 
 
 def out_folder(args: argparse.Namespace) -> Path:
@@ -104,6 +142,13 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         sections["excitation"] = {"kind": args.excitation}
     if getattr(args, "estimator_several", True) is False and args.estimator:
         sections["estimator"] = {"method": estimators(args)[0], "options": {}}
+    if getattr(args, "controller", None):
+        try:
+            resolve_law(args.controller)
+        except InputError as error:
+            raise InputError(f"--controller: {error}") from None
+        if args.controller != scenario.controller.law:
+            sections["controller"] = {"law": args.controller, "options": {}}
     telemetry = {}
     if getattr(args, "mavlink", None) is not None:
         telemetry["mavlink"] = args.mavlink
@@ -118,9 +163,10 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def with_faults(scenario: Scenario, settings: list[str]) -> Scenario:
-    """``--fault KEY=VALUE`` settings on top of the scenario's [faults] table (TOML values)."""
+    """``--fault KEY=VALUE`` settings (comma-separated or repeated) on top of the scenario's [faults]
+    table (TOML values)."""
     table = dataclasses.asdict(scenario.faults)
-    for setting in settings:
+    for setting in comma_separated(settings):
         key, equals, text = setting.partition("=")
         if not equals or not key:
             raise InputError(f"--fault {setting}: expected KEY=VALUE, e.g. outlier_rate=0.02")

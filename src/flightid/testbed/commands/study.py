@@ -11,13 +11,15 @@ from flightid.testbed.commands.options import (
     add_estimator_option,
     add_out_option,
     add_truth_model_options,
+    comma_separated,
+    comma_separated_numbers,
     estimators,
     out_folder,
     truth_model_from_args,
     truth_model_scenario,
     with_faults,
 )
-from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_VARIANTS, VARIANTS
+from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_ESTIMATORS
 
 #: Report times, s, kept where they fit the run (the run's end is always one).
 HORIZONS_S = (20.0, 60.0, 300.0)
@@ -26,10 +28,7 @@ OPEN_LOOP_DEFAULTS = {"horizons": None, "noise_scales": "0.5,1,2", "rudder_ampli
 
 
 def _floats(text: str, option: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InputError(f"{option} {text!r}: expected comma-separated numbers") from None
+    return tuple(comma_separated_numbers(text, option))
 
 
 def horizons(args: argparse.Namespace) -> tuple[float, ...]:
@@ -40,7 +39,7 @@ def horizons(args: argparse.Namespace) -> tuple[float, ...]:
 
 
 def _names(text: str, option: str) -> tuple[str, ...]:
-    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    names = tuple(comma_separated(text))
     if not names:
         raise InputError(f"{option} {text!r}: expected comma-separated names")
     return names
@@ -117,34 +116,38 @@ def add_parsers(subparsers) -> None:
         "and method at fixed horizons, the paper's most-accurate count, scatter against the filters' predicted "
         "standard deviations, and the mean-square error against updates with its slope.")
     add_truth_model_options(study)
-    add_estimator_option(study, allowed=tuple(VARIANTS), default=tuple(OPEN_LOOP_VARIANTS), several=True)
+    add_estimator_option(study, default=OPEN_LOOP_ESTIMATORS, several=True)
     add_out_option(study, "study")
     study.add_argument("--runs", type=int, default=None,
                        help="noise seeds per noise level (default 200), or per cell with --closed-loop (default 100)")
     study.add_argument("--duration", type=float, default=300.0, metavar="SECONDS",
-                       help="simulated seconds per run (default 300)")
+                       help="simulated time per run, s (default 300)")
     study.add_argument("--horizons", metavar="SECONDS,...",
-                       help=f"report times, s (default {','.join(f'{h:g}' for h in HORIZONS_S)} where they fit "
-                            "the run, and its end)")
-    study.add_argument("--noise-scales",
-                       help=f"noise levels as multiples of the default (default {OPEN_LOOP_DEFAULTS['noise_scales']})")
+                       help=f"report times, s, comma-separated (default {','.join(f'{h:g}' for h in HORIZONS_S)} "
+                            "where they fit the run, and its end)")
+    study.add_argument("--noise-scales", metavar="SCALE,...",
+                       help="noise levels as multiples (dimensionless) of the default noise, comma-separated "
+                            f"(default {OPEN_LOOP_DEFAULTS['noise_scales']})")
     study.add_argument("--rudder-amplitude-deg", type=float,
                        help=f"rudder square-wave amplitude, deg (default "
                             f"{OPEN_LOOP_DEFAULTS['rudder_amplitude_deg']:g})")
     study.add_argument("--initial-fraction", type=float, default=0.5, metavar="FRACTION",
-                       help="every unknown starts at this fraction of its true (trim) value (default 0.5)")
+                       help="every unknown starts at this fraction (dimensionless) of its true (trim) value "
+                            "(default 0.5)")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
     study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")
     closed.add_argument("--closed-loop", action="store_true",
                         help="fly the adaptive loop instead (default estimators "
                              f"{','.join(CLOSED_LOOP_ESTIMATORS)})")
-    closed.add_argument("--plants", default="linear,jsbsim", help="plants of the cells (default linear,jsbsim)")
-    closed.add_argument("--excitations", default="none,multisine",
-                        help="excitation kinds of the cells (default none,multisine)")
+    closed.add_argument("--plants", default="linear,jsbsim", metavar="PLANT,...",
+                        help="plants of the cells, comma-separated (default linear,jsbsim)")
+    closed.add_argument("--excitations", default="none,multisine", metavar="KIND,...",
+                        help="excitation kinds of the cells, comma-separated (default none,multisine)")
     closed.add_argument("--resume", action="store_true", help="continue the study in --out")
     closed.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
-                        help="a [faults] setting of every run, e.g. aileron_effectiveness=0.5 (repeatable)")
+                        help="[faults] settings of every run, comma-separated or repeated, e.g. "
+                             "aileron_effectiveness=0.5,aileron_loss_time_s=30 (times in s)")
     closed.add_argument("--ceilings", action="store_true",
                         help="also fit each run's best output-error model of its training flight and score it on "
                              "the validation flights (a least-squares fit per run)")
