@@ -47,7 +47,8 @@ class RunRecorder:
         self._rows_written = 0
 
     def _write(self, row) -> None:
-        self._writer.writerow([f"{v:.9g}" for v in row])
+        # 17 significant digits: every double read back as itself, so a run replays exactly from its file.
+        self._writer.writerow([f"{v:.17g}" for v in row])
         self._rows_written += 1
 
     def on_sample(self, record) -> None:
