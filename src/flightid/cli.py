@@ -11,7 +11,9 @@ and argument errors at once.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 
 from flightid import __version__
 from flightid.errors import FlightIdError
@@ -36,6 +38,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands that fly or identify, and so run the compiled kernels.
+FLYING = frozenset({"fly", "compare", "campaign", "study", "faults", "bench", "validate", "identify"})
+
+
+def kernels_cached() -> bool:
+    """Whether numba's on-disk cache holds compiled kernels of flightid: its index files beside the
+    modules, under NUMBA_CACHE_DIR, or in the user's cache (where numba goes when the package's
+    folder is read-only)."""
+    places = [Path(os.environ["NUMBA_CACHE_DIR"])] if os.environ.get("NUMBA_CACHE_DIR") else [
+        Path(__file__).parent, Path.home() / ".cache" / "numba"]
+    return any(next(place.rglob("flightid*.nbi") if place.name == "numba" else place.rglob("*.nbi"), None)
+               for place in places if place.is_dir())
+
+
 def main(argv: list[str] | None = None) -> int:
     with interruption.handled():
         parser = build_parser()
@@ -45,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
         if not getattr(args, "func", None):
             parser.print_help()
             return 2
+        if args.command in FLYING and not kernels_cached():
+            print("flightid: compiling its numerical kernels on first use (about 20 s; cached for every later run)",
+                  file=sys.stderr, flush=True)
         try:
             status = int(args.func(args) or 0)
         except FlightIdError as error:

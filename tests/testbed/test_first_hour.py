@@ -177,3 +177,49 @@ def test_bench_says_what_it_is_doing(capsys):
     captured = capsys.readouterr()
     assert captured.err.count("flightid bench:") == 3
     assert "x filterpy" in captured.out and "x JSBSim" in captured.out
+
+
+def test_out_never_overwrites_a_folder_that_holds_anything(tmp_path, capsys):
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "notes.txt").write_text("mine")
+    assert main(["fly", "--plant", "linear", "--duration", "1", "--out", str(tmp_path / "taken")]) == 2
+    assert "holds files already" in capsys.readouterr().err
+    assert (tmp_path / "taken" / "notes.txt").read_text() == "mine" and len(list((tmp_path / "taken").iterdir())) == 1
+    (tmp_path / "empty").mkdir()
+    assert main(["fly", "--plant", "linear", "--duration", "1", "--out", str(tmp_path / "empty")]) == 0
+
+
+def test_default_run_folders_do_not_collide(tmp_path, monkeypatch):
+    import flightid.testbed.commands.options as options
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(options.time, "strftime", lambda _: "20261218-120000")     # the same second twice
+    for _ in range(2):
+        assert main(["fly", "--plant", "linear", "--duration", "1"]) == 0
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["fly-20261218-120000", "fly-20261218-120000-2"]
+
+
+def test_the_first_run_says_it_is_compiling(tmp_path, monkeypatch, capsys):
+    import flightid.cli as cli
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    (tmp_path / "cache").mkdir()
+    assert not cli.kernels_cached()
+    # (the kernels this process compiled stay compiled: the run itself is quick, the message is what counts)
+    assert main(["fly", "--plant", "linear", "--duration", "1", "--out", str(tmp_path / "f")]) == 0
+    assert "compiling its numerical kernels on first use" in capsys.readouterr().err
+    (tmp_path / "cache" / "flightid" / "compiled.affine-1.py311.nbi").parent.mkdir(parents=True)
+    (tmp_path / "cache" / "flightid" / "compiled.affine-1.py311.nbi").write_bytes(b"")
+    assert cli.kernels_cached()
+    assert main(["fly", "--plant", "linear", "--duration", "1", "--out", str(tmp_path / "g")]) == 0
+    assert "compiling" not in capsys.readouterr().err
+
+
+def test_a_diverged_run_is_flagged_in_the_comparison():
+    from flightid.testbed.compare import run_verdict
+
+    # (IV in the default compare ended 1123 % off and was reported "completed yes")
+    diverged = {"completed": True, "identification": {"worst_sensitive_relative_error_vs_reachable": [0.4, 11.23]}}
+    assert run_verdict(diverged) == "yes, **diverged** (worst 1123 %)"
+    assert run_verdict({**diverged, "identification": {"worst_sensitive_relative_error_vs_reachable": [0.04]}}) == "yes"
+    assert run_verdict({"completed": False, "end_reason": "left the envelope"}) == "no: left the envelope"

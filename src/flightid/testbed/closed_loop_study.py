@@ -240,9 +240,15 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     return "\n".join(lines) + "\n", {"|".join(cell): figures for cell, figures in by_cell.items()}
 
 
-#: The validation fits the report shows: (group, time label), the first ranking the estimators.
-PREDICTION_COLUMNS = (("regime", "end"), ("regime", "at_20s"), ("regime", "at_60s"), ("other", "end"),
+#: The validation fits the report shows: (group, time label); :data:`RANKED_BY` ranks the estimators.
+PREDICTION_COLUMNS = (("regime", "at_20s"), ("regime", "at_60s"), ("regime", "end"), ("other", "end"),
                       ("small", "end"))
+RANKED_BY = ("regime", "end")
+#: Attitude states are left out of the ranking: their segments integrate the rates' errors (the bank
+#: is the integral of the roll rate) and the spiral's slow drift, so they would count those twice.
+ATTITUDES = ("phi", "theta", "psi")
+#: Margins beyond this many points are shown as such (a diverged model's fit is -1e12).
+SHOWN_POINTS = 999.0
 
 
 def _fit_states(rows: list[dict], group: str) -> list[str]:
@@ -274,7 +280,21 @@ def prediction_figures(rows: list[dict]) -> dict:
 
 
 def _points(values) -> str:
-    return "/".join("-" if math.isnan(v) else "failed" if math.isinf(v) else f"{v:+.1f}" for v in values)
+    def point(v):
+        if math.isnan(v):
+            return "-"
+        if math.isinf(v):
+            return "failed"
+        return f"{v:+.1f}" if abs(v) <= SHOWN_POINTS else f"{'<-' if v < 0 else '>+'}{SHOWN_POINTS:g}"
+
+    return "/".join(point(v) for v in values)
+
+
+def _ranking_margin(figures: dict) -> float:
+    """The mean margin over the non-attitude states of :data:`RANKED_BY`, the higher the better."""
+    ranked = figures[RANKED_BY]
+    return float(np.mean([m for state, m in zip(ranked["states"], ranked["margin"], strict=True)
+                          if state not in ATTITUDES]))
 
 
 def prediction_report(rows_by_cell: dict) -> list[str]:
@@ -286,15 +306,18 @@ def prediction_report(rows_by_cell: dict) -> list[str]:
     any_cell = next(iter(by_cell.values()))
     states = "/".join(any_cell[("regime", "end")]["states"])
     columns = [key for key in PREDICTION_COLUMNS if key in any_cell]
-    header = " | ".join(f"{group} {label.replace('at_', '').replace('end', 'at the end')}" for group, label in columns)
+    header = " | ".join(f"{group} at {'the end' if label == 'end' else label[3:-1] + ' s'}" for group, label in columns)
+    ranked_states = "/".join(state for state in any_cell[RANKED_BY]["states"] if state not in ATTITUDES)
+    default = Scenario().estimator.method
     lines = ["## What the models predict: validation fit on fresh flights", "",
              "Each model simulated in 10 s segments from the true state on validation flights of the aircraft as it "
              "is (regime: fresh realisations of the flight's excitation; other: the other waveforms; small: half the "
              f"amplitude), fit % per state ({states}). First line of each plant and excitation: the trim model's fit; "
              "then the median over the seeds of each estimator's model's fit minus the trim model's, points, ranked "
-             "by the regime flown at the end; last, the same margin of the best models of each estimator's training "
-             "flights: the reachable (equation-error) one and, with --ceilings, the output-error one (at the end "
-             "only).", "",
+             f"by the regime flown at the end (the mean over {ranked_states}: the bank integrates the roll rate's "
+             "error); last, the same margin of the best models of the training flights of the default estimator "
+             f"({default}, or the first): the reachable (equation-error) model, and with --ceilings the output-error "
+             "one (at the end only).", "",
              f"| plant | excitation | rank | model | {header} |", "|---|---|---:|---|" + "---:|" * len(columns)]
     plants = sorted({(plant, excitation) for plant, excitation, _ in by_cell})
     for plant, excitation in plants:
@@ -302,16 +325,16 @@ def prediction_report(rows_by_cell: dict) -> list[str]:
         first = next(iter(mine.values()))
         lines.append(f"| {plant} | {excitation} | | trim model (fit %) | "
                      + " | ".join("/".join(f"{v:.1f}" for v in first[key]["trim"]) for key in columns) + " |")
-        ranked = sorted(mine, key=lambda name: -np.mean(mine[name][("regime", "end")]["margin"]))
+        ranked = sorted(mine, key=lambda name: -_ranking_margin(mine[name]))
         for rank, estimator in enumerate(ranked, 1):
             lines.append(f"| {plant} | {excitation} | {rank} | {estimator} | "
                          + " | ".join(_points(mine[estimator][key]["margin"]) for key in columns) + " |")
+        trained = default if default in mine else ranked[0]
         for ceiling, name in (("reachable", "reachable model"), ("output_error", "best output-error model")):
-            for estimator in ranked:
-                values = [mine[estimator][key][ceiling] for key in columns]
-                if not all(np.isnan(v).all() for v in map(np.array, values)):
-                    lines.append(f"| {plant} | {excitation} | | {name} of {estimator}'s training flights | "
-                                 + " | ".join(_points(v) for v in values) + " |")
+            values = [mine[trained][key][ceiling] for key in columns]
+            if not all(np.isnan(v).all() for v in map(np.array, values)):
+                lines.append(f"| {plant} | {excitation} | | {name} of {trained}'s training flights | "
+                             + " | ".join(_points(v) for v in values) + " |")
     return lines
 
 

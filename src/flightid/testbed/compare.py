@@ -80,5 +80,26 @@ def comparison_table(summaries: dict) -> str:
     row("roll-rate RMS error / model RMS (after 15 s)", [
         "-" if s["tracking"].get("roll_rate_relative_rms_error_after_15s") is None
         else f"{s['tracking']['roll_rate_relative_rms_error_after_15s']:.3f}" for s in summaries.values()])
-    row("completed", ["yes" if s["completed"] else "no" for s in summaries.values()])
+    if all("prediction" in s for s in summaries.values()):
+        row("validation fit at the end minus the trim model's, regime flown (points)", [
+            "/".join(f"{i - t:+.1f}" for i, t in zip(s["prediction"]["fit_percent"]["identified"][-1][0],
+                                                     s["prediction"]["fit_percent"]["trim"][-1][0], strict=True))
+            for s in summaries.values()])
+    row("completed", [run_verdict(s) for s in summaries.values()])
     return "\n".join(lines)
+
+
+#: A run whose worst sensitive parameter ends further than this (relative) from the reachable model
+#: has diverged, whatever its tracking says.
+DIVERGED_RELATIVE_ERROR = 1.0
+
+
+def run_verdict(summary: dict) -> str:
+    """"yes", "no: why", or "yes, diverged" for a run that completed with its worst sensitive
+    parameter more than :data:`DIVERGED_RELATIVE_ERROR` from the reachable model."""
+    if not summary["completed"]:
+        return f"no: {summary['end_reason']}"
+    worst = summary.get("identification", {}).get("worst_sensitive_relative_error_vs_reachable")
+    if worst and worst[-1] > DIVERGED_RELATIVE_ERROR:
+        return f"yes, **diverged** (worst {100 * worst[-1]:.0f} %)"
+    return "yes"

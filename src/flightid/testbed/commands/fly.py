@@ -74,7 +74,7 @@ def format_summary(summary: dict) -> str:
                                   identification["input_commanded_share"], identification["input_fed_back_share"],
                                   strict=True))]
         if "prediction" in summary:
-            lines += ["", *format_prediction(summary["prediction"])]
+            lines += ["", *format_prediction(summary["prediction"]), ""]
     else:
         lines.append("  the run ended before the identifier absorbed a pair: nothing to score yet")
     relative = tracking.get("roll_rate_relative_rms_error_after_15s")
@@ -143,7 +143,7 @@ def run_fly(args: argparse.Namespace) -> int:
         bar.close()
     print(format_summary(summary))
     print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json, parameters.png, "
-          "roll_rate.png, surfaces.png")
+          "prediction.png, roll_rate.png, surfaces.png")
     return 0
 
 

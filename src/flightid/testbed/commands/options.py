@@ -120,10 +120,22 @@ def comma_separated_numbers(values: Sequence[str] | str | None, option: str) -> 
 
 
 def out_folder(args: argparse.Namespace) -> Path:
-    """``--out``, or a new timestamped folder under runs/; a path that is a file is refused."""
-    out = args.out or Path("runs") / f"{args.out_command}-{time.strftime('%Y%m%d-%H%M%S')}"
+    """``--out``, or a new timestamped folder under runs/. Nothing is overwritten: a path that is a
+    file, or a folder that holds anything (unless ``--resume`` continues it), is refused, and a
+    default name already taken gets a number."""
+    if args.out is None:
+        stem = Path("runs") / f"{args.out_command}-{time.strftime('%Y%m%d-%H%M%S')}"
+        out, number = stem, 1
+        while out.exists():
+            number += 1
+            out = stem.with_name(f"{stem.name}-{number}")
+        return out
+    out = args.out
     if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: is a file; expected a folder (new or existing)")
+        raise InputError(f"--out {out}: is a file; expected a new or empty folder")
+    if out.is_dir() and any(out.iterdir()) and not getattr(args, "resume", False):
+        raise InputError(f"--out {out}: the folder holds files already; expected a new or empty folder"
+                         + (" (or --resume to continue it)" if hasattr(args, "resume") else ""))
     return out
 
 
