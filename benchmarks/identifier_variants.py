@@ -7,7 +7,8 @@ minus the trim model's, points, p/r/beta, per validation group, beside the reach
 the end, the median worst sensitive error against the reachable model and the tracking::
 
     python benchmarks/identifier_variants.py --seeds 10                    # every configuration below
-    python benchmarks/identifier_variants.py --seeds 10 --only ekf,mv --plant linear --duration 60
+    python benchmarks/identifier_variants.py --seeds 10 --only ekf,mv,wls --plant linear --duration 60
+    python benchmarks/identifier_variants.py --seeds 10 --mach 0.8 --altitude-m 2000
 """
 
 from __future__ import annotations
@@ -21,32 +22,34 @@ from flightid.testbed.loop import run_scenario
 from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
 
-#: label -> the [estimator] table of the configuration (its other keys the defaults).
+#: key -> (what it is, the [estimator] table of the configuration; its other keys the defaults).
 CONFIGURATIONS = {
-    "ekf": {"method": "ekf"},
-    "ekf, process noise 1 %": {"method": "ekf", "options": {"state_process_fraction": 0.01}},
-    "ekf, process noise 10 %": {"method": "ekf", "options": {"state_process_fraction": 0.1}},
-    "ekf, process noise 30 %": {"method": "ekf", "options": {"state_process_fraction": 0.3}},
-    "ekf, process noise 200 %": {"method": "ekf", "options": {"state_process_fraction": 2.0}},
-    "ekf, rows p r beta": {"method": "ekf", "rows": ("p", "r", "beta")},
-    "ekf, every row": {"method": "ekf", "rows": ("p", "r", "beta", "phi")},
-    "ekf, trim prior 30 %": {"method": "ekf", "initial_fraction": 1.0, "prior_relative_std": 0.3},
-    "ekf, commands as input": {"method": "ekf", "input": "command"},
-    "mv": {"method": "mv"},
-    "mv, trim prior 30 %": {"method": "mv", "initial_fraction": 1.0, "prior_relative_std": 0.3},
-    "mv, rows p r beta": {"method": "mv", "rows": ("p", "r", "beta")},
-    "mv, commands as input": {"method": "mv", "input": "command"},
-    "wls": {"method": "wls"},
-    "decoupled": {"method": "decoupled"},
+    "ekf": ("EKF, process noise = measurement noise (the default)", {"method": "ekf"}),
+    "ekf_q1": ("EKF, process noise 1 %", {"method": "ekf", "options": {"state_process_fraction": 0.01}}),
+    "ekf_q10": ("EKF, process noise 10 %", {"method": "ekf", "options": {"state_process_fraction": 0.1}}),
+    "ekf_q30": ("EKF, process noise 30 %", {"method": "ekf", "options": {"state_process_fraction": 0.3}}),
+    "ekf_q200": ("EKF, process noise 200 %", {"method": "ekf", "options": {"state_process_fraction": 2.0}}),
+    "ekf_prs": ("EKF, rows p, r, beta", {"method": "ekf", "rows": ("p", "r", "beta")}),
+    "ekf_all": ("EKF, every row", {"method": "ekf", "rows": ("p", "r", "beta", "phi")}),
+    "ekf_prior": ("EKF from the trim model, prior 30 %", {"method": "ekf", "initial_fraction": 1.0,
+                                                          "prior_relative_std": 0.3}),
+    "ekf_cmd": ("EKF, commands as input", {"method": "ekf", "input": "command"}),
+    "mv": ("MV", {"method": "mv"}),
+    "mv_prior": ("MV from the trim model, prior 30 %", {"method": "mv", "initial_fraction": 1.0,
+                                                        "prior_relative_std": 0.3}),
+    "mv_prs": ("MV, rows p, r, beta", {"method": "mv", "rows": ("p", "r", "beta")}),
+    "mv_cmd": ("MV, commands as input", {"method": "mv", "input": "command"}),
+    "wls": ("WLS", {"method": "wls"}),
+    "decoupled": ("decoupled", {"method": "decoupled"}),
 }
 GROUPS = ("regime", "other", "small")
 TIMES = (20.0, 60.0)
 
 
 def fly(job):
-    label, seed, duration, plant = job
-    estimator = dict(CONFIGURATIONS[label])
-    scenario = Scenario().replace(flight={"seed": seed, "duration_s": duration, "plant": plant},
+    label, seed, duration, flight = job
+    estimator = dict(CONFIGURATIONS[label][1])
+    scenario = Scenario().replace(flight={"seed": seed, "duration_s": duration, **flight},
                                   estimator={"options": {}, **estimator})
     result = run_scenario(scenario)
     if not (result.completed and result.identified_any):
@@ -71,33 +74,36 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--plant", default="jsbsim", choices=("jsbsim", "linear"))
-    parser.add_argument("--only", help="comma-separated labels (default: every configuration)")
+    parser.add_argument("--mach", type=float, default=Scenario().flight.mach)
+    parser.add_argument("--altitude-m", type=float, default=Scenario().flight.altitude_m)
+    parser.add_argument("--only", help="comma-separated keys of CONFIGURATIONS (default: every one)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     labels = args.only.split(",") if args.only else list(CONFIGURATIONS)
-    jobs = [(label, seed, args.duration, args.plant) for label in labels for seed in range(args.seeds)]
+    flight = {"plant": args.plant, "mach": args.mach, "altitude_m": args.altitude_m}
+    jobs = [(label, seed, args.duration, flight) for label in labels for seed in range(args.seeds)]
     runs: dict[str, list] = {label: [] for label in labels}
     with ProcessPoolExecutor(args.workers) as pool:
         for label, run in pool.map(fly, jobs):
             runs[label].append(run)
     times = [f"{t:g} s" for t in TIMES if t < args.duration] + [f"{args.duration:g} s"]
     columns = [f"regime {t}" for t in times] + [f"{g} {times[-1]}" for g in GROUPS[1:]]
-    print(f"{args.plant}, {args.seeds} seeds, {args.duration:g} s: validation fit minus the trim model's, points "
-          "(p/r/beta), medians over the seeds\n")
+    print(f"{args.plant} at Mach {args.mach:g}, {args.altitude_m:g} m, {args.seeds} seeds, {args.duration:g} s: "
+          "validation fit minus the trim model's, points (p/r/beta), medians over the seeds\n")
     print("| configuration | completed | " + " | ".join(columns) + " | reachable, regime/other at the end "
           "| worst error vs reachable | tracking |")
     print("|---|---:|" + "---:|" * (len(columns) + 3))
     for label in labels:
         done = [r for r in runs[label] if r is not None]
         if not done:
-            print(f"| {label} | 0 | " + " | ".join("-" for _ in columns) + " | - | - | - |")
+            print(f"| {CONFIGURATIONS[label][0]} | 0 | " + " | ".join("-" for _ in columns) + " | - | - | - |")
             continue
         margin = np.median([r["margin"] for r in done], axis=0)           # (times, groups, 3)
         reachable = np.median([r["reachable"] for r in done], axis=0)
         cells = [points(margin[i, 0]) for i in range(len(times))] + [points(margin[-1, g]) for g in (1, 2)]
         worst, tracking = (np.median([r[key] for r in done]) for key in ("worst", "tracking"))
-        print(f"| {label} | {len(done)} | " + " | ".join(cells) + f" | {points(reachable[0])}, {points(reachable[1])} "
-              f"| {100 * worst:.1f} % | {tracking:.3f} |")
+        print(f"| {CONFIGURATIONS[label][0]} | {len(done)} | " + " | ".join(cells)
+              + f" | {points(reachable[0])}, {points(reachable[1])} | {100 * worst:.1f} % | {tracking:.3f} |")
 
 
 if __name__ == "__main__":
