@@ -21,7 +21,9 @@ class ValidationCase:
     amplitude_deg : float
     time_s : (N+1,) ndarray
     inputs : (N, 2) ndarray
-        Surface deflections, rad.
+        The surface deflections JSBSim flew (each sample's mean, after the actuators), rad: the
+        linear model is given them, as the identifier is (a rudder step reaches its command only
+        part way through the first sample).
     nonlinear, linear : (N+1, 4) ndarray
         Lateral states (perturbations from trim) of JSBSim and of the truth model.
     nrmse : (4,) ndarray
@@ -74,11 +76,12 @@ def validate_truth_model(
             inputs = np.zeros((int(round(duration_s / truth.dt)), len(truth.input_names)))
             inputs[:, surface_index] = doublet(amplitude_rad=np.radians(amplitude), dt=truth.dt, duration_s=duration_s)
             flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe)
-            nonlinear = [flight.lateral_state()]
+            nonlinear, flown = [flight.lateral_state()], []
             for u in inputs:
                 flight.step(surfaces_rad=u, duration_s=truth.dt)
                 nonlinear.append(flight.lateral_state())
-            nonlinear = np.array(nonlinear)
+                flown.append(flight.mean_deflection_rad)
+            nonlinear, inputs = np.array(nonlinear), np.array(flown)
             linear = simulate_linear(truth.A, truth.B, inputs)
             scale = np.sqrt(np.mean(nonlinear**2, axis=0))
             nrmse = np.sqrt(np.mean((nonlinear - linear) ** 2, axis=0)) / np.where(scale > 0, scale, np.inf)
