@@ -1,5 +1,11 @@
 """flightid: on-line minimum-variance identification and adaptive flight control on JSBSim.
 
+From Python (:mod:`flightid.api`, docs/python.md): :func:`~flightid.api.fly` flies a scenario and
+returns a :class:`~flightid.api.Flight`; :func:`~flightid.api.validate` scores a model on fresh
+flights; :func:`~flightid.api.linearize` builds the truth model; :func:`~flightid.api.identify`
+identifies recorded data. They are imported on first use, so ``import flightid`` stays light (no
+numba, SciPy, JSBSim or matplotlib).
+
 Subpackages
 -----------
 aircraft
@@ -12,4 +18,12 @@ testbed
     Plants, scenarios, the closed loop, campaigns, telemetry and the command line.
 """
 
+from flightid.exports import lazy_exports
+
 __version__ = "0.1.0"
+
+__getattr__, _, __all__ = lazy_exports(__name__, {"api": ("Flight", "fly", "identify", "linearize", "validate")})
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -55,10 +55,10 @@ def lqr_gain(A, B, *, Q, R):
 
     This is the feedback gain of the Alag–Kaufman law (paper section 8.1, docs/method.md section 8):
     ``u2 = K (x_m - x_p)`` makes the following error obey ``e(k+1) = (A - B K) e(k)``. The
-    Riccati equation is solved by structure-preserving doubling (:func:`solve_dare_doubling`:
-    the solution of :func:`control.dlqr` to about 1e-15 here, in a fraction of its time, which
+    Riccati equation is solved by structure-preserving doubling (``solve_dare_doubling``:
+    the solution of python-control's ``control.dlqr`` to about 1e-15 here, in a fraction of its time, which
     is most of a linear-plant campaign's cost since the gains are re-designed every second);
-    :func:`control.dlqr` is the fallback when doubling does not converge.
+    ``control.dlqr`` is the fallback when doubling does not converge.
 
     Parameters
     ----------

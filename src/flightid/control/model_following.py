@@ -123,7 +123,8 @@ class ModelFollowingController:
         only): Bryson's rule ``diag(1/e_max^2)`` with ``e_max`` = 10 deg/s, 5 deg/s, 2 deg, 10 deg
         on (p, r, beta, phi), i.e. about diag(32.8, 131, 821, 32.8).
     input_limits_rad : sequence of float, shape (m,), or None
-        Symmetric surface limits [rad], the aircraft's (:attr:`TruthModel.input_limits_rad`;
+        Symmetric surface limits [rad], the aircraft's (``input_limits_rad`` of the
+        :class:`~flightid.aircraft.truth_model.TruthModel`;
         the F-16's aileron 21.5 deg and rudder 30 deg); the command is clipped to ``+-limit``.
         None: no limits (then give ``input_weight``).
     input_weight : array_like, shape (m, m), optional
@@ -188,7 +189,7 @@ class ModelFollowingController:
 
         ``F_x``, ``F_u`` solve ``B_p [F_x F_u] = [A_m - A_p, B_m]`` in the least-squares sense
         (through the SVD of ``B_p``, the same solution as the normal equations of docs/method.md section 8
-        without squaring the conditioning); ``K`` is :func:`lqr_gain`.
+        without squaring the conditioning); ``K`` is :func:`~flightid.control.lqr.lqr_gain`.
 
         The estimate is refused when it has non-finite entries, when
         ``cond(B_hat^T B_hat) > condition_limit``, or when the LQR design fails ((A_hat, B_hat)

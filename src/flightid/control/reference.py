@@ -30,9 +30,9 @@ BANK = 3  # index of phi in the state
 
 FEEDBACK_KINDS = ("sampled", "coordinated", "continuous")
 
-# State weight of the "coordinated" reference-model design, (p, r, beta, phi): sideslip and yaw
-# rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable spiral).
-# Its input weight is Bryson's rule on the aircraft's surface travel, diag(1 / limit^2).
+#: State weight of the "coordinated" reference-model design on (p, r, beta, phi), in which sideslip
+#: and yaw rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable
+#: spiral). Its input weight is Bryson's rule on the aircraft's surface travel, diag(1 / limit^2).
 COORDINATED_STATE_WEIGHT = np.diag([1.0, 10.0, 100.0, 1.0])
 
 # A row of B_continuous counts as zero below this fraction of max |B_continuous|.
@@ -165,7 +165,7 @@ class ReferenceModel:
         The continuous target poles are the real roll pole ``-1/tau_R``, the real spiral pole
         ``-1/tau_S`` and the Dutch-roll pair ``-zeta w +- j w sqrt(1 - zeta^2)`` (``w`` the
         plant's Dutch-roll frequency unless given). The gain F is found by pole placement
-        (:func:`scipy.signal.place_poles`) through the plant's inputs, and the plant is
+        (``scipy.signal.place_poles``) through the plant's inputs, and the plant is
         discretised with a zero-order hold, ``(A_d, B_d)``. The model input matrix is always
         ``B_m = B_d``. Two designs of F:
 
@@ -203,7 +203,8 @@ class ReferenceModel:
         dt : float
             Sampling period [s] (the paper: 0.2 s).
         input_limits_rad : array_like, shape (m,)
-            The surfaces' travel [rad] (the aircraft's, :attr:`TruthModel.input_limits_rad`);
+            The surfaces' travel [rad] (the aircraft's: ``input_limits_rad`` of the
+            :class:`~flightid.aircraft.truth_model.TruthModel`);
             the coordinated design weights the inputs by it.
         handling_qualities : HandlingQualities, optional
             Mode targets; default ``HandlingQualities()``.

@@ -113,7 +113,7 @@ class ParameterEstimate:
 
     @property
     def theta(self) -> np.ndarray:
-        """Full [A B] (n, n+m): the known entries with q in the unknown ones (read-only)."""
+        """The full [A B] (n, n+m), the known entries with q in the unknown ones (read-only)."""
         return self._blocks()[0]
 
     @property
@@ -146,7 +146,7 @@ class ParameterEstimate:
         return dict(zip(self.structure.names, self.q.tolist(), strict=True))
 
     def widened(self, *, relative_std: float, absolute_std: float) -> ParameterEstimate:
-        """The same estimate with P + diag((relative_std |q| + absolute_std)^2): each parameter
+        """The same estimate with P + diag((relative_std abs(q) + absolute_std)^2): each parameter
         allowed to have moved by that much (after a detected change of the aircraft)."""
         return replace(self, P=read_only(self.P + np.diag((relative_std * np.abs(self.q) + absolute_std) ** 2)))
 
@@ -240,10 +240,10 @@ def information_weight(structure: ParameterStructure, noise_var: np.ndarray) -> 
 
 
 def default_P0(q0: np.ndarray) -> np.ndarray:
-    """Default initial covariance: diag((|q0| + 1)^2).
+    """Default initial covariance: diag((abs(q0) + 1)^2).
 
     Each initial value may be wrong by 100 % of itself plus one unit (the paper starts every
-    estimate at 50 % of truth, i.e. wrong by |q0|); weakly informative for small entries.
+    estimate at 50 % of truth, i.e. wrong by abs(q0)); weakly informative for small entries.
     """
     return np.diag((np.abs(q0) + 1.0) ** 2)
 

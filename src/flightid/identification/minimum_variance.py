@@ -248,7 +248,7 @@ class MinimumVariance(RecursiveEstimator):
     noise_window : float, default 300
         Effective window (updates) of the residual moment when ``estimate_noise``.
     compiled : bool, optional
-        Use the compiled kernel (:mod:`flightid.identification.kernels`) for the exact R_omega with
+        Use the compiled kernel (``flightid.identification.kernels``) for the exact R_omega with
         known noise (either second moment). Default: whenever numba is installed and the form is
         that one; ``False`` forces the numpy path. Both give the same estimates to rounding
         (tested to 1e-10).

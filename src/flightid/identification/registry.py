@@ -142,7 +142,7 @@ class Method:
 
     @property
     def description(self) -> str:
-        """One line of what the method is: the variant's description, else its class docstring's first line."""
+        """The method in one line (the variant's description, else its class docstring's first line)."""
         if self.variant is not None:
             return self.variant.description
         doc = inspect.getdoc(self.estimator_class()) or ""
@@ -306,7 +306,7 @@ def make_estimator(method: str, *, structure, noise_std, start_theta=None, **opt
     (n, n+m) of the model the estimate starts from) is needed only by variants that scale with it
     (``mv_rw``). ``ell=None`` means the method's default period.
 
-    Raises :class:`InputError` for an unknown method or an option the method does not take.
+    Raises :class:`~flightid.errors.InputError` for an unknown method or an option the method does not take.
     """
     resolved = resolve_method(method)
     cls = resolved.estimator_class()

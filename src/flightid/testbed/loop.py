@@ -303,5 +303,6 @@ def feedback_noise_covariance(K, Ks, noise_var, ignored):
 
 def run_scenario(scenario: Scenario, *, truth: TruthModel | None = None, observers: tuple = (),
                  progress: Callable[[int, int], None] | None = None, noise: np.ndarray | None = None) -> RunResult:
-    """Fly ``scenario`` once and return its :class:`RunResult` (the library entry point of ``flightid fly``)."""
+    """Fly ``scenario`` once and return its :class:`~flightid.testbed.records.RunResult` (the library
+    entry point of ``flightid fly``)."""
     return ClosedLoop(scenario, truth=truth, noise=noise).run(observers=observers, progress=progress)

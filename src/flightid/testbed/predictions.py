@@ -19,15 +19,21 @@ validation flights themselves (what the model class allows).
 from __future__ import annotations
 
 import functools
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from flightid.aircraft.truth_model import TruthModel
+from flightid.errors import InputError
 from flightid.identification.information import reachable_fit
 from flightid.identification.prediction import equation_error_model, output_error_model
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed.evaluation import FlownPairs
+from flightid.testbed.parts import identified_structure, truth_for
+from flightid.testbed.scenario import Scenario
 from flightid.testbed.validation_set import SEGMENT_S, ValidationSet, validation_set
 
 #: The models scored at every checkpoint, and the ceilings scored at the end.
@@ -158,6 +164,47 @@ def model_fits(scenario, models: dict, *, structure: ParameterStructure, aircraf
     for model, values in ceilings.items():
         fits[model] = np.array([values[g] for g in validation.groups])
     return validation, fits
+
+
+def model_to_validate(path: Path, *, plant: str | None, where: str = "model"):
+    """(label, [A B], scenario, structure, the aircraft's changes) of a run folder's final model or of
+    a truth-model JSON file, scored on the validation set of the aircraft it was flown or linearised on.
+
+    ``plant`` (None: the run's, or "jsbsim" for a JSON file) is the plant of the validation flights;
+    ``where`` names the path in an error (``flightid validate`` passes ``"--model"``).
+    """
+    path = Path(path)
+    if path.is_dir():
+        config, summary_path = path / "config.toml", path / "summary.json"
+        if not (config.exists() and summary_path.exists()):
+            raise InputError(f"{where} {path}: a run folder holds config.toml and summary.json; expected a run "
+                             "folder or a truth-model JSON file")
+        scenario = Scenario.load(config)
+        summary = json.loads(summary_path.read_text())
+        final = summary.get("parameters", {}).get("final")
+        if not final:
+            raise InputError(f"{where} {path}: summary.json holds no final parameters (the run identified nothing)")
+        if plant:
+            scenario = scenario.replace(flight={"plant": plant})
+        structure = identified_structure(scenario, truth_for(scenario))
+        if list(structure.names) != summary["parameters"]["names"]:
+            raise InputError(f"{where} {path}: its parameters {summary['parameters']['names']} are not those of "
+                             f"its config.toml ({list(structure.names)})")
+        aircraft = scenario.faults.aircraft_at(summary.get("duration_s", scenario.flight.duration_s))
+        return (f"{summary['estimator']} at {summary.get('duration_s', 0):g} s",
+                structure.theta_from(final), scenario, structure, aircraft)
+    return truth_model_to_validate(TruthModel.load(path), plant=plant, label=path.name)
+
+
+def truth_model_to_validate(model: TruthModel, *, plant: str | None, label: str):
+    """(label, [A B], scenario, structure, None) of a truth model, scored on the validation set of the
+    aircraft it was linearised on (the default scenario at its condition and sample time, on
+    ``plant``, default "jsbsim")."""
+    condition = model.condition
+    scenario = Scenario().replace(flight={"plant": plant or "jsbsim", "mach": condition.mach,
+                                          "altitude_m": condition.altitude_m, "aircraft": model.aircraft,
+                                          "airframe": model.airframe}, timing={"dt_s": model.dt})
+    return label, model.theta, scenario, identified_structure(scenario, model), None
 
 
 def _reachable(structure: ParameterStructure, phi: np.ndarray, x_next: np.ndarray, *,

@@ -60,52 +60,15 @@ def run_linearize(args: argparse.Namespace) -> int:
     return 0
 
 
-def model_to_validate(path: Path, *, plant: str | None):
-    """(label, [A B], scenario, structure, the aircraft's changes) of a run folder's final model or of
-    a truth-model JSON file, scored on the validation set of the aircraft it was flown or linearised on."""
-    import json
-
-    from flightid.aircraft.truth_model import TruthModel
-    from flightid.errors import InputError
-    from flightid.testbed.parts import identified_structure, truth_for
-    from flightid.testbed.scenario import Scenario
-
-    if path.is_dir():
-        config, summary_path = path / "config.toml", path / "summary.json"
-        if not (config.exists() and summary_path.exists()):
-            raise InputError(f"--model {path}: a run folder holds config.toml and summary.json; expected a run "
-                             "folder or a truth-model JSON file")
-        scenario = Scenario.load(config)
-        summary = json.loads(summary_path.read_text())
-        final = summary.get("parameters", {}).get("final")
-        if not final:
-            raise InputError(f"--model {path}: summary.json holds no final parameters (the run identified nothing)")
-        if plant:
-            scenario = scenario.replace(flight={"plant": plant})
-        structure = identified_structure(scenario, truth_for(scenario))
-        if list(structure.names) != summary["parameters"]["names"]:
-            raise InputError(f"--model {path}: its parameters {summary['parameters']['names']} are not those of "
-                             f"its config.toml ({list(structure.names)})")
-        aircraft = scenario.faults.aircraft_at(summary.get("duration_s", scenario.flight.duration_s))
-        return (f"{summary['estimator']} at {summary.get('duration_s', 0):g} s",
-                structure.theta_from(final), scenario, structure, aircraft)
-    model = TruthModel.load(path)
-    condition = model.condition
-    scenario = Scenario().replace(flight={"plant": plant or "jsbsim", "mach": condition.mach,
-                                          "altitude_m": condition.altitude_m, "aircraft": model.aircraft,
-                                          "airframe": model.airframe}, timing={"dt_s": model.dt})
-    return path.name, model.theta, scenario, identified_structure(scenario, model), None
-
-
 def run_validate_model(args: argparse.Namespace) -> int:
     """``flightid validate --model``: a model's validation fit beside the trim model's and the ceilings."""
     from flightid.files import write_text_atomic
     from flightid.testbed.commands.fly import fit_table
     from flightid.testbed.parts import truth_for
     from flightid.testbed.plots import plot_prediction
-    from flightid.testbed.predictions import model_fits
+    from flightid.testbed.predictions import model_fits, model_to_validate
 
-    label, theta, scenario, structure, aircraft = model_to_validate(args.model, plant=args.plant)
+    label, theta, scenario, structure, aircraft = model_to_validate(args.model, plant=args.plant, where="--model")
     truth = truth_for(scenario)
     out = out_folder(args)
     validation, fits = model_fits(scenario, {label: theta, "trim model": truth.theta}, structure=structure,
