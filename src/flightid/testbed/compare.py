@@ -39,8 +39,10 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
     table = comparison_table(summaries)
     write_text_atomic(out / "comparison.md", table + "\n")
     write_json_atomic(out / "summary.json", {"methods": list(summaries), "runs": summaries})
-    plot_parameters(results, path=out / "parameters.png")
-    plot_roll_rate(results, path=out / "roll_rate.png")
+    labelled = {legend_label(method, summaries[method]): result for method, result in results.items()}
+    failed = [label for label, method in zip(labelled, results, strict=True) if run_verdict(summaries[method]) != "yes"]
+    plot_parameters(labelled, path=out / "parameters.png", failed=failed)
+    plot_roll_rate(labelled, path=out / "roll_rate.png")
     return table
 
 
@@ -103,3 +105,11 @@ def run_verdict(summary: dict) -> str:
     if worst and worst[-1] > DIVERGED_RELATIVE_ERROR:
         return f"yes, **diverged** (worst {100 * worst[-1]:.0f} %)"
     return "yes"
+
+
+def legend_label(method: str, summary: dict) -> str:
+    """The method's name in the comparison's figures, marked as :func:`run_verdict` judges its run:
+    "(diverged)" or "(stopped at T s)"."""
+    if not summary["completed"]:
+        return f"{method} (stopped at {summary['duration_s']:g} s)"
+    return f"{method} (diverged)" if run_verdict(summary) != "yes" else method

@@ -18,6 +18,24 @@ Actuator faults act between the controller and the plant:
 
 Atmosphere (JSBSim plant only): ``turbulence_severity`` 1-7 turns on JSBSim's MIL-spec
 (Dryden) turbulence model with ``turbulence_wind_20ft_m_s`` of wind at 20 ft.
+
+Every key of the table, with its default (no fault)::
+
+    [faults]                  # sensor, actuator and air faults; none by default
+    dropout_state = ""        # the sensor that drops out (reads NaN): p, r, beta, phi or all; "" = none
+    dropout_start_s = 0.0     # the dropout starts then
+    dropout_end_s = 0.0       # and ends then
+    outlier_rate = 0.0        # the probability of an outlier, per sample and state
+    outlier_size = 10.0       # an outlier's size, random sign [noise standard deviations]
+    stuck_state = ""          # the sensor that sticks at its reading: p, r, beta or phi; "" = none
+    stuck_start_s = 0.0       # it sticks then
+    stuck_end_s = 0.0         # and reads again then
+    aileron_effectiveness = 1.0  # the aileron's effect after the loss, a fraction of what it was (0 to 2)
+    aileron_loss_time_s = inf # the aileron loses its effectiveness then
+    rudder_stuck_deg = 0.0    # where the rudder sticks
+    rudder_stuck_time_s = inf # the rudder sticks then
+    turbulence_severity = 0   # JSBSim's MIL-spec (Dryden) turbulence, 1 to 7; 0 = calm air (JSBSim plant only)
+    turbulence_wind_20ft_m_s = 15.0  # the turbulence model's wind speed at 20 ft
 """
 
 from __future__ import annotations
@@ -35,6 +53,8 @@ NEVER = math.inf
 
 @dataclass(frozen=True)
 class Faults:
+    """The ``[faults]`` table: the faults one flight meets (module docstring); none by default."""
+
     dropout_state: str = ""
     dropout_start_s: float = 0.0
     dropout_end_s: float = 0.0

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.testbed.loop import ClosedLoop
-from flightid.testbed.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces
+from flightid.testbed.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
 from flightid.testbed.predictions import predict
 from flightid.testbed.records import RunResult
 from flightid.testbed.run_folder import RunRecorder
@@ -47,7 +47,8 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
     if result.identified_any:
         faults = scenario.faults.aircraft_at(result.column("time_s")[-1])
         plot_prediction(validation_set(scenario, aircraft=faults), path=out / "prediction.png",
-                        models={"trim model": result.truth.theta, label: result.final_estimate.theta})
+                        models={"trim model": result.truth.theta, label: result.final_estimate.theta},
+                        title=run_title(results))
     plot_parameters(results, path=out / "parameters.png")
     plot_roll_rate(results, path=out / "roll_rate.png")
     plot_surfaces(result, path=out / "surfaces.png")

@@ -1,28 +1,28 @@
 """Scenarios: everything one closed-loop run needs, read from and written to TOML.
 
 A scenario file has one table per part; every key is optional and defaults to the paper's FC2
-experiment (section 8.2)::
+experiment (section 8.2). Each key, its default and what it is (the [faults] keys: flightid.testbed.faults;
+docs/configuration.md is made from both and the classes: ``python -m flightid.testbed.configuration``)::
 
-    [flight]
-    plant = "jsbsim"          # or "linear" (the FC2 truth model itself)
-    duration_s = 60.0
-    seed = 0
-    aircraft = "f16"
-    airframe = "bare"
-    mach = 0.9
-    altitude_m = 3000.0
-    heading_deg = 0.0
-    latitude_deg = 34.9054    # Edwards AFB
-    longitude_deg = -117.8839
+    [flight]                  # what flies, where, for how long
+    plant = "jsbsim"          # jsbsim: the nonlinear F-16; linear: its truth model (the linearisation) itself
+    duration_s = 60.0         # simulated time
+    seed = 0                  # the measurement noise's seed (and the random faults')
+    aircraft = "f16"          # the JSBSim aircraft
+    airframe = "bare"         # bare: the surfaces follow the commands; augmented: with its stability loops
+    mach = 0.9                # trim Mach number
+    altitude_m = 3000.0       # trim altitude above sea level
+    heading_deg = 0.0         # true heading at trim
+    latitude_deg = 34.9054    # where the flight starts: Edwards AFB
+    longitude_deg = -117.8839 # where the flight starts: Edwards AFB
 
-    [timing]
+    [timing]                  # the loop's clocks
     dt_s = 0.2                # sampling, state estimate and control
     identification_every = 2  # ell: one identification every 0.4 s
     adaptation_period_s = 1.0 # controller gains from the latest estimates
 
-    [estimator]
-    method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled, a variant (mv_paper, ...), an entry
-                              # point or module:Class (flightid estimators lists them; README: why the EKF)
+    [estimator]               # the identifier, what it identifies and where it starts
+    method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled, a variant, an entry point or module:Class
     rows = ["p", "beta"]      # the states whose rows of [A B] are identified; the others are the start model's
     start = "trim"            # the model the estimates start from: "trim" or a truth-model JSON file
     initial_fraction = 0.5    # every unknown starts at 50 % of its start-model value
@@ -31,51 +31,50 @@ experiment (section 8.2)::
     input = "deflection"      # the surfaces' position sensors (mean over each sample), or "command"
     options = {}              # keyword options of the method, e.g. {bias_reduction = true}
 
-    [controller]
+    [controller]              # the control law the loop adapts to the estimates
     law = "model_following"   # the Alag-Kaufman law, an entry point or module:Class (docs/extending.md)
     options = {}              # keyword options of the law, e.g. {condition_limit = 1e6}
 
-    [noise]
-    std = [2.0, 1.0, 0.5, 1.0]  # p, r [deg/s], beta, phi [deg]
-    scale = 1.0
+    [noise]                   # the sensors' measurement noise, white and Gaussian
+    std = [2.0, 1.0, 0.5, 1.0]  # one standard deviation of p, r, beta, phi [deg/s, deg/s, deg, deg]
+    scale = 1.0               # multiplies std (0: noise-free)
 
-    [pilot]
-    aileron_amplitude_deg = 5.0
-    frequency_hz = 0.4
-    rudder_amplitude_deg = 0.0  # the paper excites the aileron only
+    [pilot]                   # the pilot's square waves into the reference model (the paper's inputs)
+    aileron_amplitude_deg = 5.0 # the aileron square wave's amplitude
+    frequency_hz = 0.4        # the square waves' frequency
+    rudder_amplitude_deg = 0.0  # the rudder square wave's amplitude (the paper excites the aileron only)
 
     [excitation]              # designed input for identification (flightid.identification.excitation)
     kind = "multisine"        # none (the paper's inputs only), multisine, doublet, 3211
     enters = "reference"      # reference: through the reference model's input; surface: added to the command
-    amplitude_deg = [3.0, 15.0]  # aileron, rudder (peaks)
+    amplitude_deg = [3.0, 15.0]  # peaks, aileron and rudder
     band_hz = [0.1, 1.2]      # multisine harmonics within this band
     period_s = 20.0           # the multisine's window (its base frequency is 1 / period_s)
-    start_s = 0.0
-    end_s = inf
+    start_s = 0.0             # the excitation starts then
+    end_s = inf               # and stops then
     until_identified = false  # stop once every sensitive parameter's bound is below target_relative_std
-    target_relative_std = 0.1
+    target_relative_std = 0.1 # the bound, as a fraction of the parameter, that until_identified waits for
 
-    [reference_model]
-    design = "coordinated"    # LQR with sideslip penalised; "sampled": poles placed on the targets
-    # roll_time_constant_s, dutch_roll_damping, spiral_time_constant_s: targets of the "sampled" and
-    # "continuous" designs (the coordinated one places no poles and takes none)
+    [reference_model]         # the model the aircraft is made to follow (flightid.control.reference)
+    design = "coordinated"    # coordinated: LQR with sideslip penalised; sampled, continuous: poles on the targets
+    # roll_time_constant_s = 0.4    # roll-mode target of the sampled and continuous designs (unset: 0.4)
+    # dutch_roll_damping = 0.6      # Dutch-roll damping target of those designs (unset: 0.6)
+    # spiral_time_constant_s = 5.0  # spiral-mode target of those designs (unset: 5.0)
 
-    [faults]                  # see flightid.testbed.faults; none by default
-    outlier_rate = 0.0
-    aileron_effectiveness = 1.0
-    aileron_loss_time_s = inf
+    [faults]                  # sensor, actuator and air faults; none by default (flightid.testbed.faults)
 
-    [monitor]
+    [monitor]                 # the loop's watch on its measurements and its identifier
     gate_probability = 1e-6   # chi-square gate on the state filter's innovation; 0 = off
     gate_after_s = 5.0        # no gate while the first estimates are still far off
-    divergence_nis_factor = 5.0
+    divergence_nis_factor = 5.0 # divergence: the identifier's mean NIS above this times its expected value
+    reversal_guard = false    # adaptation refuses an estimate that reverses a surface's main effect
 
-    [telemetry]
+    [telemetry]               # MAVLink 2 to a ground station, and a .tlog record
     mavlink = ""              # pymavlink URL, "" = off
-    tlog = ""
-    realtime = 0.0
-    system_id = 1
-    component_id = 1
+    tlog = ""                 # a .tlog file to record every message to, "" = none
+    realtime = 0.0            # pace simulated time to the wall clock: 1 = real time, 0 = as fast as possible
+    system_id = 1             # MAVLink system id, 1 to 255
+    component_id = 1          # MAVLink component id, 1 to 255
 """
 
 from __future__ import annotations
@@ -394,7 +393,7 @@ class Scenario:
 
     @property
     def n_samples(self) -> int:
-        """Samples in the flight: duration over T (the history holds one more, k = 0..N)."""
+        """The number of samples in the flight, duration over T (the history holds one more, k = 0..N)."""
         return int(round(self.flight.duration_s / self.timing.dt_s))
 
     def replace(self, **sections: dict) -> Scenario:
@@ -439,6 +438,7 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
+        """Read a scenario file (a run folder's ``config.toml`` is one), checked."""
         path = Path(path)
         text = read_text(path, what="scenario")
         try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from flightid.aircraft.condition import FlightCondition
 from flightid.identification.registry import METHODS
 from flightid.testbed.commands.options import (
     DEFAULTS,
@@ -20,7 +21,7 @@ from flightid.testbed.commands.options import (
     out_folder,
     scenario_from_args,
 )
-from flightid.testbed.scenario import Scenario
+from flightid.testbed.scenario import Flight, Scenario
 
 
 def progress_bar(scenario: Scenario, label: str):
@@ -37,13 +38,17 @@ def progress_bar(scenario: Scenario, label: str):
     return update
 
 
-def format_summary(summary: dict) -> str:
+def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
     """The printed report of one run: the parameters against the trim and reachable models and the
-    bound, then the loop's figures (evaluation.py says what each is)."""
+    bound, then the loop's figures (evaluation.py says what each is). ``flight``: the run's
+    [flight] table, whose aircraft and airframe the first line names."""
     parameters, tracking, identification = summary["parameters"], summary["tracking"], summary["identification"]
     sensitive = set(parameters.get("sensitive", ()))
+    condition = FlightCondition.from_dict(summary["condition"]).label
+    aircraft = f"{flight.aircraft} {flight.airframe} airframe at " if flight is not None else ""
     lines = [
-        f"{summary['estimator']} on the {summary['plant']} plant, {summary['duration_s']:.1f} s, "
+        f"{summary['estimator']} on the {summary['plant']} plant, {aircraft}{condition}, "
+        f"{summary['duration_s']:.1f} s, "
         f"seed {summary['seed']}, noise {', '.join(f'{s:g}' for s in summary['noise_std_deg'])} "
         f"(p, r deg/s; beta, phi deg), excitation {summary['excitation']['kind']}"
         + ("" if summary["completed"] else f"  -- NOT COMPLETED: {summary['end_reason']}"),
@@ -141,7 +146,7 @@ def run_fly(args: argparse.Namespace) -> int:
         _, summary = fly_once(scenario, out=out, label=label, progress=bar)
     finally:
         bar.close()
-    print(format_summary(summary))
+    print(format_summary(summary, flight=scenario.flight))
     print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json, parameters.png, "
           "prediction.png, roll_rate.png, surfaces.png")
     return 0

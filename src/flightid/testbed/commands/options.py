@@ -30,8 +30,9 @@ DEFAULTS = Scenario()
 
 def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
                        duration_s: float = DEFAULTS.flight.duration_s) -> None:
-    """Which scenario to fly: its file, the plant, the flight condition, the run's length and noise
-    (``duration_s``: the command's own default length, when it is not the scenario's)."""
+    """Which scenario to fly: its file, the plant, the aircraft and its airframe, the flight condition,
+    the run's length and noise (``duration_s``: the command's own default length, when it is not the
+    scenario's)."""
     flight = DEFAULTS.flight
     group = parser.add_argument_group("scenario (a flag overrides the --config file; without one, the defaults)")
     if config:
@@ -39,6 +40,7 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
                            help="scenario file (a run folder's config.toml re-runs it)")
     group.add_argument("--plant", choices=PLANTS,
                        help=f"jsbsim: the nonlinear F-16; linear: the truth model itself (default {flight.plant})")
+    add_aircraft_options(group, keep_scenario=True)
     group.add_argument("--mach", type=float, help=f"trim Mach number (default {flight.mach:g}, FC2)")
     group.add_argument("--altitude-m", type=float, help=f"trim altitude, m (default {flight.altitude_m:g}, FC2)")
     group.add_argument("--duration", type=float, metavar="SECONDS",
@@ -56,7 +58,26 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
     group.add_argument("--fault", action="append", default=[], metavar="KEY=VALUE",
                        help="[faults] settings, comma-separated or repeated, e.g. outlier_rate=0.02 or "
                             "aileron_effectiveness=0.5,aileron_loss_time_s=30 (rates per sample, times in s, angles "
-                            "in deg; the keys: flightid.testbed.faults)")
+                            "in deg; every key: docs/configuration.md)")
+
+
+def add_aircraft_options(group, *, keep_scenario: bool) -> None:
+    """Add ``--aircraft`` (a name :data:`~flightid.aircraft.jsbsim_model.SUPPORTED_AIRCRAFT` allows:
+    :func:`scenario_from_args` and the truth model's factory refuse another) and ``--airframe``
+    to ``group``, a parser or an argument group.
+
+    With ``keep_scenario`` an option not given is None, so that the ``--config`` scenario's value
+    stands; without, it is the default scenario's.
+    """
+    from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
+
+    flight = DEFAULTS.flight
+    # Not argparse's choices: an unknown aircraft is one line, the one the truth model's factory says.
+    group.add_argument("--aircraft", default=None if keep_scenario else flight.aircraft,
+                       help=f"JSBSim aircraft: {', '.join(SUPPORTED_AIRCRAFT)} (default {flight.aircraft})")
+    group.add_argument("--airframe", choices=AIRFRAMES, default=None if keep_scenario else flight.airframe,
+                       help="bare: the surfaces follow the commands; augmented: as shipped, with its stability loops "
+                            f"(default {flight.airframe}); the truth model is the airframe's")
 
 
 def add_estimator_option(parser: argparse.ArgumentParser, *, default: Sequence[str], several: bool,
@@ -141,12 +162,18 @@ def out_folder(args: argparse.Namespace) -> Path:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The ``--config`` scenario (or the default one) with the flags given on top of it."""
+    from flightid.aircraft.jsbsim_model import SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
+
     scenario = Scenario.load(args.config) if getattr(args, "config", None) else Scenario()
+    if args.aircraft is not None and args.aircraft not in SUPPORTED_AIRCRAFT:
+        raise InputError(f"--aircraft: unknown aircraft {args.aircraft!r}; expected one of: "
+                         f"{', '.join(SUPPORTED_AIRCRAFT)}")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration {args.duration}: expected a number of seconds > 0")
     flight = {key: value for key, value in (("plant", args.plant), ("duration_s", args.duration),
                                             ("seed", args.seed), ("mach", args.mach),
-                                            ("altitude_m", args.altitude_m)) if value is not None}
+                                            ("altitude_m", args.altitude_m), ("aircraft", args.aircraft),
+                                            ("airframe", args.airframe)) if value is not None}
     sections: dict[str, dict] = {"flight": flight}
     if args.noise_scale is not None:
         sections["noise"] = {"scale": args.noise_scale}
@@ -192,17 +219,13 @@ def with_faults(scenario: Scenario, settings: list[str]) -> Scenario:
 
 def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
     """Which truth model to build (linearize, validate, study)."""
-    from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
-
     group = parser.add_argument_group("truth model")
-    group.add_argument("--aircraft", default="f16", help=f"JSBSim aircraft ({', '.join(SUPPORTED_AIRCRAFT)})")
+    add_aircraft_options(group, keep_scenario=False)
     group.add_argument("--mach", type=float, default=FC2.mach, help=f"trim Mach number (default {FC2.mach:g}, FC2)")
     group.add_argument("--altitude-m", type=float, default=FC2.altitude_m,
                        help=f"trim altitude, m (default {FC2.altitude_m:g}, FC2)")
     group.add_argument("--dt", type=float, default=DEFAULTS.timing.dt_s,
                        help=f"sample time of the discrete model, s (default {DEFAULTS.timing.dt_s:g})")
-    group.add_argument("--airframe", choices=AIRFRAMES, default="bare",
-                       help="bare: surfaces follow the commands (default); augmented: as shipped, with stability loops")
 
 
 def truth_model_from_args(args: argparse.Namespace):
