@@ -49,6 +49,7 @@ import numpy as np
 
 from flightid.arrays import frozen
 from flightid.errors import InputError
+from flightid.loading import load_object
 
 __all__ = ["CONTROLLER_GROUP", "DEFAULT_LAW", "LAW_CONTEXT", "CheckedLaw", "ControlLaw", "Law", "LawCommand",
            "LawGains", "available_laws", "make_law", "resolve_law"]
@@ -188,7 +189,7 @@ class Law:
     @functools.cached_property
     def law_class(self) -> type:
         """The law's class (imported on first use), checked to have ``adapt`` and ``command``."""
-        cls = _load_object(self.target, what=f"control law {self.name!r}")
+        cls = load_object(self.target, what=f"control law {self.name!r}", example="mypackage.laws:MyLaw")
         if not (inspect.isclass(cls) and callable(getattr(cls, "adapt", None))
                 and callable(getattr(cls, "command", None))):
             raise InputError(f"control law {self.name!r}: {self.target} is not a class with adapt and command "
@@ -211,30 +212,6 @@ class Law:
             if parameter.kind is not inspect.Parameter.VAR_POSITIONAL and name not in LAW_CONTEXT:
                 options[name] = parameter.default
         return options
-
-
-def _load_object(target: str, *, what: str):
-    """The object ``module:attribute`` names; one-line InputErrors (as the estimator registry's)."""
-    module_name, colon, attribute = (part.strip() for part in target.partition(":"))
-    if not (colon and module_name and attribute):
-        raise InputError(f"{what}: {target!r} is not module:Class; expected e.g. mypackage.laws:MyLaw")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as error:
-        if error.name and (module_name == error.name or module_name.startswith(error.name + ".")):
-            raise InputError(f"{what}: no module named {error.name!r}; expected an importable module (installed, "
-                             "or on PYTHONPATH)") from None
-        raise InputError(f"{what}: importing {module_name!r} failed: {error}") from None
-    except Exception as error:  # the researcher's module failed while importing: say so in one line
-        raise InputError(f"{what}: importing {module_name!r} failed: {type(error).__name__}: {error}") from None
-    value = module
-    for part in attribute.split("."):
-        try:
-            value = getattr(value, part)
-        except AttributeError:
-            raise InputError(f"{what}: module {module_name!r} has no {attribute!r}; expected the name of a class "
-                             "defined in it") from None
-    return value
 
 
 def _entry_points():

@@ -29,6 +29,7 @@ from types import MappingProxyType
 from typing import Any
 
 from flightid.errors import InputError
+from flightid.loading import load_object
 
 __all__ = ["ESTIMATOR_GROUP", "METHODS", "VARIANTS", "Method", "UnknownMethodError", "Variant",
            "available_methods", "estimator_class", "estimator_options", "expanded_variant", "expected_methods",
@@ -177,7 +178,7 @@ def _entry_points(group: str):
 
 
 def _load_estimator_class(target: str, name: str) -> type:
-    cls = _load_object(target, what=f"method {name!r}")
+    cls = load_object(target, what=f"method {name!r}", example="mypackage.estimators:MyEstimator")
     from flightid.identification.base import RecursiveEstimator  # (SciPy: imported when a class is checked)
 
     if not (inspect.isclass(cls) and issubclass(cls, RecursiveEstimator)):
@@ -188,32 +189,6 @@ def _load_estimator_class(target: str, name: str) -> type:
 
 def _kind_of(value) -> str:
     return f"the class {value.__name__}, not a subclass" if inspect.isclass(value) else f"a {type(value).__name__}"
-
-
-def _load_object(target: str, *, what: str):
-    """The object ``module:attribute`` names (the module imported on demand); an :class:`InputError`
-    of one line, starting with ``what``, when the module or the attribute is missing."""
-    module_name, colon, attribute = target.partition(":")
-    if not (colon and module_name.strip() and attribute.strip()):
-        raise InputError(f"{what}: {target!r} is not module:Class; expected e.g. mypackage.estimators:MyEstimator")
-    module_name, attribute = module_name.strip(), attribute.strip()
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as error:
-        if error.name and (module_name == error.name or module_name.startswith(error.name + ".")):
-            raise InputError(f"{what}: no module named {error.name!r}; expected an importable module (installed, "
-                             "or on PYTHONPATH)") from None
-        raise InputError(f"{what}: importing {module_name!r} failed: {error}") from None
-    except Exception as error:  # the researcher's module failed while importing: say so in one line
-        raise InputError(f"{what}: importing {module_name!r} failed: {type(error).__name__}: {error}") from None
-    value = module
-    for part in attribute.split("."):
-        try:
-            value = getattr(value, part)
-        except AttributeError:
-            raise InputError(f"{what}: module {module_name!r} has no {attribute!r}; expected the name of a class "
-                             "defined in it") from None
-    return value
 
 
 def expected_methods() -> str:
