@@ -177,6 +177,9 @@ def test_bench_says_what_it_is_doing(capsys):
     captured = capsys.readouterr()
     assert captured.err.count("flightid bench:") == 3
     assert "x filterpy" in captured.out and "x JSBSim" in captured.out
+    # the default scenario's identifier and MV, flown in the same run
+    for method in {Scenario().estimator.method, "mv"}:
+        assert f"closed loop: JSBSim + hold + {method.upper()} +" in captured.out
 
 
 def test_out_never_overwrites_a_folder_that_holds_anything(tmp_path, capsys):

@@ -73,8 +73,8 @@ def test_the_filtering_methods_identify_every_sample(truth, method):
 
 
 def test_mv_on_linear_plant_tracks_the_reference_model(truth):
-    # Issue 4: below 20 % of the model's roll-rate RMS after 15 s at the default noise.
-    result = run_scenario(Scenario().replace(flight={"plant": "linear"}), truth=truth)
+    # The target: below 20 % of the model's roll-rate RMS after 15 s at the default noise.
+    result = run_scenario(Scenario().replace(flight={"plant": "linear"}, estimator={"method": "mv"}), truth=truth)
     tracking = result.summary()["tracking"]
     assert tracking["roll_rate_relative_rms_error_after_15s"] < 0.2
 

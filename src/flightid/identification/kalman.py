@@ -28,15 +28,24 @@ first pair with covariance R + Q_x, uncorrelated with q.
 The EKF needs consecutive pairs (ell = 1, the default). The state estimate travels in
 ``estimate.state`` (``x``, ``P_joint``, ``y_last``); when a pair does not continue the previous
 one (its y is not the previous y_next), the state block is re-initialised from that y.
+
+With numba installed (``flightid.compiled.AVAILABLE``) an update is one compiled call,
+``_ekf_step``: the same equations as loops that use the structure of F (C(xh, u) has one
+non-zero per column) and of H = [I 0] (S = P-[:n, :n] + R, K = P-[:, :n] S^-1,
+(I - K H) M = M - K M[:n, :], no products with H). It gives the numpy path's numbers to rounding
+(tested to 1e-12 relative); an S it cannot invert is handed to the numpy path, which raises
+:class:`~flightid.identification.base.InnovationCovarianceError` as before. Without numba, or with
+``ExtendedKalman.compiled`` set False, the numpy path runs (for FC2 about five times slower).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from flightid.arrays import read_only
+from flightid.compiled import AVAILABLE, cholesky_inverse, jit
 from flightid.errors import InputError
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
@@ -66,6 +75,8 @@ class ExtendedKalman(RecursiveEstimator):
     method = "ekf"
     default_ell = 1
     filters_every_sample = True
+    #: Whether updates run the compiled step (class-wide; True when numba is installed) or the numpy path.
+    compiled: ClassVar[bool] = AVAILABLE
 
     def __init__(self, *, structure, noise_std, state_process_std=None,
                  state_process_fraction: float = DEFAULT_STATE_PROCESS_FRACTION, parameter_process_noise=None,
@@ -90,6 +101,16 @@ class ExtendedKalman(RecursiveEstimator):
         self.Q_joint[n:, n:] = Qq
         self._H = np.hstack([np.eye(n), np.zeros((n, p))])      # y = [I 0] [x; q] + eta
         self._eye_p = np.eye(p)
+        # The compiled step's constants: the restarted state block's covariance R + Q_x, and
+        # stand-ins (never read) for the carried x, y_last and P_joint before the first update.
+        self._start_state_covariance = read_only(self.R + self.Q_joint[:n, :n])
+        self._no_state = np.zeros(n)
+        self._no_joint = np.zeros((n + p, n + p))
+
+    @property
+    def _numpy_step(self) -> bool:
+        """Whether ``_step`` runs numpy arithmetic that may warn (the compiled step does not)."""
+        return not self.compiled
 
     @property
     def options(self) -> dict[str, Any]:
@@ -100,6 +121,32 @@ class ExtendedKalman(RecursiveEstimator):
         return {"x": None, "P_joint": None, "y_last": None, "P_q": None}
 
     def _step(self, estimate, pair):
+        return self._step_compiled(estimate, pair) if self.compiled else self._step_numpy(estimate, pair)
+
+    def _step_compiled(self, estimate, pair):
+        """The update of ``_step_numpy`` as one call of ``_ekf_step``, which also decides whether
+        the pair continues the previous one (y(k) equal to the carried y_last)."""
+        s = self.structure
+        st = estimate.state
+        carried = st["x"] is not None
+        if carried:
+            x, Pj, y_last, P_q = st["x"], st["P_joint"], st["y_last"], st["P_q"]
+        else:
+            x, Pj, y_last, P_q = self._no_state, self._no_joint, self._no_state, estimate.P
+        ok, x_new, q_new, Pj_new, P_q_new, nu, nis = _ekf_step(
+            pair.phi, pair.y_next, carried, y_last, x, Pj, estimate.q, estimate.P, P_q, estimate.P is not P_q,
+            s.theta_known, s.rows, s.cols, self.noise_var, self.Q_joint, self._start_state_covariance)
+        if not ok:
+            # S is not finite or not positive definite, or its inverse not finite: the numpy path
+            # decides with LAPACK's factorisation, and raises InnovationCovarianceError with the
+            # message it always gave (or, should LAPACK accept an S the loops rejected, updates).
+            with np.errstate(over="ignore", invalid="ignore"):
+                return self._step_numpy(estimate, pair)
+        state = {"x": x_new, "P_joint": Pj_new, "y_last": pair.y_next, "P_q": read_only(P_q_new)}
+        return self._new(estimate, q_new, P_q_new, {"innovation": read_only(nu), "nis": nis}, state)
+
+    def _step_numpy(self, estimate, pair):
+        """One EKF update with numpy: prediction, then the shared regression step with C = H."""
         s = self.structure
         n = s.n_states
         st = estimate.state
@@ -129,3 +176,187 @@ class ExtendedKalman(RecursiveEstimator):
         P_q = read_only(Pj_new[n:, n:].copy())
         state = {"x": xa[:n], "P_joint": Pj_new, "y_last": y_next, "P_q": P_q}
         return self._new(estimate, xa[n:], P_q, innovation_diagnostics(nu, S_inv), state)
+
+
+@jit
+def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, P_q_previous, widen, theta_known,
+              rows, cols, noise_var, Q_joint, start_state_covariance):
+    """One update of :meth:`ExtendedKalman._step_numpy` as loops: ``(ok, x+, q+, P_joint+, P_q+, nu, nis)``.
+
+    Parameters
+    ----------
+    phi, y_next : ndarray (n+m,), (n,)
+        The pair: [y(k); u(k)] and y(k+1).
+    carried : bool
+        Whether a previous update left a state estimate (False before the first).
+    y_last : ndarray (n,)
+        The previous pair's y(k+1): when the pair's y(k) is not it (or nothing is carried), the
+        state block restarts, x = y(k) and P_joint = diag(R + Q_x, P).
+    x_previous, P_joint_previous : ndarray (n,), (n+p, n+p)
+        The carried state estimate and joint covariance (not read at a restart).
+    q, P : ndarray (p,), (p, p)
+        The estimate's parameters and their covariance (possibly replaced by the caller).
+    P_q_previous : ndarray (p, p)
+        The parameter block the previous update handed out (its P).
+    widen : bool
+        The caller replaced P: the parameter block of P_joint takes P - P_q_previous (not at a restart).
+    theta_known, rows, cols : ndarray
+        The structure's known [A B] and the row and column of each unknown.
+    noise_var, Q_joint, start_state_covariance : ndarray (n,), (n+p, n+p), (n, n)
+        R's diagonal, diag(Q_x, Q_q) and R + Q_x.
+
+    Returns
+    -------
+    ok : bool
+        False when S is not finite, not positive definite or its inverse not finite (then nothing
+        else is set, and the caller lets the numpy path decide).
+    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis
+        The state and parameter estimates, the joint covariance and its parameter block (a copy),
+        the innovation y(k+1) - xh- and nu^T S^-1 nu.
+    """
+    n, width, p = y_next.shape[0], phi.shape[0], q.shape[0]
+    N = n + p
+    # The joint covariance the prediction starts from, and [xh; u].
+    Pj, xu = np.empty((N, N)), np.empty(width)
+    for j in range(width):
+        xu[j] = phi[j]
+    restart = not carried
+    for i in range(n):
+        if y_last[i] != phi[i]:                                      # not the previous pair's y(k+1)
+            restart = True
+    if restart:
+        for a in range(N):
+            for b in range(N):
+                Pj[a, b] = 0.0
+        for a in range(n):
+            for b in range(n):
+                Pj[a, b] = start_state_covariance[a, b]              # R + Q_x
+        for a in range(p):
+            for b in range(p):
+                Pj[n + a, n + b] = P[a, b]                           # uncorrelated with q
+    else:
+        for i in range(n):
+            xu[i] = x_previous[i]
+        for a in range(N):
+            for b in range(N):
+                Pj[a, b] = P_joint_previous[a, b]
+        if widen:
+            for a in range(p):
+                for b in range(p):
+                    Pj[n + a, n + b] += P[a, b] - P_q_previous[a, b]
+    theta = theta_known.copy()                                       # Theta(qh) = [A(qh) B(qh)]
+    for k in range(p):
+        theta[rows[k], cols[k]] = q[k]
+    c = np.empty(p)                        # C(xh, u): c_k in row rows[k] of column k, its only non-zero
+    for k in range(p):
+        c[k] = xu[cols[k]]
+    # xa- = [Theta(qh) [xh; u]; qh]
+    xa = np.empty(N)
+    for i in range(n):
+        total = 0.0
+        for j in range(width):
+            total += theta[i, j] * xu[j]
+        xa[i] = total
+    for k in range(p):
+        xa[n + k] = q[k]
+    # P- = F P F^T + Q with F = [[A, C], [0, I]]; G = the first n rows of F P.
+    G = np.empty((n, N))
+    for i in range(n):
+        for b in range(N):
+            total = 0.0
+            for j in range(n):
+                total += theta[i, j] * Pj[j, b]
+            G[i, b] = total
+    for k in range(p):
+        for b in range(N):
+            G[rows[k], b] += c[k] * Pj[n + k, b]
+    P_pred = np.empty((N, N))
+    for a in range(n):
+        for b in range(n):
+            total = 0.0
+            for j in range(n):
+                total += G[a, j] * theta[b, j]                       # (F P)_xx A^T
+            P_pred[a, b] = total
+        for k in range(p):
+            P_pred[a, rows[k]] += G[a, n + k] * c[k]                 # + (F P)_xq C^T
+        for b in range(p):
+            P_pred[a, n + b] = G[a, n + b]                           # (F P)_xq I
+    for a in range(p):
+        for b in range(n):
+            total = 0.0
+            for j in range(n):
+                total += Pj[n + a, j] * theta[b, j]                  # P_qx A^T
+            P_pred[n + a, b] = total
+        for k in range(p):
+            P_pred[n + a, rows[k]] += Pj[n + a, n + k] * c[k]        # + P_qq C^T
+        for b in range(p):
+            P_pred[n + a, n + b] = Pj[n + a, n + b]                  # P_qq
+    for a in range(N):
+        for b in range(N):
+            P_pred[a, b] += Q_joint[a, b]
+    # S = H P- H^T + R = P-[:n, :n] + R, inverted through its Cholesky factor.
+    S, L, Linv, S_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    for i in range(n):
+        for l in range(n):
+            S[i, l] = P_pred[i, l]
+        S[i, i] += noise_var[i]
+    x_out, q_out, Pj_out, Pq_out, nu = np.empty(n), np.empty(p), np.empty((N, N)), np.empty((p, p)), np.empty(n)
+    finite = True
+    for i in range(n):
+        for l in range(n):
+            finite = finite and np.isfinite(S[i, l])
+    if not (finite and cholesky_inverse(S, n, L, Linv, S_inv)):
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0
+    total = 0.0
+    for i in range(n):
+        for l in range(n):
+            total += S_inv[i, l]
+    if not np.isfinite(total):                                       # as spd_inverse's check
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0
+    # K = P- H^T S^-1 = P-[:, :n] S^-1 (N, n)
+    K = np.empty((N, n))
+    for a in range(N):
+        for i in range(n):
+            total = 0.0
+            for l in range(n):
+                total += P_pred[a, l] * S_inv[l, i]
+            K[a, i] = total
+    # nu = y(k+1) - H xa- = y(k+1) - xh-;  xa = xa- + K nu;  nis = nu^T S^-1 nu
+    for i in range(n):
+        nu[i] = y_next[i] - xa[i]
+    for a in range(N):
+        total = xa[a]
+        for i in range(n):
+            total += K[a, i] * nu[i]
+        if a < n:
+            x_out[a] = total
+        else:
+            q_out[a - n] = total
+    nis = 0.0
+    for i in range(n):
+        for l in range(n):
+            nis += nu[i] * S_inv[i, l] * nu[l]
+    # Joseph form (symmetric positive semidefinite for any K, unlike P- - K H P-, which drifts
+    # through round-off; base.joseph_update), with H = [I 0]: T = (I - K H) P- = P- - K P-[:n, :],
+    # then (I - K H) P- (I - K H)^T = T - T[:, :n] K^T; plus K R K^T, symmetrised.
+    T = np.empty((N, N))
+    for a in range(N):
+        for b in range(N):
+            total = P_pred[a, b]
+            for i in range(n):
+                total -= K[a, i] * P_pred[i, b]
+            T[a, b] = total
+    for a in range(N):
+        for b in range(a + 1):
+            left, right, extra = T[a, b], T[b, a], 0.0
+            for i in range(n):
+                left -= T[a, i] * K[b, i]
+                right -= T[b, i] * K[a, i]
+                extra += K[a, i] * noise_var[i] * K[b, i]
+            value = 0.5 * (left + right) + extra
+            Pj_out[a, b] = value
+            Pj_out[b, a] = value
+    for a in range(p):
+        for b in range(p):
+            Pq_out[a, b] = Pj_out[n + a, n + b]
+    return True, x_out, q_out, Pj_out, Pq_out, nu, nis

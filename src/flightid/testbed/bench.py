@@ -3,11 +3,12 @@
 1. Identifier updates per second: single-run MV, WLS and EKF and batched MV and WLS, against
    filterpy's ``KalmanFilter`` doing the same recursive least-squares update (F = I, H = C(k)).
 2. The closed loop on JSBSim (identifier, state filter, controller, recording) against JSBSim
-   stepping alone, the same number of 120 Hz steps.
+   stepping alone, the same number of 120 Hz steps: with the default scenario's identifier and
+   with MV, so that the two loops are measured in the same run.
 3. How the cost grows with the number of unknowns (12, 24, 48, 96) and with the number of runs.
 
 The machines are shared and noisy: each figure is the median of several repeats; the closed
-loop's ratio is the median of 15 rounds' ratios, each round running the three workloads in turn.
+loop's ratio is the median of 15 rounds' ratios, each round running every workload in turn.
 """
 
 from __future__ import annotations
@@ -150,8 +151,12 @@ def identifier_table(*, updates: int = 400, batch_runs: tuple[int, ...] = (100, 
 
 
 def closed_loop_table(*, duration_s: float = 60.0, rounds: int = 15) -> list[tuple]:
-    """JSBSim stepping alone against the whole closed loop on JSBSim, same simulated time."""
+    """JSBSim stepping alone against the whole closed loop on JSBSim, same simulated time: the
+    default scenario's loop (its identifier named in the row) and, when that is not MV, the same
+    loop flown with MV."""
     scenario = Scenario().replace(flight={"duration_s": duration_s})
+    loops = {scenario.estimator.method: scenario}                 # identifier -> the scenario flying it
+    loops.setdefault("mv", scenario.replace(estimator={"method": "mv"}))
     truth = truth_for(scenario)
     steps = int(round(duration_s * 120))
 
@@ -165,10 +170,11 @@ def closed_loop_table(*, duration_s: float = 60.0, rounds: int = 15) -> list[tup
         flight = JSBSimFlight(condition=truth.condition)
         flight.step(surfaces_rad=np.zeros(2), duration_s=duration_s)
 
-    def loop():
-        ClosedLoop(scenario, truth=truth).run()
+    def closed_loop(flown: Scenario) -> Callable[[], None]:
+        return lambda: ClosedLoop(flown, truth=truth).run()
 
-    alone, hold, closed = interleaved_times([jsbsim_alone, jsbsim_with_hold, loop], rounds=rounds)
+    alone, hold, *closed = interleaved_times(
+        [jsbsim_alone, jsbsim_with_hold, *(closed_loop(flown) for flown in loops.values())], rounds=rounds)
 
     def ratio(times):   # the median of the rounds' ratios: a round's load falls on both alike
         return statistics.median(a / t for a, t in zip(alone, times, strict=True))
@@ -176,8 +182,8 @@ def closed_loop_table(*, duration_s: float = 60.0, rounds: int = 15) -> list[tup
     return [
         ("JSBSim F-16 stepping alone (120 Hz)", steps / statistics.median(alone), 1.0),
         ("JSBSim + altitude/Mach hold (a JSBSim system)", steps / statistics.median(hold), ratio(hold)),
-        ("closed loop: JSBSim + hold + MV + state filter + controller", steps / statistics.median(closed),
-         ratio(closed)),
+        *((f"closed loop: JSBSim + hold + {method.upper()} + state filter + controller",
+           steps / statistics.median(times), ratio(times)) for method, times in zip(loops, closed, strict=True)),
     ]
 
 
@@ -204,7 +210,7 @@ def format_tables(identifiers, closed_loop, scaling) -> str:
     lines = [f"machine: {machine_info()}", "", "1. Identifier updates (FC2, 12 unknowns), medians",
              f"  {'what':<60}{'run-updates/s':>15}{'x filterpy':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in identifiers]
-    lines += ["", "2. Closed loop on JSBSim against JSBSim alone (the default scenario), medians",
+    lines += ["", "2. Closed loop on JSBSim against JSBSim alone (the default scenario, and with MV), medians",
               f"  {'what':<60}{'steps/s':>15}{'x JSBSim':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in closed_loop]
     lines += ["", "3. MV cost per run-update (microseconds) against unknowns and runs",

@@ -106,10 +106,10 @@ def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
 def fit_table(rows: list[tuple[str, list]], *, groups, states, flights: dict) -> list[str]:
     """Validation fits as a text table: one line per (label, fit (groups, n)), a column per group and state."""
     width = 7 * len(states)
-    lines = [f"  {'':<32}" + "".join(f"{f'{g} ({len(flights[g])} flights)':>{width}}   " for g in groups),
-             f"  {'model':<32}" + "".join("".join(f"{s:>7}" for s in states) + "   " for _ in groups)]
+    lines = [f"  {'':<32}" + "   ".join(f"{f'{g} ({len(flights[g])} flights)':>{width}}" for g in groups),
+             f"  {'model':<32}" + "   ".join("".join(f"{s:>7}" for s in states) for _ in groups)]
     for label, values in rows:
-        lines.append(f"  {label:<32}" + "".join("".join(f"{v:7.1f}" for v in row) + "   " for row in values))
+        lines.append(f"  {label:<32}" + "   ".join("".join(f"{v:7.1f}" for v in row) for row in values))
     return lines
 
 
