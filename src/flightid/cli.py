@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return 2
         if args.command in FLYING and not kernels_cached():
-            print("flightid: compiling its numerical kernels on first use (about 20 s; cached for every later run)",
+            print("flightid: compiling its numerical kernels on first use (about 30 s; cached for every later run)",
                   file=sys.stderr, flush=True)
         try:
             status = int(args.func(args) or 0)
