@@ -31,7 +31,7 @@ from flightid.errors import InputError
 from flightid.identification.information import reachable_fit
 from flightid.identification.prediction import equation_error_model, output_error_model
 from flightid.identification.structure import ParameterStructure
-from flightid.testbed.evaluation import FlownPairs
+from flightid.testbed.evaluation import CHECKPOINTS_S, FlownPairs
 from flightid.testbed.parts import identified_structure, truth_for
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.validation_set import SEGMENT_S, ValidationSet, validation_set
@@ -87,29 +87,22 @@ class Prediction:
 
     def row(self) -> dict[str, float]:
         """Flat figures for a results table: ``fit_<model>_<group>_<state>_at_<t>s`` at each checkpoint
-        of :data:`~flightid.testbed.evaluation.CHECKPOINTS_S` the run reached (the end as ``_end``), and
-        ``<ceiling>_<group>_<state>`` for the ceilings."""
-        from flightid.testbed.evaluation import CHECKPOINTS_S
-
+        of :data:`~flightid.testbed.evaluation.CHECKPOINTS_S` (NaN where the run was shorter) and
+        ``..._end`` at its end, and ``fit_<ceiling>_<group>_<state>`` for the ceilings."""
         row = {}
-        labels = [f"at_{t:g}s" for t in CHECKPOINTS_S]
-        reached = {float(t): i for i, t in enumerate(self.times_s[:-1])}
         for model, values in self.fit.items():
-            for label, t in zip(labels, CHECKPOINTS_S, strict=True):
-                i = reached.get(t, len(self.times_s) - 1 if math.isclose(self.times_s[-1], t) else None)
-                for g, group in enumerate(self.groups):
-                    for j, state in enumerate(self.state_names):
-                        row[f"fit_{model}_{group}_{state}_{label}"] = float(values[i, g, j]) if i is not None \
-                            else math.nan
-            for g, group in enumerate(self.groups):
-                for j, state in enumerate(self.state_names):
-                    row[f"fit_{model}_{group}_{state}_end"] = float(values[-1, g, j])
+            for t in CHECKPOINTS_S:
+                i = next((i for i, s in enumerate(self.times_s) if math.isclose(s, t, abs_tol=1e-6)), None)
+                row.update(self._cells(f"fit_{model}", f"_at_{t:g}s", None if i is None else values[i]))
+            row.update(self._cells(f"fit_{model}", "_end", values[-1]))
         for model, values in self.ceilings.items():
-            key = model.replace(", ", "_").replace(" ", "_").replace("-", "_")
-            for g, group in enumerate(self.groups):
-                for j, state in enumerate(self.state_names):
-                    row[f"fit_{key}_{group}_{state}"] = float(values[g, j])
+            row.update(self._cells("fit_" + model.replace(", ", "_").replace(" ", "_").replace("-", "_"), "", values))
         return row
+
+    def _cells(self, prefix: str, suffix: str, values) -> dict[str, float]:
+        """``{prefix}_{group}_{state}{suffix}``: the (groups, n) values, NaN for None."""
+        return {f"{prefix}_{group}_{state}{suffix}": math.nan if values is None else float(values[g, j])
+                for g, group in enumerate(self.groups) for j, state in enumerate(self.state_names)}
 
 
 def predict(result, *, ceilings: bool = True) -> Prediction:
