@@ -19,7 +19,6 @@ import hashlib
 import itertools
 import json
 import math
-from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from flightid.errors import InputError
 from flightid.identification.registry import expanded_variant
 from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
-from flightid.testbed.parallel import process_pool
+from flightid.testbed.parallel import completed
 from flightid.testbed.parts import truth_for
 from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
@@ -211,7 +210,7 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
     if progress:
         progress(len(tasks) - len(todo), len(tasks))
     try:
-        for row in _execute(todo, base, workers=workers, dask=dask, ceilings=ceilings):
+        for row in completed(run_task, todo, workers=workers, dask=dask, base=base, ceilings=ceilings):
             table.append(row)
             if progress:
                 progress(len(table.rows), len(tasks))
@@ -220,44 +219,6 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
     finally:
         table.close()
     return table
-
-
-def _execute(tasks: list[Task], base: Scenario, *, workers: int, dask: str | None, ceilings: bool):
-    """Rows in completion order, from a process pool, a Dask cluster, or this process (workers=1)."""
-    if not tasks:
-        return
-    if dask:
-        try:  # Dask is an optional extra
-            from dask.distributed import Client, LocalCluster
-            from dask.distributed import as_completed as dask_completed
-        except ImportError:
-            raise InputError("--dask needs Dask: pip install 'flightid[dask]'") from None
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None) if dask == "local" else None
-        client = Client(cluster if cluster is not None else dask)
-        try:
-            futures = client.map(run_task, tasks, base=base, ceilings=ceilings, pure=False)
-            for future in dask_completed(futures):
-                yield future.result()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        return
-    if workers <= 1:
-        for task in tasks:
-            if interruption.requested():
-                return
-            yield run_task(task, base, ceilings)
-        return
-    with process_pool(workers) as pool:
-        futures = [pool.submit(run_task, task, base, ceilings) for task in tasks]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        finally:                       # stopped early (Ctrl-C, an error): drop the tasks not started
-            for future in futures:
-                future.cancel()
 
 
 def column_values(rows: list[dict], key: str) -> np.ndarray:

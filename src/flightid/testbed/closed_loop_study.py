@@ -49,6 +49,7 @@ class ClosedLoopStudyConfig:
     estimators: tuple[str, ...] = CLOSED_LOOP_ESTIMATORS
     first_seed: int = 0
     workers: int = 2
+    dask: str | None = None
     ceilings: bool = False
 
     def check(self) -> None:
@@ -80,8 +81,8 @@ def run_closed_loop_study(base: Scenario, config: ClosedLoopStudyConfig, *, out:
     grid = {"plant": list(config.plants), "excitation": list(config.excitations)}
     tasks = campaign_tasks(runs=config.runs, grid=grid, estimators=list(config.estimators),
                            first_seed=config.first_seed)
-    return run_campaign(base, tasks, out=out, workers=config.workers, resume=resume, progress=progress,
-                        ceilings=config.ceilings)
+    return run_campaign(base, tasks, out=out, workers=config.workers, dask=config.dask, resume=resume,
+                        progress=progress, ceilings=config.ceilings)
 
 
 def _median(rows: list[dict], key: str) -> float:

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
+from flightid.testbed.parallel import completed
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.variants import FAULT_TABLE_METHODS
@@ -94,25 +94,27 @@ def fault_cases(plant: str) -> list[tuple[str, dict]]:
     return [(label, faults) for label, faults in FAULT_CASES if plant == "jsbsim" or label not in JSBSIM_ONLY]
 
 
-def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, progress=None) -> list[dict]:
+def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, workers: int = 1, dask: str | None = None,
+                    progress=None) -> list[dict]:
     """Fly every case of :data:`FAULT_CASES` the base scenario's plant can fly, with each method;
-    one row per run (stopping early at a Ctrl-C or SIGTERM). Each case's faults go on top of the
-    base scenario's own ``[faults]`` (none by default; ``--fault`` sets a background fault for the
-    whole table). ``progress(done, total)`` after each."""
+    one row per run, in the table's order (stopping early at a Ctrl-C or SIGTERM). Each case's
+    faults go on top of the base scenario's own ``[faults]`` (none by default; ``--fault`` sets a
+    background fault for the whole table). The runs are flown in ``workers`` processes or on a
+    Dask cluster (:func:`flightid.testbed.parallel.completed`); ``progress(done, total)`` after each."""
+    cells = [(label, faults, method) for label, faults in fault_cases(base.flight.plant) for method in methods]
     rows = []
-    truth = truth_for(base)
-    cases = fault_cases(base.flight.plant)
-    for label, faults in cases:
-        for method in methods:
-            if interruption.requested():
-                return rows
-            scenario = base.replace(faults=faults, estimator=estimator_choice(method))
-            result = run_scenario(scenario, truth=truth)
-            rows.append({"fault": label, "plant": base.flight.plant, "estimator": method,
-                         **fault_metrics(result, faults)})
-            if progress:
-                progress(len(rows), len(cases) * len(methods))
-    return rows
+    for row in completed(_fault_run, cells, workers=workers, dask=dask, base=base, truth=truth_for(base)):
+        rows.append(row)
+        if progress:
+            progress(len(rows), len(cells))
+    order = {(label, method): index for index, (label, _, method) in enumerate(cells)}
+    return sorted(rows, key=lambda row: order[row["fault"], row["estimator"]])
+
+
+def _fault_run(cell: tuple[str, dict, str], *, base: Scenario, truth) -> dict:
+    label, faults, method = cell
+    result = run_scenario(base.replace(faults=faults, estimator=estimator_choice(method)), truth=truth)
+    return {"fault": label, "plant": base.flight.plant, "estimator": method, **fault_metrics(result, faults)}
 
 
 def format_fault_table(rows: list[dict]) -> str:

@@ -12,9 +12,11 @@ from flightid.testbed.commands.options import (
     add_estimator_option,
     add_flight_options,
     add_out_option,
+    add_parallel_options,
     estimators,
     out_folder,
     scenario_from_args,
+    workers,
 )
 
 
@@ -25,8 +27,6 @@ def run_campaign_command(args: argparse.Namespace) -> int:
 
     if args.runs < 1:
         raise InputError(f"--runs {args.runs}: expected an integer >= 1")
-    if args.workers < 1:
-        raise InputError(f"--workers {args.workers}: expected an integer >= 1")
     if args.resume and args.out is None:
         raise InputError("--resume: give --out, the folder of the campaign to continue")
     methods = estimators(args)
@@ -36,7 +36,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     tasks = campaign_tasks(runs=args.runs, grid=grid, estimators=methods, first_seed=base.flight.seed)
     started = time.perf_counter()
     with ProgressBar(total=len(tasks), desc="campaign", unit="run") as bar:
-        table = run_campaign(base, tasks, out=out, workers=args.workers, dask=args.dask, resume=args.resume,
+        table = run_campaign(base, tasks, out=out, workers=workers(args), dask=args.dask, resume=args.resume,
                              progress=lambda done, _: bar.to(done))
     wall = time.perf_counter() - started
     text, records = summarize(table, grid_keys=list(grid) or ["noise_scale"])
@@ -64,9 +64,7 @@ def add_parsers(subparsers) -> None:
                           help="conditions, each KEY=comma-separated values, the keys separated by spaces: mach, "
                                "altitude_m (m), noise_scale (multiples of the default noise), plant, excitation; "
                                'e.g. "mach=0.6,0.9 altitude_m=3000,6000 noise_scale=0.5,1,2"')
-    campaign.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    campaign.add_argument("--dask", metavar="ADDRESS",
-                          help="run on a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")
+    add_parallel_options(campaign)
     campaign.add_argument("--resume", action="store_true",
                           help="continue the campaign in --out, running only missing tasks")
     campaign.set_defaults(func=run_campaign_command)

@@ -10,9 +10,11 @@ from flightid.testbed.commands.options import (
     add_estimator_option,
     add_flight_options,
     add_out_option,
+    add_parallel_options,
     estimators,
     out_folder,
     scenario_from_args,
+    workers,
 )
 from flightid.testbed.variants import FAULT_TABLE_METHODS
 
@@ -30,7 +32,8 @@ def run_faults(args: argparse.Namespace) -> int:
     methods = estimators(args)
     out = out_folder(args)
     with ProgressBar(total=len(fault_cases(base.flight.plant)) * len(methods), desc="faults", unit="run") as bar:
-        rows = run_fault_table(base, methods=methods, progress=lambda done, _: bar.to(done))
+        rows = run_fault_table(base, methods=methods, workers=workers(args), dask=args.dask,
+                               progress=lambda done, _: bar.to(done))
     table = format_fault_table(rows)
     print(table)
     out.mkdir(parents=True, exist_ok=True)
@@ -51,4 +54,5 @@ def add_parsers(subparsers) -> None:
     add_flight_options(faults, duration_s=FAULT_RUN_S)
     add_estimator_option(faults, default=FAULT_TABLE_METHODS, several=True)
     add_out_option(faults, "faults")
+    add_parallel_options(faults)
     faults.set_defaults(func=run_faults)

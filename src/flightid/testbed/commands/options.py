@@ -101,6 +101,21 @@ def add_out_option(parser: argparse.ArgumentParser, command: str) -> None:
     parser.set_defaults(out_command=command)
 
 
+def add_parallel_options(parser) -> None:
+    """``--workers`` and ``--dask``: where a command's runs are flown."""
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--dask", metavar="ADDRESS",
+                        help="fly the runs on the Dask scheduler at ADDRESS (e.g. tcp://host:8786), or 'local' "
+                             "for a LocalCluster of --workers processes; the table is the same either way")
+
+
+def workers(args: argparse.Namespace) -> int:
+    """``--workers``, checked."""
+    if args.workers < 1:
+        raise InputError(f"--workers {args.workers}: expected an integer >= 1")
+    return args.workers
+
+
 def estimators(args: argparse.Namespace) -> list[str]:
     """The methods ``--estimator`` names (each resolved by the registry), or the command's default."""
     names = comma_separated(args.estimator)

@@ -10,6 +10,7 @@ from flightid.testbed.commands.options import (
     ProgressBar,
     add_estimator_option,
     add_out_option,
+    add_parallel_options,
     add_truth_model_options,
     comma_separated,
     comma_separated_numbers,
@@ -18,6 +19,7 @@ from flightid.testbed.commands.options import (
     truth_model_from_args,
     truth_model_scenario,
     with_faults,
+    workers,
 )
 from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_ESTIMATORS
 
@@ -50,9 +52,10 @@ def run_study_command(args: argparse.Namespace) -> int:
         return run_closed_loop_study_command(args)
     from flightid.testbed.study import StudyConfig, run_study, write_study
 
-    if args.fault or args.ceilings:
-        raise InputError(f"--{'fault' if args.fault else 'ceilings'} is an option of the closed-loop study "
-                         "(--closed-loop); the open-loop study flies the linear model without faults")
+    closed_only = next((name for name in ("fault", "ceilings", "dask") if getattr(args, name)), None)
+    if closed_only:
+        raise InputError(f"--{closed_only} is an option of the closed-loop study "
+                         "(--closed-loop); the open-loop study flies the linear model without faults, in local processes")
 
     for name, default in OPEN_LOOP_DEFAULTS.items():
         if getattr(args, name) is None:
@@ -60,7 +63,7 @@ def run_study_command(args: argparse.Namespace) -> int:
     config = StudyConfig(
         runs=200 if args.runs is None else args.runs, duration_s=args.duration, horizons_s=horizons(args),
         noise_scales=_floats(args.noise_scales, "--noise-scales"), variants=tuple(estimators(args)),
-        rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=args.workers,
+        rudder_amplitude_deg=args.rudder_amplitude_deg, first_seed=args.seed, workers=workers(args),
         initial_fraction=args.initial_fraction)
     config.check()
     out = out_folder(args)
@@ -90,8 +93,8 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
     config = ClosedLoopStudyConfig(runs=100 if args.runs is None else args.runs, duration_s=args.duration,
                                    plants=_names(args.plants, "--plants"),
                                    excitations=_names(args.excitations, "--excitations"),
-                                   estimators=tuple(estimators(args)), first_seed=args.seed, workers=args.workers,
-                                   ceilings=args.ceilings)
+                                   estimators=tuple(estimators(args)), first_seed=args.seed, workers=workers(args),
+                                   dask=args.dask, ceilings=args.ceilings)
     config.check()
     out = out_folder(args)
     base = with_faults(truth_model_scenario(args).replace(estimator={"initial_fraction": args.initial_fraction}),
@@ -135,7 +138,7 @@ def add_parsers(subparsers) -> None:
                        help="every unknown starts at this fraction (dimensionless) of its true (trim) value "
                             "(default 0.5)")
     study.add_argument("--seed", type=int, default=0, help="first noise seed (default 0)")
-    study.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    add_parallel_options(study)
     closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")
     closed.add_argument("--closed-loop", action="store_true",
                         help="fly the adaptive loop instead (default estimators "
