@@ -23,7 +23,7 @@ from flightid.identification import kernels
 from flightid.identification.base import InnovationCovarianceError, regression_step
 from flightid.identification.least_squares import WeightedLeastSquares
 from flightid.identification.minimum_variance import MinimumVariance, mv_update
-from flightid.identification.structure import check_shape, pseudo_measurement, regression_terms
+from flightid.identification.structure import check_shape, regression_terms
 
 __all__ = ["BatchEstimate", "BatchedEstimator"]
 
@@ -104,21 +104,16 @@ class BatchedEstimator:
         cross = input_noise_cross_covariance
         if cross is not None and np.shape(cross) != (R, m, n):
             check_shape(np.asarray(cross), "input_noise_cross_covariance", (R, m, n))
-        phi = np.concatenate((y, u), axis=1)
-        y_next = np.asarray(y_next, dtype=float)
-        good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
-        if not good.all():
-            phi = np.where(good[:, None], phi, 0.0)
-            y_next = np.where(good[:, None], y_next, 0.0)
         q, P, T = estimate.q, estimate.P, estimate.T
         if self._compiled:
             # The kernel keeps runs on the last axis (SIMD over runs) and takes C's non-zeros,
             # phi[cols] (3); the estimate's q and P are views of its output, so chained updates
             # hand the arrays back without a copy.
+            c, z, good = kernels.soa_inputs(np.asarray(y, dtype=float), np.asarray(u, dtype=float),
+                                            np.asarray(y_next, dtype=float), s.theta_known, s.cols, self._layout[0])
             q_new, P_new, status = kernels.mv_step_soa(
                 self.estimator.config, np.ascontiguousarray(q.T), np.ascontiguousarray(P.transpose(1, 2, 0)),
-                np.ascontiguousarray(phi[:, s.cols].T), np.ascontiguousarray(pseudo_measurement(s, phi, y_next).T),
-                None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good, self._layout,
+                c, z, None if cross is None else np.ascontiguousarray(cross.transpose(1, 2, 0)), good, self._layout,
                 None if T is None else np.ascontiguousarray(T.transpose(1, 2, 0)))
             if np.any(status == 0):
                 raise InnovationCovarianceError(
@@ -129,6 +124,12 @@ class BatchedEstimator:
                 T = np.where((status == 1)[:, None, None], T + Q, T)          # T(k) = T(k-1) + Q  (29)
             return BatchEstimate(q=q_new.T, P=P_new.transpose(2, 0, 1), updates=estimate.updates + 1,
                                  skipped=estimate.skipped + (status == 2), T=T)
+        phi = np.concatenate((y, u), axis=1)
+        y_next = np.asarray(y_next, dtype=float)
+        good = np.isfinite(phi).all(axis=1) & np.isfinite(y_next).all(axis=1)
+        if not good.all():
+            phi = np.where(good[:, None], phi, 0.0)
+            y_next = np.where(good[:, None], y_next, 0.0)
         C, z = regression_terms(s, phi, y_next)                   # (R, n, p), (R, n)   (3), (7)
         if isinstance(self.estimator, WeightedLeastSquares):
             forgetting = self.estimator.forgetting

@@ -55,7 +55,8 @@ def run_study_command(args: argparse.Namespace) -> int:
     closed_only = next((name for name in ("fault", "ceilings", "dask") if getattr(args, name)), None)
     if closed_only:
         raise InputError(f"--{closed_only} is an option of the closed-loop study "
-                         "(--closed-loop); the open-loop study flies the linear model without faults, in local processes")
+                         "(--closed-loop); the open-loop study flies the linear model without faults, in local "
+                         "processes")
 
     for name, default in OPEN_LOOP_DEFAULTS.items():
         if getattr(args, name) is None:
