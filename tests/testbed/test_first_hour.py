@@ -175,7 +175,7 @@ def test_bench_says_what_it_is_doing(capsys):
     pytest.importorskip("filterpy")
     assert main(["bench", "--quick"]) == 0
     captured = capsys.readouterr()
-    assert captured.err.count("flightid bench:") == 3
+    assert captured.err.count("flightid bench:") == 4
     assert "x filterpy" in captured.out and "x JSBSim" in captured.out
     # the default scenario's identifier and MV, flown in the same run
     for method in {Scenario().estimator.method, "mv"}:

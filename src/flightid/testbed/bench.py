@@ -187,6 +187,66 @@ def closed_loop_table(*, duration_s: float = 60.0, rounds: int = 15) -> list[tup
     ]
 
 
+#: The closed loop's stages, as (label, the loop part, the methods of it the loop calls).
+STAGES = (
+    ("plant step", "plant", ("step",)),
+    ("measurement and sensor faults", "faults", ("measure",)),
+    ("monitor (screening, gate, change and stuck detection)", "monitor",
+     ("screen", "gate", "after_filter", "surfaces", "after_identification")),
+    ("state filter", "state_filter", ("update",)),
+    ("identifier update", "identifier", ("update",)),
+    ("controller adaptation", "controller", ("adapt",)),
+    ("control law", "controller", ("command",)),
+    ("actuator faults and the identifier's input", "faults", ("actuate", "surface_reading", "follows_command")),
+    ("reference model", "reference", ("step",)),
+)
+REST = "the loop's own code: recording, events, the excitation"
+
+
+def _timed(method: Callable, clock: dict, label: str) -> Callable:
+    def timed(*args, **kwargs):
+        started = time.perf_counter()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            clock[label] = clock.get(label, 0.0) + time.perf_counter() - started
+    return timed
+
+
+def stage_table(*, duration_s: float = 60.0, repeats: int = 5) -> dict[str, list[tuple[str, float, float]]]:
+    """Where a sample's time goes: per plant (JSBSim, linear) of the default scenario, rows (stage,
+    microseconds per sample, share of the sample), medians over ``repeats`` runs. Each stage is
+    the loop's own part, clocked around the calls the loop makes (two clock reads a call, about
+    0.1 us); the rest is the loop's own code between them."""
+    tables = {}
+    for plant in ("jsbsim", "linear"):
+        scenario = Scenario().replace(flight={"duration_s": duration_s, "plant": plant})
+        truth = truth_for(scenario)
+        per_run = []
+        for _ in range(repeats):
+            loop = ClosedLoop(scenario, truth=truth)
+            clock: dict[str, float] = {}
+            for label, part, methods in STAGES:
+                target = getattr(loop.parts, part)
+                for name in methods:
+                    # An instance attribute shadows the method for this run's loop alone
+                    # (object.__setattr__: some parts are frozen dataclasses).
+                    object.__setattr__(target, name, _timed(getattr(target, name), clock, label))
+            started = time.perf_counter()
+            result = loop.run()
+            total = time.perf_counter() - started
+            per_run.append({**clock, REST: total - sum(clock.values()), "total": total,
+                            "samples": result.counts.samples})
+        rows = []
+        for label in [label for label, _, _ in STAGES] + [REST]:
+            per_sample = statistics.median(run.get(label, 0.0) / run["samples"] for run in per_run)
+            share = statistics.median(run.get(label, 0.0) / run["total"] for run in per_run)
+            rows.append((label, 1e6 * per_sample, share))
+        rows.append(("one sample in all", 1e6 * statistics.median(r["total"] / r["samples"] for r in per_run), 1.0))
+        tables[f"{plant} plant, {scenario.estimator.method.upper()}"] = rows
+    return tables
+
+
 #: (states, inputs, every row unknown) of the scaling table: 12, 24, 48 and 96 unknowns.
 SCALING_SIZES = ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True))
 
@@ -206,7 +266,7 @@ def scaling_table(*, updates: int = 200, sizes=SCALING_SIZES) -> list[tuple]:
     return rows
 
 
-def format_tables(identifiers, closed_loop, scaling) -> str:
+def format_tables(identifiers, closed_loop, scaling, stages=None) -> str:
     lines = [f"machine: {machine_info()}", "", "1. Identifier updates (FC2, 12 unknowns), medians",
              f"  {'what':<60}{'run-updates/s':>15}{'x filterpy':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in identifiers]
@@ -216,4 +276,8 @@ def format_tables(identifiers, closed_loop, scaling) -> str:
     lines += ["", "3. MV cost per run-update (microseconds) against unknowns and runs",
               f"  {'unknowns':>9}{'single':>10}{'10 runs':>10}{'100 runs':>10}{'1000 runs':>11}"]
     lines += [f"  {p:>9}{1e6 * a:>10.1f}{1e6 * b:>10.1f}{1e6 * c:>10.1f}{1e6 * d:>11.2f}" for p, a, b, c, d in scaling]
+    for title, rows in (stages or {}).items():
+        lines += ["", f"4. Where a sample's time goes: the default scenario on the {title}, medians",
+                  f"  {'stage':<60}{'us/sample':>15}{'share':>12}"]
+        lines += [f"  {stage:<60}{cost:>15.1f}{100 * share:>11.0f}%" for stage, cost, share in rows]
     return "\n".join(lines)
