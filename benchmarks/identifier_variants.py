@@ -24,11 +24,14 @@ from flightid.testbed.scenario import Scenario
 
 #: key -> (what it is, the [estimator] table of the configuration; its other keys the defaults).
 CONFIGURATIONS = {
-    "ekf": ("EKF, process noise = measurement noise (the default)", {"method": "ekf"}),
-    "ekf_q1": ("EKF, process noise 1 %", {"method": "ekf", "options": {"state_process_fraction": 0.01}}),
-    "ekf_q10": ("EKF, process noise 10 %", {"method": "ekf", "options": {"state_process_fraction": 0.1}}),
-    "ekf_q30": ("EKF, process noise 30 %", {"method": "ekf", "options": {"state_process_fraction": 0.3}}),
-    "ekf_q200": ("EKF, process noise 200 %", {"method": "ekf", "options": {"state_process_fraction": 2.0}}),
+    "ekf": ("EKF, process noise from its innovations (the default)", {"method": "ekf"}),
+    "ekf_w50": ("EKF, process noise from its innovations over 50 updates", {"method": "ekf",
+                "options": {"process_noise_window": 50}}),
+    "ekf_fixed": ("EKF, process noise fixed at the measurement noise", {"method": "ekf",
+                  "options": {"process_noise_window": 0}}),
+    **{f"ekf_q{round(100 * fraction)}": (f"EKF, process noise fixed at {100 * fraction:g} %", {
+        "method": "ekf", "options": {"state_process_fraction": fraction, "process_noise_window": 0}})
+       for fraction in (0.01, 0.1, 0.3, 2.0)},
     "ekf_prs": ("EKF, rows p, r, beta", {"method": "ekf", "rows": ("p", "r", "beta")}),
     "ekf_all": ("EKF, every row", {"method": "ekf", "rows": ("p", "r", "beta", "phi")}),
     "ekf_prior": ("EKF from the trim model, prior 30 %", {"method": "ekf", "initial_fraction": 1.0,

@@ -42,6 +42,8 @@ def assert_same_to_rounding(compiled, numpy_estimate):
              (compiled.P, numpy_estimate.P, np.outer(joint_std[n:], joint_std[n:])),
              (compiled.state["P_joint"], joint, np.outer(joint_std, joint_std)),
              (compiled.diagnostics["innovation"], numpy_estimate.diagnostics["innovation"], SIGMA)]
+    if "Q_x" in numpy_estimate.state:                                   # the process noise it adapts
+        pairs.append((compiled.state["Q_x"], numpy_estimate.state["Q_x"], SIGMA**2))
     for actual, expected, scale in pairs:
         assert np.all(np.abs(actual - expected) <= RTOL * (np.abs(expected) + scale)), np.max(
             np.abs(actual - expected) / (np.abs(expected) + scale))
@@ -73,6 +75,8 @@ def widen_or_reset(k, estimate):
 
 CASES = {
     "defaults": ({}, (0, 2), range(299), None),
+    "fixed process noise": ({"process_noise_window": 0}, (0, 2), range(299), None),
+    "process noise over 20 updates": ({"process_noise_window": 20}, (0, 2), range(299), widen_or_reset),
     # gaps every 40 samples: those pairs do not continue the previous one, the state block restarts
     "restarts": ({}, (0, 2), [k for k in range(299) if k % 40 != 39], None),
     "widened P": ({}, (0, 2), range(299), widen_or_reset),

@@ -13,21 +13,26 @@ current estimate:
 
 The measurement update is the shared regression step with C = H and z = y(k+1).
 
-Tuning (documented defaults): ``state_process_std`` sigma_w per state, default
-``state_process_fraction`` (1.0) times noise_std. The process noise stands for what the linear
-model (1) does not explain. With sigma_w near 0 the filter trusts its model over the whole
-flight, an output-error estimator: on an exactly linear plant that is close to maximum
-likelihood, but on the nonlinear aircraft it settled 25 % from the reachable model and predicted
-fresh manoeuvres worse than the trim model on roll rate. With sigma_w equal to the measurement
-noise (a filter-error estimator) its parameters come within 3 % of the reachable model on JSBSim
-and its model predicts fresh manoeuvres better than the trim model from 20 s on, at the price of
-about a point of fit on the linear plant (docs/prediction.md). ``parameter_process_noise``
-Q_q (p, p) or (p,), default 0 (constant parameters). The state block starts at x = y(k) of the
-first pair with covariance R + Q_x, uncorrelated with q.
+Tuning (documented defaults). The state process noise Q_x stands for what the linear model (1)
+does not explain. Near 0 the filter trusts its model over the whole flight, an output-error
+estimator: on an exactly linear plant that is close to maximum likelihood, but on the nonlinear
+aircraft it settled 25 % from the reachable model and predicted fresh manoeuvres worse than the
+trim model on roll rate. At the measurement noise's level (a filter-error estimator) it comes
+within 3 % of the reachable model on JSBSim and predicts the regime flown better than the trim
+model from 20 s on, but without excitation, or on the linear plant, it reads the feedback's
+noise as model error (docs/prediction.md). How much model error there is depends on the aircraft,
+its condition and the manoeuvre, so by default the filter measures it: each state's Q_x,ii
+starts at ``state_process_fraction`` (1.0) times the measurement noise's variance and follows
+the innovations (covariance matching: ``ExtendedKalman._adapted``) over
+``process_noise_window`` updates (250: 50 s at T = 0.2 s), within ``process_noise_bounds``
+(0.01 to 100 times the measurement noise's variance); ``process_noise_window = 0`` keeps it
+fixed. ``parameter_process_noise`` Q_q (p, p) or (p,), default 0 (constant parameters). The
+state block starts at x = y(k) of the first pair with covariance R + Q_x, uncorrelated with q.
 
 The EKF needs consecutive pairs (ell = 1, the default). The state estimate travels in
-``estimate.state`` (``x``, ``P_joint``, ``y_last``); when a pair does not continue the previous
-one (its y is not the previous y_next), the state block is re-initialised from that y.
+``estimate.state`` (``x``, ``P_joint``, ``y_last``, and the adapted ``Q_x`` with its running
+mean); when a pair does not continue the previous one (its y is not the previous y_next), the
+state block is re-initialised from that y.
 
 With numba installed (``flightid.compiled.AVAILABLE``) an update is one compiled call,
 ``_ekf_step``: the same equations as loops that use the structure of F (C(xh, u) has one
@@ -50,10 +55,15 @@ from flightid.errors import InputError
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
 
-__all__ = ["DEFAULT_STATE_PROCESS_FRACTION", "ExtendedKalman"]
+__all__ = ["DEFAULT_PROCESS_NOISE_BOUNDS", "DEFAULT_PROCESS_NOISE_WINDOW", "DEFAULT_STATE_PROCESS_FRACTION",
+           "ExtendedKalman"]
 
-#: The state process noise sigma_w as a fraction of the measurement noise sigma, by default.
+#: The state process noise sigma_w as a fraction of the measurement noise sigma, at the start.
 DEFAULT_STATE_PROCESS_FRACTION = 1.0
+#: Updates over which the state process noise follows the innovations (0: fixed).
+DEFAULT_PROCESS_NOISE_WINDOW = 250
+#: Its range, as multiples of each state's measurement noise variance.
+DEFAULT_PROCESS_NOISE_BOUNDS = (0.01, 100.0)
 
 
 class ExtendedKalman(RecursiveEstimator):
@@ -64,11 +74,17 @@ class ExtendedKalman(RecursiveEstimator):
     structure : ParameterStructure
     noise_std : array_like (n,) or float
     state_process_std : array_like (n,) or float, optional
-        sigma_w of the state process noise; default ``state_process_fraction * noise_std``.
+        sigma_w of the state process noise (at the start, when it adapts); default
+        ``state_process_fraction * noise_std``.
     state_process_fraction : float, default 1.0
         sigma_w as a fraction of the measurement noise's sigma (when ``state_process_std`` is not given).
     parameter_process_noise : array_like (p, p) or (p,), optional
         Q_q of the parameter random walk; default 0.
+    process_noise_window : int, default 250
+        Updates over which each state's process noise variance follows its innovations
+        (covariance matching); 0 keeps it fixed.
+    process_noise_bounds : (float, float), default (0.01, 100.0)
+        The adapted variance's range, as multiples of the state's measurement noise variance.
     ell : int, default 1
     """
 
@@ -80,7 +96,8 @@ class ExtendedKalman(RecursiveEstimator):
 
     def __init__(self, *, structure, noise_std, state_process_std=None,
                  state_process_fraction: float = DEFAULT_STATE_PROCESS_FRACTION, parameter_process_noise=None,
-                 ell: int | None = None):
+                 process_noise_window: int = DEFAULT_PROCESS_NOISE_WINDOW,
+                 process_noise_bounds: tuple[float, float] = DEFAULT_PROCESS_NOISE_BOUNDS, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         n, p = structure.n_states, structure.n_unknowns
         if not (np.isfinite(state_process_fraction) and state_process_fraction >= 0):
@@ -96,6 +113,15 @@ class ExtendedKalman(RecursiveEstimator):
             Qq = np.diag(Qq)
         check_shape(Qq, "parameter_process_noise", (p, p))
         self.state_process_std = w
+        if not (float(process_noise_window).is_integer() and process_noise_window >= 0):
+            raise InputError(f"`process_noise_window` is {process_noise_window!r}. Expected an integer >= 0 "
+                             "(0: the process noise stays fixed).")
+        low, high = (float(b) for b in process_noise_bounds)
+        if not (0.0 <= low <= high < np.inf):
+            raise InputError(f"`process_noise_bounds` is {tuple(process_noise_bounds)!r}. Expected (low, high) with "
+                             "0 <= low <= high, finite: multiples of the measurement noise's variance.")
+        self.process_noise_window = int(process_noise_window)
+        self.process_noise_bounds = (low, high)
         self.Q_joint = np.zeros((n + p, n + p))
         self.Q_joint[:n, :n] = np.diag(w**2)
         self.Q_joint[n:, n:] = Qq
@@ -115,6 +141,8 @@ class ExtendedKalman(RecursiveEstimator):
     @property
     def options(self) -> dict[str, Any]:
         return {**super().options, "state_process_std": self.state_process_std.tolist(),
+                "process_noise_window": self.process_noise_window,
+                "process_noise_bounds": list(self.process_noise_bounds),
                 "parameter_random_walk": bool(np.any(self.Q_joint[self.structure.n_states:]))}
 
     def _initial_state(self, q, P):
@@ -133,17 +161,46 @@ class ExtendedKalman(RecursiveEstimator):
             x, Pj, y_last, P_q = st["x"], st["P_joint"], st["y_last"], st["P_q"]
         else:
             x, Pj, y_last, P_q = self._no_state, self._no_joint, self._no_state, estimate.P
-        ok, x_new, q_new, Pj_new, P_q_new, nu, nis = _ekf_step(
+        Q_joint, start = self._process_noise(st)
+        ok, x_new, q_new, Pj_new, P_q_new, nu, nis, predicted_variance = _ekf_step(
             pair.phi, pair.y_next, carried, y_last, x, Pj, estimate.q, estimate.P, P_q, estimate.P is not P_q,
-            s.theta_known, s.rows, s.cols, self.noise_var, self.Q_joint, self._start_state_covariance)
+            s.theta_known, s.rows, s.cols, self.noise_var, Q_joint, start)
         if not ok:
             # S is not finite or not positive definite, or its inverse not finite: the numpy path
             # decides with LAPACK's factorisation, and raises InnovationCovarianceError with the
             # message it always gave (or, should LAPACK accept an S the loops rejected, updates).
             with np.errstate(over="ignore", invalid="ignore"):
                 return self._step_numpy(estimate, pair)
-        state = {"x": x_new, "P_joint": Pj_new, "y_last": pair.y_next, "P_q": read_only(P_q_new)}
+        state = {"x": x_new, "P_joint": Pj_new, "y_last": pair.y_next, "P_q": read_only(P_q_new),
+                 **self._adapted(st, nu, predicted_variance)}
         return self._new(estimate, q_new, P_q_new, {"innovation": read_only(nu), "nis": nis}, state)
+
+    def _process_noise(self, state):
+        """(Q = diag(Q_x, Q_q), R + Q_x) of this update: the fixed ones, or with the adapted Q_x."""
+        if state.get("Q_x") is None:
+            return self.Q_joint, self._start_state_covariance
+        n = self.structure.n_states
+        Q_joint = self.Q_joint.copy()
+        Q_joint[:n, :n] = np.diag(state["Q_x"])
+        return Q_joint, np.diag(self.noise_var + state["Q_x"])
+
+    def _adapted(self, state, nu, predicted_variance) -> dict:
+        """Q_x matched to the innovations (covariance matching, Myers and Tapley 1976).
+
+        The innovation's variance is S_ii = (F P F^T)_ii + Q_x,ii + R_ii; what its square shows
+        beyond the filter's own prediction, nu_i^2 - (S_ii - Q_x,ii), estimates Q_x,ii. Each state's
+        Q_x,ii is the running mean of that estimate over ``process_noise_window`` updates (an
+        exponential window, starting from the configured Q_x), within ``process_noise_bounds``
+        times R_ii. ``predicted_variance`` is diag(S).
+        """
+        if not self.process_noise_window:
+            return {}
+        previous = state.get("Q_x")
+        fixed = np.diagonal(self.Q_joint)[:self.structure.n_states]
+        Q_x, mean = (fixed, fixed) if previous is None else (previous, state["Q_x_mean"])
+        mean = mean + (nu**2 - predicted_variance + Q_x - mean) / self.process_noise_window
+        low, high = self.process_noise_bounds
+        return {"Q_x": read_only(np.clip(mean, low * self.noise_var, high * self.noise_var)), "Q_x_mean": mean}
 
     def _step_numpy(self, estimate, pair):
         """One EKF update with numpy: prediction, then the shared regression step with C = H."""
@@ -156,7 +213,7 @@ class ExtendedKalman(RecursiveEstimator):
             # (Re)start the state block from the measurement, uncorrelated with q.
             x = y
             Pj = np.zeros_like(self.Q_joint)
-            Pj[:n, :n] = self.R + self.Q_joint[:n, :n]
+            Pj[:n, :n] = self._process_noise(st)[1]                 # R + Q_x
             Pj[n:, n:] = estimate.P
         else:
             x, Pj = st["x"], st["P_joint"]
@@ -171,10 +228,12 @@ class ExtendedKalman(RecursiveEstimator):
         F[:n, n:] = regressor(s, xu)                             # d(Theta phi)/dq = C(xh, u)
         F[n:, n:] = self._eye_p
         x_pred = theta_from(s, q) @ xu                           # xh- = Theta(qh) [xh; u]
-        P_pred = F @ Pj @ F.T + self.Q_joint                     # P- = F P F^T + Q
+        Q_joint, _ = self._process_noise(st)
+        P_pred = F @ Pj @ F.T + Q_joint                          # P- = F P F^T + Q
         xa, Pj_new, nu, S_inv = regression_step(np.concatenate((x_pred, q)), P_pred, self._H, y_next, self.R)
         P_q = read_only(Pj_new[n:, n:].copy())
-        state = {"x": xa[:n], "P_joint": Pj_new, "y_last": y_next, "P_q": P_q}
+        state = {"x": xa[:n], "P_joint": Pj_new, "y_last": y_next, "P_q": P_q,
+                 **self._adapted(st, nu, np.diagonal(P_pred)[:n] + self.noise_var)}
         return self._new(estimate, xa[n:], P_q, innovation_diagnostics(nu, S_inv), state)
 
 
@@ -210,9 +269,9 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
     ok : bool
         False when S is not finite, not positive definite or its inverse not finite (then nothing
         else is set, and the caller lets the numpy path decide).
-    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis
+    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis, predicted_variance
         The state and parameter estimates, the joint covariance and its parameter block (a copy),
-        the innovation y(k+1) - xh- and nu^T S^-1 nu.
+        the innovation y(k+1) - xh-, nu^T S^-1 nu and diag(S).
     """
     n, width, p = y_next.shape[0], phi.shape[0], q.shape[0]
     N = n + p
@@ -306,13 +365,13 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
         for l in range(n):
             finite = finite and np.isfinite(S[i, l])
     if not (finite and cholesky_inverse(S, n, L, Linv, S_inv)):
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu
     total = 0.0
     for i in range(n):
         for l in range(n):
             total += S_inv[i, l]
     if not np.isfinite(total):                                       # as spd_inverse's check
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu
     # K = P- H^T S^-1 = P-[:, :n] S^-1 (N, n)
     K = np.empty((N, n))
     for a in range(N):
@@ -359,4 +418,7 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
     for a in range(p):
         for b in range(p):
             Pq_out[a, b] = Pj_out[n + a, n + b]
-    return True, x_out, q_out, Pj_out, Pq_out, nu, nis
+    predicted_variance = np.empty(n)
+    for i in range(n):
+        predicted_variance[i] = S[i, i]
+    return True, x_out, q_out, Pj_out, Pq_out, nu, nis, predicted_variance

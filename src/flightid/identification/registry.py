@@ -102,9 +102,12 @@ VARIANTS: Mapping[str, Variant] = MappingProxyType({
     "mv_rw": Variant("mv", {}, "MV with a random walk (eqs. 25-28): each parameter's standard deviation per "
                      f"identification {RANDOM_WALK_FRACTION:g} x (|its start value| + 0.01)",
                      scaled=_random_walk, scaled_keys=("process_noise",)),
-    "ekf_oe": Variant("ekf", {"state_process_fraction": 0.01},
-                      "the EKF with almost no state process noise (1 % of the measurement noise), close to an "
-                      "output-error estimator"),
+    "ekf_fixed": Variant("ekf", {"process_noise_window": 0},
+                         "the EKF with its state process noise fixed at the measurement noise's level (not adapted "
+                         "to its innovations)"),
+    "ekf_oe": Variant("ekf", {"state_process_fraction": 0.01, "process_noise_window": 0},
+                      "the EKF with almost no state process noise (1 % of the measurement noise, fixed), close to "
+                      "an output-error estimator"),
 })
 
 BUILT_IN, VARIANT, ENTRY_POINT, CLASS = "built-in", "variant", "entry point", "module:Class"
