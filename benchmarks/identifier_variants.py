@@ -2,7 +2,7 @@
 
 Each configuration (an ``[estimator]`` table) flies the default scenario for ``--seeds`` seeds;
 its model at 20 s, 60 s and the end is scored on the validation flights of the aircraft
-(``flightid.testbed.predictions``), and the table gives the median over the seeds of its fit
+(``flightid.evidence.predictions``), and the table gives the median over the seeds of its fit
 minus the trim model's, points, p/r/beta, per validation group, beside the reachable model's at
 the end, the median worst sensitive error against the reachable model and the tracking::
 
@@ -18,8 +18,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from flightid.evidence.predictions import predict
 from flightid.testbed.loop import run_scenario
-from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
 
 #: key -> (what it is, the [estimator] table of the configuration; its other keys the defaults).

@@ -22,8 +22,8 @@ def test_the_api_reference_builds_without_a_warning(tmp_path):
     page = (tmp_path / "html" / "index.html").read_text()
     documented = ["flightid.api.fly", "flightid.api.Flight", "flightid.api.validate", "flightid.api.linearize",
                   "flightid.identification.recorded.identify", "flightid.testbed.scenario.Scenario",
-                  "flightid.testbed.records.RunResult", "flightid.testbed.evaluation.Evaluation",
-                  "flightid.testbed.predictions.Prediction", "flightid.testbed.validation_set.ValidationSet",
+                  "flightid.testbed.records.RunResult", "flightid.evidence.evaluation.Evaluation",
+                  "flightid.evidence.predictions.Prediction", "flightid.evidence.validation_set.ValidationSet",
                   "flightid.identification.structure.ParameterStructure",
                   "flightid.identification.base.RecursiveEstimator",
                   "flightid.identification.minimum_variance.MinimumVariance",

@@ -15,7 +15,12 @@ identification
 control
     Reference model, discrete LQR and the Alag-Kaufman model-following law.
 testbed
-    Plants, scenarios, the closed loop, campaigns, telemetry and the command line.
+    Flying: scenarios, plants, faults and monitors, the closed loop, run folders and telemetry.
+evidence
+    Measuring: the evaluation of a run, the validation set and what models predict on it,
+    campaigns and studies (here or on Dask), the fault table, the bench and the figures.
+commands
+    The ``flightid`` command line, a thin layer over both.
 """
 
 from flightid.exports import lazy_exports

@@ -27,16 +27,16 @@ from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LO
 from flightid.aircraft.truth_model import DEFAULT_DT_S, TruthModel, build_truth_model
 from flightid.arrays import as_array, read_only
 from flightid.errors import InputError
+from flightid.evidence.evaluation import Evaluation, evaluation_of, scored_summary
+from flightid.evidence.flights import fly_once
+from flightid.evidence.predictions import Prediction, model_fits, model_to_validate, predict, truth_model_to_validate
+from flightid.evidence.validation_set import validation_set
 from flightid.files import read_text
 from flightid.identification.recorded import identify
-from flightid.testbed.evaluation import Evaluation
-from flightid.testbed.flights import fly_once
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import identified_structure, truth_for
-from flightid.testbed.predictions import Prediction, model_fits, model_to_validate, predict, truth_model_to_validate
 from flightid.testbed.records import RunResult
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.validation_set import validation_set
 
 __all__ = ["Flight", "fly", "identify", "linearize", "validate"]
 
@@ -53,11 +53,11 @@ class Flight:
         The run itself: its history, counts, events and final estimate.
     evaluation : Evaluation or None
         The identified parameters scored against the trim and reachable models and the bound
-        (:func:`~flightid.testbed.evaluation.evaluate`); None when the run ended before the
+        (:func:`~flightid.evidence.evaluation.evaluate`); None when the run ended before the
         identifier absorbed a pair.
     prediction : Prediction or None
         The run's models scored on the validation flights of its aircraft
-        (:func:`~flightid.testbed.predictions.predict`); None as ``evaluation``.
+        (:func:`~flightid.evidence.predictions.predict`); None as ``evaluation``.
     folder : pathlib.Path or None
         The run folder written (``out`` of :func:`fly`), or None.
     """
@@ -120,7 +120,7 @@ class Flight:
         if self.folder is not None:
             return json.loads(read_text(self.folder / "summary.json", what="a run's summary"))
         extra = {"prediction": self.prediction.summary()} if self.prediction is not None else {}
-        return {**self.result.summary(), **extra}
+        return {**scored_summary(self.result), **extra}
 
     def figures(self, folder: str | Path) -> list[Path]:
         """Draw the run's plots into ``folder`` (made if missing), as ``flightid fly`` draws them:
@@ -136,7 +136,7 @@ class Flight:
         list of pathlib.Path
             The files written.
         """
-        from flightid.testbed.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
+        from flightid.evidence.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
 
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
@@ -198,7 +198,7 @@ def fly(scenario: Scenario | str | Path | None = None, *, out: str | Path | None
         folder = _new_folder(Path(out))
         result, _ = fly_once(chosen, out=folder, label=_run_label(chosen))
     identified = result.identified_any
-    return Flight(scenario=chosen, result=result, evaluation=result.evaluation() if identified else None,
+    return Flight(scenario=chosen, result=result, evaluation=evaluation_of(result) if identified else None,
                   prediction=predict(result) if identified else None, folder=folder)
 
 
@@ -227,10 +227,10 @@ def validate(model, *, scenario: Scenario | None = None, label: str | None = Non
     -------
     dict of str to ndarray (groups, n)
         The fit % (100: perfect, 0: no better than predicting trim) per validation group (regime,
-        other, small: :data:`~flightid.testbed.validation_set.GROUPS`) and state (p, r, beta, phi)
+        other, small: :data:`~flightid.evidence.validation_set.GROUPS`) and state (p, r, beta, phi)
         of the model, then of the ``"trim model"``, then of the ceilings of the run's structure (the
         best equation-error and output-error models of each group's own flights), as
-        :func:`~flightid.testbed.predictions.model_fits` gives them.
+        :func:`~flightid.evidence.predictions.model_fits` gives them.
 
     Raises
     ------

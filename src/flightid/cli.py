@@ -16,9 +16,9 @@ import sys
 from pathlib import Path
 
 from flightid import __version__
+from flightid.commands import bench, campaign, estimators, faults, fly, identify, linearize, study
 from flightid.errors import FlightIdError
 from flightid.testbed import interruption
-from flightid.testbed.commands import bench, campaign, estimators, faults, fly, identify, linearize, study
 
 #: Modules that each add subcommands, in the order ``flightid --help`` lists them.
 COMMAND_MODULES = (linearize, fly, identify, study, campaign, bench, faults, estimators)

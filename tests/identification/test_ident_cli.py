@@ -11,7 +11,7 @@ from flightid.aircraft.condition import FC2
 from flightid.aircraft.trim import TrimPoint
 from flightid.aircraft.truth_model import TruthModel, build_truth_model
 from flightid.cli import main
-from flightid.testbed.commands import identify as identify_command
+from flightid.commands import identify as identify_command
 from ident_model import SIGMA, T, noisy
 
 

@@ -10,8 +10,8 @@ import pytest
 
 from flightid.aircraft.truth_model import build_truth_model
 from flightid.cli import main
+from flightid.commands import identify as identify_command
 from flightid.identification import identify
-from flightid.testbed.commands import identify as identify_command
 from flightid.testbed.loop import ClosedLoop
 from flightid.testbed.scenario import Scenario
 

@@ -11,11 +11,11 @@ import pytest
 from example_package import EXAMPLE, LAW, RLS, install_example
 
 from flightid.cli import build_parser, main
+from flightid.commands.linearize import validate_lists
+from flightid.commands.options import estimators, scenario_from_args
 from flightid.errors import InputError
+from flightid.evidence.campaign import Task
 from flightid.identification.structure import ParameterStructure
-from flightid.testbed.campaign import Task
-from flightid.testbed.commands.linearize import validate_lists
-from flightid.testbed.commands.options import estimators, scenario_from_args
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import loop_parts, truth_for
 from flightid.testbed.scenario import Scenario

@@ -6,7 +6,7 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.testbed.fault_report import FAULT_CASES, fault_cases
+from flightid.evidence.fault_report import FAULT_CASES, fault_cases
 from flightid.testbed.faults import Faults
 from flightid.testbed.loop import ClosedLoop, run_scenario
 from flightid.testbed.scenario import Scenario

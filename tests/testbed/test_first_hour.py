@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flightid.cli import build_parser, main
-from flightid.testbed.campaign import IDENTITY_COLUMNS
+from flightid.evidence.campaign import IDENTITY_COLUMNS
 from flightid.testbed.scenario import Scenario
 
 SRC = Path(__file__).resolve().parents[2] / "src"
@@ -162,7 +162,7 @@ def test_a_run_that_ends_before_its_first_pair_still_reports(tmp_path):
 
 
 def test_robust_limits_keep_a_large_transient_from_flattening_the_rest():
-    from flightid.testbed.plots import robust_limits
+    from flightid.evidence.plots import robust_limits
 
     t = np.linspace(0, 60, 301)
     calm = [1.0 + 0.01 * np.sin(t), 1.0 + 0.02 * np.cos(t)]
@@ -193,7 +193,7 @@ def test_out_never_overwrites_a_folder_that_holds_anything(tmp_path, capsys):
 
 
 def test_default_run_folders_do_not_collide(tmp_path, monkeypatch):
-    import flightid.testbed.commands.options as options
+    import flightid.commands.options as options
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(options.time, "strftime", lambda _: "20261218-120000")     # the same second twice
@@ -219,7 +219,7 @@ def test_the_first_run_says_it_is_compiling(tmp_path, monkeypatch, capsys):
 
 
 def test_a_diverged_run_is_flagged_in_the_comparison():
-    from flightid.testbed.compare import run_verdict
+    from flightid.evidence.compare import run_verdict
 
     # (IV in the default compare ended 1123 % off and was reported "completed yes")
     diverged = {"completed": True, "identification": {"worst_sensitive_relative_error_vs_reachable": [0.4, 11.23]}}

@@ -7,6 +7,7 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
+from flightid.evidence.evaluation import evaluation_of
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
 
@@ -174,7 +175,7 @@ def test_an_excitation_until_identified_stops_once_the_bounds_are_met(truth):
     time_s, rudder = result.column("time_s"), result.column("excitation_rudder")
     assert np.all(rudder[time_s > stops[0].time_s + 0.3] == 0.0) and np.any(rudder[time_s < stops[0].time_s] != 0)
     # the run's own scoring (true regressors) agrees that the data now meet the target
-    scored = result.evaluation()
+    scored = evaluation_of(result)
     assert np.all(scored.relative_bound[-1][scored.sensitive] < 0.15)
 
 
@@ -182,7 +183,7 @@ def test_a_run_is_scored_against_the_truth_on_the_linear_plant(truth):
     # On the linear plant the reachable model is the truth model; the scale-aware error is the
     # error times its regressor's RMS over the RMS step of its row, by hand.
     result = run_scenario(Scenario().replace(flight={"plant": "linear", "duration_s": 40.0}), truth=truth)
-    scored = result.evaluation()
+    scored = evaluation_of(result)
     np.testing.assert_allclose(scored.reachable[-1], result.true_parameters, rtol=0, atol=1e-9)
     assert list(scored.times_s) == [20.0, 40.0]
     identified = np.flatnonzero(result.column("identified") > 0)
@@ -207,7 +208,7 @@ def test_a_run_is_scored_against_the_truth_on_the_linear_plant(truth):
 
 
 def test_own_motion_shares_are_the_variance_fractions_by_construction():
-    from flightid.testbed.evaluation import input_own_motion
+    from flightid.evidence.evaluation import input_own_motion
 
     # Exactly orthogonal zero-mean signals (QR): the state, a command, the filter's error and the
     # rest; the shares are then the squared weights' fractions to rounding. A fixed surface has none.
@@ -224,7 +225,7 @@ def test_without_excitation_the_rudders_own_motion_is_mostly_noise_fed_back(trut
     # the commands explain little and the noise fed back most; the multisine commands most of it.
     def shares(kind):
         scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 300.0}, excitation={"kind": kind})
-        scored = run_scenario(scenario, truth=truth).evaluation()
+        scored = evaluation_of(run_scenario(scenario, truth=truth))
         return scored.input_independent_share, scored.input_commanded_share, scored.input_fed_back_share
 
     (own, commanded, fed_back), (_, commanded_excited, _) = shares("none"), shares("multisine")

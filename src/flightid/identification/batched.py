@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flightid.compiled import jit
 from flightid.errors import InputError
 from flightid.identification import kernels
 from flightid.identification.base import InnovationCovarianceError, regression_step
@@ -109,7 +110,7 @@ class BatchedEstimator:
             # The kernel keeps runs on the last axis (SIMD over runs) and takes C's non-zeros,
             # phi[cols] (3); the estimate's q and P are views of its output, so chained updates
             # hand the arrays back without a copy.
-            c, z, good = kernels.soa_inputs(np.asarray(y, dtype=float), np.asarray(u, dtype=float),
+            c, z, good = _soa_inputs(np.asarray(y, dtype=float), np.asarray(u, dtype=float),
                                             np.asarray(y_next, dtype=float), s.theta_known, s.cols, self._layout[0])
             q_new, P_new, status = kernels.mv_step_soa(
                 self.estimator.config, np.ascontiguousarray(q.T), np.ascontiguousarray(P.transpose(1, 2, 0)),
@@ -146,3 +147,41 @@ class BatchedEstimator:
                 T_new = np.where(good[:, None, None], T_new, T)
         return BatchEstimate(q=q_new, P=P_new, updates=estimate.updates + 1, skipped=estimate.skipped + ~good,
                              T=T_new)
+
+
+@jit
+def _soa_inputs(y, u, y_next, theta_known, cols, row_states):
+    """(c (p, R), z (nr, R), good (R,)) of R pairs given run by run: y (R, n), u (R, m), y_next (R, n).
+
+    c are C's non-zeros, phi[cols] (3); z the pseudo-measurement (7) on the update's rows
+    ``row_states``; a run whose pair holds a NaN or Inf is not ``good``, and its c and z are zero.
+    One pass in place of a dozen numpy calls, which cost a batch of 1000 runs as much as a
+    third of its update.
+    """
+    R, n = y.shape
+    m, p, nr = u.shape[1], cols.shape[0], row_states.shape[0]
+    c, z, good = np.empty((p, R)), np.empty((nr, R)), np.ones(R, dtype=np.bool_)
+    phi = np.empty(n + m)
+    for r in range(R):
+        for j in range(n):
+            phi[j] = y[r, j]
+        for j in range(m):
+            phi[n + j] = u[r, j]
+        finite = True
+        for j in range(n + m):
+            finite = finite and np.isfinite(phi[j])
+        for j in range(n):
+            finite = finite and np.isfinite(y_next[r, j])
+        if not finite:
+            good[r] = False
+            c[:, r] = 0.0
+            z[:, r] = 0.0
+            continue
+        for k in range(p):
+            c[k, r] = phi[cols[k]]
+        for i in range(nr):
+            total = y_next[r, row_states[i]]
+            for j in range(n + m):
+                total -= theta_known[row_states[i], j] * phi[j]
+            z[i, r] = total
+    return c, z, good

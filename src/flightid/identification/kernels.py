@@ -34,7 +34,7 @@ import numpy as np
 from flightid.compiled import AVAILABLE, jit
 from flightid.compiled import cholesky_inverse as _cholesky_inverse
 
-__all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_inputs", "soa_layout"]
+__all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout"]
 
 
 @jit
@@ -403,44 +403,6 @@ def _mv_batch_soa(q, P, c, z, cross, T0, good, theta_known, row_states, rows, co
                     P_out[a, b, r] = P[a, b, r]
 
 
-@jit
-def soa_inputs(y, u, y_next, theta_known, cols, row_states):
-    """(c (p, R), z (nr, R), good (R,)) of R pairs given run by run: y (R, n), u (R, m), y_next (R, n).
-
-    c are C's non-zeros, phi[cols] (3); z the pseudo-measurement (7) on the update's rows
-    ``row_states``; a run whose pair holds a NaN or Inf is not ``good``, and its c and z are zero.
-    One pass in place of a dozen numpy calls, which cost a batch of 1000 runs as much as a
-    third of its update.
-    """
-    R, n = y.shape
-    m, p, nr = u.shape[1], cols.shape[0], row_states.shape[0]
-    c, z, good = np.empty((p, R)), np.empty((nr, R)), np.ones(R, dtype=np.bool_)
-    phi = np.empty(n + m)
-    for r in range(R):
-        for j in range(n):
-            phi[j] = y[r, j]
-        for j in range(m):
-            phi[n + j] = u[r, j]
-        finite = True
-        for j in range(n + m):
-            finite = finite and np.isfinite(phi[j])
-        for j in range(n):
-            finite = finite and np.isfinite(y_next[r, j])
-        if not finite:
-            good[r] = False
-            c[:, r] = 0.0
-            z[:, r] = 0.0
-            continue
-        for k in range(p):
-            c[k, r] = phi[cols[k]]
-        for i in range(nr):
-            total = y_next[r, row_states[i]]
-            for j in range(n + m):
-                total -= theta_known[row_states[i], j] * phi[j]
-            z[i, r] = total
-    return c, z, good
-
-
 #: Runs per kernel call. Each scalar step of the update streams its (p, p, R) temporaries once;
 #: for 10 000 runs one is 11 MB, beyond the core's cache, so larger batches go in blocks of
 #: contiguous copies (measured: 0.36e6 -> 0.99e6 run-updates/s at 10 000 runs). Since the batch
@@ -469,7 +431,7 @@ def soa_layout(config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def mv_step_soa(config, q, P, c, z, cross, good, layout=None, T=None):
     """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis: c (p, R) the non-zeros
-    of C, z (n, R) or already on the layout's rows (nr, R) as :func:`soa_inputs` makes it, cross
+    of C, z (n, R) or already on the layout's rows (nr, R), cross
     (m, n, R) or None, good (R,) the runs whose pair is finite; ``layout`` is :func:`soa_layout`
     of ``config`` (made here if not given); ``T`` (p, p, R) the prior second moment (29) when the
     config's ``second_moment`` is "prior"."""

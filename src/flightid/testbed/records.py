@@ -16,7 +16,6 @@ from flightid.aircraft.flight import AircraftState
 from flightid.aircraft.truth_model import TruthModel
 from flightid.identification.base import ParameterEstimate
 from flightid.identification.structure import ParameterStructure
-from flightid.testbed.evaluation import Evaluation, evaluate
 from flightid.testbed.scenario import Scenario
 
 #: Roll-rate tracking is scored after this time (the paper: "reasonable after 15 s").
@@ -128,7 +127,8 @@ class RunResult:
     final_estimate: ParameterEstimate
     events: list[Event] = field(default_factory=list)
     wall_time_s: float = 0.0
-    _evaluation: Evaluation | None = field(default=None, init=False, repr=False, compare=False)
+    #: Figures computed from this run by the evidence (its evaluation), kept so each is computed once.
+    figures: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -142,13 +142,6 @@ class RunResult:
         """Whether the identifier absorbed a pair (an early Ctrl-C may end a run before it does)."""
         return bool(np.any(self.column("identified")[1:] > 0))
 
-    def evaluation(self) -> Evaluation:
-        """The run's identification scored against the trim and reachable models and the bound
-        (computed once: the summary, the plots and a campaign's row all use it)."""
-        if self._evaluation is None:
-            self._evaluation = evaluate(self)
-        return self._evaluation
-
     @property
     def final_parameters(self) -> np.ndarray:
         """The last estimate (NaN when the run was stopped before its first sample)."""
@@ -157,7 +150,8 @@ class RunResult:
         return self.history[-1, [self.columns.index(n) for n in self.parameter_names]]
 
     def summary(self) -> dict:
-        """The run's figures: the keys of ``summary.json``."""
+        """The run's own figures: the keys of ``summary.json`` but the scores of its identification
+        (:func:`flightid.evidence.evaluation.scored_summary` adds them)."""
         final, true = self.final_parameters, self.true_parameters
         time_s = self.column("time_s")
         after = time_s >= TRACKING_START_S
@@ -165,7 +159,6 @@ class RunResult:
         error_rms = _rms((self.column("true_p") - model)[after])
         model_rms = _rms(model[after])
         saturated = self.history[:, [self.columns.index(c) for c in self.columns if c.startswith("saturated_")]]
-        scored = self.evaluation().summary() if self.identified_any else {"parameters": {}, "identification": {}}
         return {
             "completed": self.completed,
             "end_reason": self.end_reason,
@@ -182,9 +175,8 @@ class RunResult:
                 "true": true.tolist(),
                 "final": final.tolist(),
                 "relative_error": (np.abs(final - true) / np.abs(true)).tolist(),
-                **scored["parameters"],
             },
-            "identification": scored["identification"],
+            "identification": {},
             "excitation": {"kind": self.scenario.excitation.kind, "enters": self.scenario.excitation.enters},
             "tracking": {
                 "roll_rate_rms_error_after_15s": error_rms,

@@ -59,13 +59,14 @@ class RunRecorder:
     def on_event(self, event) -> None:
         pass
 
-    def finish(self, result, *, extra: dict | None = None) -> dict:
-        """Complete and close the history, then write the final ``summary.json`` (the run's summary
-        plus ``extra``). A Ctrl-C can land between a sample's record and its row: the rows the
-        result holds beyond those written are written here, so the two files always agree."""
+    def finish(self, result, *, summary: dict | None = None) -> dict:
+        """Complete and close the history, then write the final ``summary.json``: ``summary``, or
+        the run's own :meth:`~flightid.testbed.records.RunResult.summary`. A Ctrl-C can land
+        between a sample's record and its row: the rows the result holds beyond those written are
+        written here, so the two files always agree."""
         for row in result.history[self._rows_written:]:
             self._write(row)
         self._file.close()
-        summary = {**result.summary(), **(extra or {})}
+        summary = result.summary() if summary is None else summary
         write_json_atomic(self.folder / "summary.json", summary)
         return summary

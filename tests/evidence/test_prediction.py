@@ -8,10 +8,11 @@ import pytest
 
 from flightid.aircraft.flight import JSBSimFlight
 from flightid.cli import main
+from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.predictions import predict
+from flightid.evidence.validation_set import GROUPS, manoeuvres, validation_set
 from flightid.testbed.loop import run_scenario
-from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.validation_set import GROUPS, manoeuvres, validation_set
 
 LINEAR = Scenario().replace(flight={"plant": "linear"})
 LOSS = {"aileron_effectiveness": 0.5, "aileron_loss_time_s": 30.0}
@@ -74,7 +75,7 @@ def test_the_identifier_is_given_where_the_surfaces_went(truth):
 def test_after_a_change_the_reachable_model_and_the_trim_reference_are_the_changed_aircraft(truth):
     # (the reachable model is fitted to the true states, so the noise does not move it)
     result = run_scenario(LINEAR.replace(flight={"duration_s": 90.0}, faults=LOSS), truth=truth)
-    scored = result.evaluation()
+    scored = evaluation_of(result)
     b11 = result.parameter_names.index("b11")
     np.testing.assert_allclose(scored.trim[0, b11], truth.B[0, 0])                   # at 20 s, before the loss
     np.testing.assert_allclose(scored.trim[-1, b11], 0.5 * truth.B[0, 0])            # at the end, after it

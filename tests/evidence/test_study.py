@@ -6,8 +6,9 @@ import pytest
 from flightid.aircraft import build_truth_model
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.testbed.closed_loop_study import cell_figures, median_difference_interval
-from flightid.testbed.study import StudyConfig, open_loop_flight, run_study
+from flightid.evidence.closed_loop_study import cell_figures, median_difference_interval
+from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.study import StudyConfig, open_loop_flight, run_study
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +171,7 @@ def test_the_closed_loop_term_stops_mvs_drift_without_excitation(truth):
     def worst(seed, options):
         scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 120.0, "seed": seed},
                                       excitation={"kind": "none"}, estimator={"method": "mv", "options": options})
-        scored = run_scenario(scenario, truth=truth).evaluation()
+        scored = evaluation_of(run_scenario(scenario, truth=truth))
         return scored.worst_sensitive(scored.relative_error())[-1]
 
     seeds = range(5)

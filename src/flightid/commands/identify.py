@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from flightid.commands.options import add_estimator_option, estimators
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
 from flightid.identification.registry import METHODS, estimator_class, make_estimator
-from flightid.testbed.commands.options import add_estimator_option, estimators
 from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
 
 DESCRIPTION = """\
@@ -463,7 +463,7 @@ def plot_estimates(result, *, path: Path, bound) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from flightid.testbed.plots import robust_limits
+    from flightid.evidence.plots import robust_limits
 
     names, t, rows = result.names, result.end_times, -(-len(result.names) // 4)
     figure, axes = plt.subplots(rows, 4, figsize=(13.6, 2.3 * rows), sharex=True, squeeze=False)

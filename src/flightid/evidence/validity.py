@@ -4,7 +4,7 @@ as the manoeuvre grows (docs/method.md section 11, ``flightid validate``).
 The trim linearisation is the truth of an infinitesimal manoeuvre only. For each multiple of the
 scenario's excitation amplitude, the default closed loop is flown on the nonlinear JSBSim
 aircraft and its reachable model (the noise-free least-squares fit of the flown trajectory,
-:mod:`flightid.testbed.evaluation`) is set against the trim model: the relative difference of
+:mod:`flightid.evidence.evaluation`) is set against the trim model: the relative difference of
 each parameter. Where that difference exceeds what an estimator is asked to reach (10 %), an
 estimate scored against the trim model measures model mismatch, not estimator error.
 """
@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
+from flightid.evidence.evaluation import evaluation_of
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
 
@@ -75,7 +76,7 @@ def reachable_against_trim(scenario: Scenario, *, truth: TruthModel,
         amplitude = tuple(scale * a for a in scenario.excitation.amplitude_deg)
         flown = scenario.replace(flight={"plant": "jsbsim"}, excitation={"amplitude_deg": amplitude})
         result = run_scenario(flown, truth=truth)
-        scored = result.evaluation()
+        scored = evaluation_of(result)
         roll_rate = result.column(f"true_{truth.state_names[0]}")
         points.append(ValidityPoint(
             scale=float(scale), excitation_deg=amplitude, sideslip_rms_deg=scored.sideslip_rms_deg,

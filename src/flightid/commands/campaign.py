@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from flightid.errors import InputError
-from flightid.files import write_text_atomic
-from flightid.testbed.commands.options import (
+from flightid.commands.options import (
     ProgressBar,
     add_estimator_option,
     add_flight_options,
@@ -18,11 +16,13 @@ from flightid.testbed.commands.options import (
     scenario_from_args,
     workers,
 )
+from flightid.errors import InputError
+from flightid.files import write_text_atomic
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    from flightid.testbed.campaign import campaign_tasks, parse_grid, run_campaign, summarize
-    from flightid.testbed.plots import plot_campaign
+    from flightid.evidence.campaign import campaign_tasks, parse_grid, run_campaign, summarize
+    from flightid.evidence.plots import plot_campaign
     from flightid.testbed.run_folder import write_json_atomic
 
     if args.runs < 1:

@@ -1,9 +1,9 @@
 """What a run's models predict on the validation manoeuvres of the aircraft as it is.
 
 The first yardstick of an identification: each model is simulated on the validation set
-(:mod:`flightid.testbed.validation_set`) of the aircraft as it is at the moment judged, and scored
+(:mod:`flightid.evidence.validation_set`) of the aircraft as it is at the moment judged, and scored
 by its simulation fit and one-step NRMSE per state (:mod:`flightid.identification.prediction`).
-Scored, at each checkpoint (:data:`~flightid.testbed.evaluation.CHECKPOINTS_S` and the end):
+Scored, at each checkpoint (:data:`~flightid.evidence.evaluation.CHECKPOINTS_S` and the end):
 
 - ``identified``: the identifier's model then (its unknowns, the known rows of the structure);
 - ``trim``: the trim linearisation as linearised (it knows no change of the aircraft);
@@ -28,13 +28,13 @@ import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
+from flightid.evidence.evaluation import CHECKPOINTS_S, FlownPairs
+from flightid.evidence.validation_set import SEGMENT_S, ValidationSet, validation_set
 from flightid.identification.information import reachable_fit
 from flightid.identification.prediction import equation_error_model, output_error_model
 from flightid.identification.structure import ParameterStructure
-from flightid.testbed.evaluation import CHECKPOINTS_S, FlownPairs
 from flightid.testbed.parts import identified_structure, truth_for
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.validation_set import SEGMENT_S, ValidationSet, validation_set
 
 #: The models scored at every checkpoint, and the ceilings scored at the end.
 CHECKPOINT_MODELS = ("identified", "trim", "reachable")
@@ -87,7 +87,7 @@ class Prediction:
 
     def row(self) -> dict[str, float]:
         """Flat figures for a results table: ``fit_<model>_<group>_<state>_at_<t>s`` at each checkpoint
-        of :data:`~flightid.testbed.evaluation.CHECKPOINTS_S` (NaN where the run was shorter) and
+        of :data:`~flightid.evidence.evaluation.CHECKPOINTS_S` (NaN where the run was shorter) and
         ``..._end`` at its end, and ``fit_<ceiling>_<group>_<state>`` for the ceilings."""
         row = {}
         for model, values in self.fit.items():

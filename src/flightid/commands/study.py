@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from flightid.errors import InputError
-from flightid.testbed.commands.options import (
+from flightid.commands.options import (
     ProgressBar,
     add_estimator_option,
     add_out_option,
@@ -21,7 +20,8 @@ from flightid.testbed.commands.options import (
     with_faults,
     workers,
 )
-from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_ESTIMATORS
+from flightid.errors import InputError
+from flightid.evidence.variants import CLOSED_LOOP_ESTIMATORS, OPEN_LOOP_ESTIMATORS
 
 #: Report times, s, kept where they fit the run (the run's end is always one).
 HORIZONS_S = (20.0, 60.0, 300.0)
@@ -50,7 +50,7 @@ def _names(text: str, option: str) -> tuple[str, ...]:
 def run_study_command(args: argparse.Namespace) -> int:
     if args.closed_loop:
         return run_closed_loop_study_command(args)
-    from flightid.testbed.study import StudyConfig, run_study, write_study
+    from flightid.evidence.study import StudyConfig, run_study, write_study
 
     closed_only = next((name for name in ("fault", "ceilings", "dask") if getattr(args, name)), None)
     if closed_only:
@@ -80,8 +80,8 @@ def run_study_command(args: argparse.Namespace) -> int:
 
 
 def run_closed_loop_study_command(args: argparse.Namespace) -> int:
+    from flightid.evidence.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
     from flightid.files import write_text_atomic
-    from flightid.testbed.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
     from flightid.testbed.run_folder import write_json_atomic
 
     if args.resume and args.out is None:

@@ -25,12 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
+from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.parallel import completed
+from flightid.evidence.predictions import predict
 from flightid.identification.registry import expanded_variant
 from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
-from flightid.testbed.parallel import completed
 from flightid.testbed.parts import truth_for
-from flightid.testbed.predictions import predict
 from flightid.testbed.scenario import Scenario
 
 #: Grid keys, the scenario key each sets and the type of its values.
@@ -124,7 +125,7 @@ def run_task(task: Task, base: Scenario, ceilings: bool = False) -> dict:
     for name, value, true in zip(result.parameter_names, final, result.true_parameters, strict=True):
         row[f"final_{name}"] = float(value)
         row[f"relative_error_{name}"] = float((value - true) / abs(true))   # signed, against the trim model
-    row.update(result.evaluation().row())
+    row.update(evaluation_of(result).row())
     if result.identified_any:
         row.update(predict(result, ceilings=ceilings).row())
     return row

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from flightid.testbed.commands.options import (
+from flightid.commands.options import (
     ProgressBar,
     add_estimator_option,
     add_flight_options,
@@ -16,15 +16,15 @@ from flightid.testbed.commands.options import (
     scenario_from_args,
     workers,
 )
-from flightid.testbed.variants import FAULT_TABLE_METHODS
+from flightid.evidence.variants import FAULT_TABLE_METHODS
 
 #: The fault table's default length of each run, s.
 FAULT_RUN_S = 90.0
 
 
 def run_faults(args: argparse.Namespace) -> int:
+    from flightid.evidence.fault_report import fault_cases, format_fault_table, run_fault_table
     from flightid.files import write_text_atomic
-    from flightid.testbed.fault_report import fault_cases, format_fault_table, run_fault_table
 
     if args.duration is None and args.config is None:
         args.duration = FAULT_RUN_S

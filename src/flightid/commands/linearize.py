@@ -7,8 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightid.errors import InputError
-from flightid.testbed.commands.options import (
+from flightid.commands.options import (
     add_out_option,
     add_truth_model_options,
     comma_separated,
@@ -17,6 +16,7 @@ from flightid.testbed.commands.options import (
     truth_model_from_args,
     truth_model_scenario,
 )
+from flightid.errors import InputError
 
 #: ``flightid validate``'s doublet amplitudes, deg, and excitation scales by default.
 DOUBLET_AMPLITUDES_DEG = (1.0, 5.0, 15.0)
@@ -62,11 +62,11 @@ def run_linearize(args: argparse.Namespace) -> int:
 
 def run_validate_model(args: argparse.Namespace) -> int:
     """``flightid validate --model``: a model's validation fit beside the trim model's and the ceilings."""
+    from flightid.commands.fly import fit_table
+    from flightid.evidence.plots import plot_prediction
+    from flightid.evidence.predictions import model_fits, model_to_validate
     from flightid.files import write_text_atomic
-    from flightid.testbed.commands.fly import fit_table
     from flightid.testbed.parts import truth_for
-    from flightid.testbed.plots import plot_prediction
-    from flightid.testbed.predictions import model_fits, model_to_validate
 
     label, theta, scenario, structure, aircraft = model_to_validate(args.model, plant=args.plant, where="--model")
     truth = truth_for(scenario)
@@ -110,8 +110,8 @@ def run_validate(args: argparse.Namespace) -> int:
     if args.model is not None:
         return run_validate_model(args)
     from flightid.aircraft.validation import validate_truth_model
-    from flightid.testbed.plots import plot_validation
-    from flightid.testbed.validity import reachable_against_trim, validity_table, write_validity_csv
+    from flightid.evidence.plots import plot_validation
+    from flightid.evidence.validity import reachable_against_trim, validity_table, write_validity_csv
 
     amplitudes_deg, scales = validate_lists(args)
     truth = truth_model_from_args(args)

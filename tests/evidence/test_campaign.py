@@ -6,7 +6,7 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.testbed.campaign import ResultsTable, campaign_tasks, parse_grid, run_campaign, summarize
+from flightid.evidence.campaign import ResultsTable, campaign_tasks, parse_grid, run_campaign, summarize
 from flightid.testbed.scenario import Scenario
 
 BASE = Scenario().replace(flight={"plant": "linear", "duration_s": 6.0})

@@ -10,8 +10,7 @@ import argparse
 import math
 
 from flightid.aircraft.condition import FlightCondition
-from flightid.identification.registry import METHODS
-from flightid.testbed.commands.options import (
+from flightid.commands.options import (
     DEFAULTS,
     ProgressBar,
     add_estimator_option,
@@ -21,6 +20,7 @@ from flightid.testbed.commands.options import (
     out_folder,
     scenario_from_args,
 )
+from flightid.identification.registry import METHODS
 from flightid.testbed.scenario import Flight, Scenario
 
 
@@ -136,7 +136,7 @@ def format_prediction(prediction: dict) -> list[str]:
 
 
 def run_fly(args: argparse.Namespace) -> int:
-    from flightid.testbed.flights import fly_once
+    from flightid.evidence.flights import fly_once
 
     scenario = scenario_from_args(args)
     out = out_folder(args)
@@ -153,7 +153,7 @@ def run_fly(args: argparse.Namespace) -> int:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from flightid.testbed.compare import compare_estimators
+    from flightid.evidence.compare import compare_estimators
 
     scenario = scenario_from_args(args)
     methods = estimators(args)

@@ -3,7 +3,7 @@
 Seeds x plant {linear, jsbsim} x excitation {none, multisine} x estimator, each a closed-loop run
 of the default scenario at one flight condition, flown as a campaign (resumable, in a process
 pool) and reported against the reachable model and the equation-error bound
-(:mod:`flightid.testbed.evaluation`): per parameter, the fraction of seeds within 10 % of the
+(:mod:`flightid.evidence.evaluation`): per parameter, the fraction of seeds within 10 % of the
 reachable model at each checkpoint; the median worst sensitive error beside the median worst
 bound; the median scale-aware error; the error over the bound; tracking; what the excitation
 costs (surface and sideslip RMS over the same estimator without it); and what each surface moves
@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from flightid.errors import InputError
-from flightid.identification.registry import resolve_method
-from flightid.testbed.campaign import (
+from flightid.evidence.campaign import (
     ResultsTable,
     campaign_tasks,
     column_values,
@@ -29,10 +28,11 @@ from flightid.testbed.campaign import (
     finite_median,
     run_campaign,
 )
-from flightid.testbed.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
+from flightid.evidence.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
+from flightid.evidence.variants import CLOSED_LOOP_ESTIMATORS
+from flightid.identification.registry import resolve_method
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
-from flightid.testbed.variants import CLOSED_LOOP_ESTIMATORS
 
 #: The target for MV: its median worst sensitive error within this factor of the median bound.
 BOUND_FACTOR = 1.5
@@ -175,7 +175,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     last = checkpoints[-1]
     lines = [f"# {title}", "",
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
-             "least-squares fit of the flown trajectory, flightid/testbed/evaluation.py); the bound is the "
+             "least-squares fit of the flown trajectory, flightid/evidence/evaluation.py); the bound is the "
              "equation-error Cramér–Rao bound of the identifier's pairs with the known noise levels. "
              "\"worst\": the largest of the eight sensitive parameters "
              f"({', '.join(SENSITIVE_PARAMETERS)}). Scale-aware error: a parameter's error times its regressor's "

@@ -14,11 +14,11 @@ import math
 
 import numpy as np
 
+from flightid.evidence.parallel import completed
+from flightid.evidence.variants import FAULT_TABLE_METHODS
 from flightid.testbed.loop import run_scenario
-from flightid.testbed.parallel import completed
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.variants import FAULT_TABLE_METHODS
 
 #: (label, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
 FAULT_CASES = [
@@ -100,7 +100,7 @@ def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, workers: int
     one row per run, in the table's order (stopping early at a Ctrl-C or SIGTERM). Each case's
     faults go on top of the base scenario's own ``[faults]`` (none by default; ``--fault`` sets a
     background fault for the whole table). The runs are flown in ``workers`` processes or on a
-    Dask cluster (:func:`flightid.testbed.parallel.completed`); ``progress(done, total)`` after each."""
+    Dask cluster (:func:`flightid.evidence.parallel.completed`); ``progress(done, total)`` after each."""
     cells = [(label, faults, method) for label, faults in fault_cases(base.flight.plant) for method in methods]
     rows = []
     for row in completed(_fault_run, cells, workers=workers, dask=dask, base=base, truth=truth_for(base)):

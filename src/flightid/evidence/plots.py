@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.evidence.evaluation import evaluation_of
 from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.records import TRACKING_START_S
 
@@ -135,7 +136,7 @@ def parameters_figure(results: dict, *, failed: Collection[str] = ()):
 
     first = next(iter(results.values()))
     names = first.parameter_names
-    evaluation = first.evaluation() if first.identified_any else None
+    evaluation = evaluation_of(first) if first.identified_any else None
     trusted = [label for label in results if label not in failed] or list(results)
     trim_times, trim_values = _trim_model_over_time(first)
     change_s = first.scenario.faults.model_change_time_s    # the checkpoints after it are another aircraft's

@@ -13,7 +13,7 @@ def run_bench(args: argparse.Namespace) -> int:
         import filterpy  # noqa: F401  (the baseline of the identifier table)
     except ImportError:
         raise InputError("flightid bench compares against filterpy: pip install -e '.[bench]'") from None
-    from flightid.testbed.bench import (
+    from flightid.evidence.bench import (
         SCALING_SIZES,
         closed_loop_table,
         format_tables,

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.evidence.flights import fly_once
+from flightid.evidence.plots import plot_parameters, plot_roll_rate
 from flightid.files import write_text_atomic
 from flightid.testbed import interruption
-from flightid.testbed.flights import fly_once
 from flightid.testbed.parts import measurement_noise, truth_for
-from flightid.testbed.plots import plot_parameters, plot_roll_rate
 from flightid.testbed.run_folder import write_json_atomic
 from flightid.testbed.scenario import Scenario
 
@@ -19,7 +19,7 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
     """Fly ``scenario`` once per method (same truth, same noise) and write the comparison into ``out``.
 
     ``progress_for(label)`` makes a progress callable for each run (see
-    :func:`~flightid.testbed.flights.fly_once`). Returns the comparison table (markdown) that is
+    :func:`~flightid.evidence.flights.fly_once`). Returns the comparison table (markdown) that is
     also written to ``comparison.md``.
     """
     out = Path(out)

@@ -300,6 +300,25 @@ def evaluate(result) -> Evaluation:
     )
 
 
+def evaluation_of(result) -> Evaluation:
+    """:func:`evaluate` of ``result``, computed once per run (its summary, the plots and a
+    campaign's row all use it)."""
+    if "evaluation" not in result.figures:
+        result.figures["evaluation"] = evaluate(result)
+    return result.figures["evaluation"]
+
+
+def scored_summary(result) -> dict:
+    """The keys of ``summary.json``: the run's own summary with its identification scored (the
+    parameters against the trim and reachable models and the bound; the pairs' information)."""
+    summary = result.summary()
+    if result.identified_any:
+        scored = evaluation_of(result).summary()
+        summary["parameters"].update(scored["parameters"])
+        summary["identification"] = scored["identification"]
+    return summary
+
+
 def input_own_motion(u: np.ndarray, *, state: np.ndarray, commands: np.ndarray,
                      filter_error: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each input's own motion: how much of its variance the true state leaves unexplained, and

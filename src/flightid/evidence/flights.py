@@ -8,14 +8,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from flightid.aircraft.truth_model import TruthModel
+from flightid.evidence.evaluation import scored_summary
+from flightid.evidence.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
+from flightid.evidence.predictions import predict
+from flightid.evidence.validation_set import validation_set
 from flightid.testbed.loop import ClosedLoop
-from flightid.testbed.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
-from flightid.testbed.predictions import predict
 from flightid.testbed.records import RunResult
 from flightid.testbed.run_folder import RunRecorder
 from flightid.testbed.scenario import Scenario
 from flightid.testbed.telemetry.observer import TelemetryObserver
-from flightid.testbed.validation_set import validation_set
 
 
 def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | None = None, noise=None,
@@ -42,7 +43,7 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
     extra = {"telemetry": link.report()} if link is not None else {}
     if result.identified_any:
         extra["prediction"] = predict(result).summary()
-    summary = recorder.finish(result, extra=extra)
+    summary = recorder.finish(result, summary={**scored_summary(result), **extra})
     results = {label: result}
     if result.identified_any:
         faults = scenario.faults.aircraft_at(result.column("time_s")[-1])

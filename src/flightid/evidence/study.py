@@ -25,16 +25,16 @@ import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
+from flightid.evidence.parallel import process_pool
+from flightid.evidence.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
+from flightid.evidence.variants import OPEN_LOOP_ESTIMATORS, OPEN_LOOP_REFUSED, open_loop_options
 from flightid.files import write_text_atomic
 from flightid.identification.information import bound_std, equation_error_information
 from flightid.identification.registry import make_estimator, resolve_method
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed import interruption
-from flightid.testbed.parallel import process_pool
 from flightid.testbed.pilot import square_wave
-from flightid.testbed.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
 from flightid.testbed.scenario import DEFAULT_NOISE_STD_DEG
-from flightid.testbed.variants import OPEN_LOOP_ESTIMATORS, OPEN_LOOP_REFUSED, open_loop_options
 
 #: The paper's insensitive parameters and others its text singles out (section 8.2).
 INSENSITIVE = ("a13", "b11", "a33", "b12")

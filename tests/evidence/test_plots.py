@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from matplotlib.colors import to_rgb
 
-from flightid.testbed.compare import DIVERGED_RELATIVE_ERROR, legend_label
-from flightid.testbed.loop import run_scenario
-from flightid.testbed.plots import (
+from flightid.evidence.compare import DIVERGED_RELATIVE_ERROR, legend_label
+from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.plots import (
     panels,
     parameters_figure,
     plot_parameters,
@@ -19,9 +19,10 @@ from flightid.testbed.plots import (
     run_title,
     surfaces_figure,
 )
+from flightid.evidence.validation_set import validation_set
+from flightid.testbed.loop import run_scenario
 from flightid.testbed.records import TRACKING_START_S
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.validation_set import validation_set
 
 FLIGHT_S = 24.0
 
@@ -75,7 +76,7 @@ def test_the_parameter_figure_has_one_legend_below_and_the_bound_through_the_che
     assert len(figure.legends) == 1 and not any(axis.get_legend() for axis in figure.axes)
     labels = [text.get_text() for text in figure.legends[0].get_texts()]
     assert any("bound" in label and "Cramér-Rao" in label for label in labels), labels
-    evaluation = run.evaluation()
+    evaluation = evaluation_of(run)
     assert list(evaluation.times_s) == [20.0, FLIGHT_S]
     axis = panels(figure)["a11"]
     grey = [c for c in axis.collections if np.allclose(c.get_facecolor()[0][:3], 0.5)]
