@@ -7,7 +7,7 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.evaluation import evaluation_of, scored_summary
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
 
@@ -195,7 +195,7 @@ def test_a_run_is_scored_against_the_truth_on_the_linear_plant(truth):
     scale = np.sqrt(np.mean(steps**2, axis=0))[s.rows] / np.sqrt(np.mean(phi**2, axis=0))[s.cols]
     np.testing.assert_allclose(scored.scaled_error[-1], np.abs(scored.estimate[-1] - scored.reachable[-1]) / scale,
                                rtol=1e-9)
-    summary = result.summary()
+    summary = scored_summary(result)
     assert summary["parameters"]["bound_std"] == pytest.approx(list(scored.bound_std[-1]))
     assert all(0 < b < np.inf for b in summary["parameters"]["bound_std"])
     # a second flight needs a second loop (the first one's plant has flown)
