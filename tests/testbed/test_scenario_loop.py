@@ -233,3 +233,15 @@ def test_without_excitation_the_rudders_own_motion_is_mostly_noise_fed_back(trut
     assert commanded_excited[1] > 0.6                                                # rudder: the multisine
     assert commanded[0] > 0.2 and commanded_excited[0] > 0.2                         # aileron: the pilot's wave
     assert np.all(commanded + fed_back <= own + 1e-12) and np.all(own <= 1)
+
+
+@pytest.mark.parametrize("method", ["mv", "wls", "ekf"])
+def test_a_noise_free_flight_identifies_the_truth_exactly(method):
+    # The filters assume a noise floor of 1e-6 (rad, rad/s) when there is no noise; at 1e-9 their
+    # covariances lost definiteness in rounding and every run ended in estimator faults.
+    scenario = Scenario().replace(flight={"plant": "linear", "duration_s": 30.0}, noise={"scale": 0.0},
+                                  estimator={"method": method})
+    result = run_scenario(scenario)
+    assert result.completed and result.counts.estimator_resets == 0
+    np.testing.assert_allclose(result.final_parameters, result.true_parameters, rtol=1e-6, atol=1e-8)
+    assert np.all(evaluation_of(result).bound_std[-1] < 1e-4)

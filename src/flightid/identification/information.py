@@ -97,8 +97,14 @@ def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np
     trajectory x (N+1, n), u (N, m), module docstring. ``process_var`` (n,) is the filter's Q."""
     n = A.shape[0]
     R = np.diag(noise_var)
-    # Steady-state prediction covariance P of x(k+1|k), the filter's gain K = P (P + R)^-1.
-    P = scipy.linalg.solve_discrete_are(A.T, np.eye(n), np.diag(process_var), R)
+    # Steady-state prediction covariance P of x(k+1|k), the filter's gain K = P (P + R)^-1. The
+    # Riccati equation is solved in units of each state's noise (D = R^1/2: A -> D^-1 A D, R -> I,
+    # P = D P' D), so that its conditioning does not depend on the noise level (a noise-free run's
+    # 1e-9 rad made it fail).
+    d = np.sqrt(np.asarray(noise_var, dtype=float))
+    scaled = scipy.linalg.solve_discrete_are((A * d[None, :] / d[:, None]).T, np.eye(n),
+                                             np.diag(np.asarray(process_var) / d**2), np.eye(n))
+    P = d[:, None] * scaled * d[None, :]
     S_inv = np.linalg.inv(P + R)
     K = P @ S_inv
     closed = A @ (np.eye(n) - K)

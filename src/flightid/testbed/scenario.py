@@ -228,9 +228,10 @@ class Noise:
 
     @property
     def model_std_si(self) -> list[float]:
-        """:attr:`std_si` as the filters and bounds assume it: at least 1e-9, since they need a
-        positive noise level even for a noise-free run."""
-        return [max(s, 1e-9) for s in self.std_si]
+        """:attr:`std_si` as the filters and bounds assume it: at least 1e-6 (rad/s, rad), since they
+        need a positive noise level even for a noise-free run (at 1e-9 their covariances, then
+        1e14 times smaller than at the start, lost definiteness in rounding)."""
+        return [max(s, 1e-6) for s in self.std_si]
 
 
 @dataclass(frozen=True)
