@@ -26,7 +26,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf as _dpotrf
@@ -249,7 +249,7 @@ def default_P0(q0: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- the template
-class RegressionPair(NamedTuple):
+class RegressionPair:
     """One identification's data: the pair (y(k), u(k)) -> y(k+1) and its regression (docs/method.md section 2).
 
     Attributes
@@ -259,19 +259,35 @@ class RegressionPair(NamedTuple):
     y_next : ndarray (n,)
         y(k+1).
     C : ndarray (n, p)
-        The regressor C(y(k), u(k)) (eqs. 3, 8).
+        The regressor C(y(k), u(k)) (eqs. 3, 8), built on first use (the compiled MV and EKF
+        steps read phi and y_next themselves).
     z : ndarray (n,)
-        The pseudo-measurement z(k) = y(k+1) - D(y(k), u(k)) s (eq. 7).
+        The pseudo-measurement z(k) = y(k+1) - D(y(k), u(k)) s (eq. 7), built with C.
     input_noise_cross_covariance : ndarray (m, n) or None
         E{u(k) eta(k)^T}: how much of the measurement noise of y(k) a feedback carried into u(k);
         None in open loop (docs/closed_loop_bias.md).
     """
 
-    phi: np.ndarray
-    y_next: np.ndarray
-    C: np.ndarray
-    z: np.ndarray
-    input_noise_cross_covariance: np.ndarray | None = None
+    __slots__ = ("_structure", "_terms", "input_noise_cross_covariance", "phi", "y_next")
+
+    def __init__(self, structure: ParameterStructure, phi: np.ndarray, y_next: np.ndarray,
+                 input_noise_cross_covariance: np.ndarray | None = None) -> None:
+        self._structure, self.phi, self.y_next = structure, phi, y_next
+        self.input_noise_cross_covariance = input_noise_cross_covariance
+        self._terms = None
+
+    @property
+    def C(self) -> np.ndarray:
+        return self._regression()[0]
+
+    @property
+    def z(self) -> np.ndarray:
+        return self._regression()[1]
+
+    def _regression(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._terms is None:
+            self._terms = regression_terms(self._structure, self.phi, self.y_next)
+        return self._terms
 
 
 class RecursiveEstimator:
@@ -381,8 +397,7 @@ class RecursiveEstimator:
             if not all_finite(cross, y_next):                # (y_next is finite already: a second array to pass)
                 raise InputError("`input_noise_cross_covariance` has non-finite entries; expected finite values.")
             input_noise_cross_covariance = cross
-        pair = RegressionPair(phi, y_next, *regression_terms(self.structure, phi, y_next),
-                              input_noise_cross_covariance)
+        pair = RegressionPair(self.structure, phi, y_next, input_noise_cross_covariance)
         if self._numpy_step:
             # Overflow is not hidden: a finite sample must give a finite estimate or a named error.
             with np.errstate(over="ignore", invalid="ignore"):

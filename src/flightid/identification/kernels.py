@@ -38,7 +38,7 @@ __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout
 
 
 @jit
-def _mv_step(q, P, C, z, cross, T0, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
+def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
              use_cross, prior):
     """(ok, nis, q+, P+, nu) of one MV update; ok False: S or R_omega not SPD. (Scratch arrays are
     made here: that is cheaper than handing a workspace tuple through numba's dispatcher.)"""
@@ -53,9 +53,9 @@ def _mv_step(q, P, C, z, cross, T0, theta_known, rows, cols, n, noise_var, coupl
     for a in range(p):
         for b in range(p):
             M[a, b] = P[a, b] + Q[a, b] if use_Q else P[a, b]
-    # c_k: the only non-zero of column k of C, in row r_k.
+    # c_k = phi[cols[k]]: the only non-zero of column k of C (3), in row r_k.
     for k in range(p):
-        c[k] = C[rows[k], k]
+        c[k] = phi[cols[k]]
     # Ah: the known A with the state-column unknowns filled in.
     for i in range(n):
         for j in range(n):
@@ -102,7 +102,10 @@ def _mv_step(q, P, C, z, cross, T0, theta_known, rows, cols, n, noise_var, coupl
             K[a, i] = total
     # nu = z - C q
     for i in range(n):
-        nu_out[i] = z[i]
+        total = y_next[i]                     # z = y(k+1) - D(y(k), u(k)) s  (7)
+        for j in range(phi.shape[0]):
+            total -= theta_known[i, j] * phi[j]
+        nu_out[i] = total
     for k in range(p):
         nu_out[rows[k]] -= c[k] * q[k]
     nis = 0.0
@@ -183,13 +186,15 @@ def fixed_arguments(config):
             Q if Q is not None else _NO_Q, Q is not None, config.corrects, config.closed_loop_correction)
 
 
-def mv_step(q, P, C, z, cross, fixed, T=None):
-    """(q+, P+, nu, nis) of one update, or None when S or R_omega is not positive definite.
+def mv_step(q, P, phi, y_next, cross, fixed, T=None):
+    """(q+, P+, nu, nis) of one update on the pair phi = [y(k); u(k)] -> y(k+1), or None when S or
+    R_omega is not positive definite.
     ``cross`` is E{u eta^T} (m, n) of a closed loop, or None; ``T`` the prior second moment (29)
     when the config's ``second_moment`` is "prior"."""
     theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, closed_loop = fixed
     use_cross = closed_loop and cross is not None
-    ok, nis, q_out, P_out, nu = _mv_step(q, P, C, z, cross if use_cross else _NO_CROSS, _NO_T if T is None else T,
+    ok, nis, q_out, P_out, nu = _mv_step(q, P, phi, y_next, cross if use_cross else _NO_CROSS,
+                                         _NO_T if T is None else T,
                                          theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects,
                                          use_cross, T is not None)
     return (q_out, P_out, nu, nis) if ok else None

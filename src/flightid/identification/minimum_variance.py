@@ -345,7 +345,7 @@ class MinimumVariance(RecursiveEstimator):
         st = estimate.state
         if self.compiled:
             T = st.get("T")
-            out = kernels.mv_step(estimate.q, estimate.P, pair.C, pair.z, pair.input_noise_cross_covariance,
+            out = kernels.mv_step(estimate.q, estimate.P, pair.phi, pair.y_next, pair.input_noise_cross_covariance,
                                   self._kernel_arguments, T)
             if out is None:
                 raise InnovationCovarianceError(
