@@ -127,8 +127,11 @@ class ExtendedKalman(RecursiveEstimator):
         self.Q_joint[n:, n:] = Qq
         self._H = np.hstack([np.eye(n), np.zeros((n, p))])      # y = [I 0] [x; q] + eta
         self._eye_p = np.eye(p)
-        # The compiled step's constants: the restarted state block's covariance R + Q_x, and
-        # stand-ins (never read) for the carried x, y_last and P_joint before the first update.
+        # The configured Q_x and Q_q apart (the compiled step's arguments), the restarted state
+        # block's covariance R + Q_x, and stand-ins (never read) for the carried x, y_last and
+        # P_joint before the first update.
+        self._fixed_state_process_var = read_only(w**2)
+        self._parameter_process_noise = read_only(np.ascontiguousarray(Qq))
         self._start_state_covariance = read_only(self.R + self.Q_joint[:n, :n])
         self._no_state = np.zeros(n)
         self._no_joint = np.zeros((n + p, n + p))
@@ -161,18 +164,21 @@ class ExtendedKalman(RecursiveEstimator):
             x, Pj, y_last, P_q = st["x"], st["P_joint"], st["y_last"], st["P_q"]
         else:
             x, Pj, y_last, P_q = self._no_state, self._no_joint, self._no_state, estimate.P
-        Q_joint, start = self._process_noise(st)
-        ok, x_new, q_new, Pj_new, P_q_new, nu, nis, predicted_variance = _ekf_step(
+        Q_x = st.get("Q_x", self._fixed_state_process_var)
+        low, high = self.process_noise_bounds
+        ok, x_new, q_new, Pj_new, P_q_new, nu, nis, Q_x_new, Q_x_mean = _ekf_step(
             pair.phi, pair.y_next, carried, y_last, x, Pj, estimate.q, estimate.P, P_q, estimate.P is not P_q,
-            s.theta_known, s.rows, s.cols, self.noise_var, Q_joint, start)
+            s.theta_known, s.rows, s.cols, self.noise_var, Q_x, self._parameter_process_noise,
+            self.process_noise_window, st.get("Q_x_mean", Q_x), low, high)
         if not ok:
             # S is not finite or not positive definite, or its inverse not finite: the numpy path
             # decides with LAPACK's factorisation, and raises InnovationCovarianceError with the
             # message it always gave (or, should LAPACK accept an S the loops rejected, updates).
             with np.errstate(over="ignore", invalid="ignore"):
                 return self._step_numpy(estimate, pair)
-        state = {"x": x_new, "P_joint": Pj_new, "y_last": pair.y_next, "P_q": read_only(P_q_new),
-                 **self._adapted(st, nu, predicted_variance)}
+        state = {"x": x_new, "P_joint": Pj_new, "y_last": pair.y_next, "P_q": read_only(P_q_new)}
+        if self.process_noise_window:
+            state.update(Q_x=read_only(Q_x_new), Q_x_mean=Q_x_mean)
         return self._new(estimate, q_new, P_q_new, {"innovation": read_only(nu), "nis": nis}, state)
 
     def _process_noise(self, state):
@@ -195,9 +201,8 @@ class ExtendedKalman(RecursiveEstimator):
         """
         if not self.process_noise_window:
             return {}
-        previous = state.get("Q_x")
-        fixed = np.diagonal(self.Q_joint)[:self.structure.n_states]
-        Q_x, mean = (fixed, fixed) if previous is None else (previous, state["Q_x_mean"])
+        Q_x = state.get("Q_x", self._fixed_state_process_var)
+        mean = state.get("Q_x_mean", Q_x)
         mean = mean + (nu**2 - predicted_variance + Q_x - mean) / self.process_noise_window
         low, high = self.process_noise_bounds
         return {"Q_x": read_only(np.clip(mean, low * self.noise_var, high * self.noise_var)), "Q_x_mean": mean}
@@ -239,8 +244,9 @@ class ExtendedKalman(RecursiveEstimator):
 
 @jit
 def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, P_q_previous, widen, theta_known,
-              rows, cols, noise_var, Q_joint, start_state_covariance):
-    """One update of :meth:`ExtendedKalman._step_numpy` as loops: ``(ok, x+, q+, P_joint+, P_q+, nu, nis)``.
+              rows, cols, noise_var, state_process_var, parameter_process_noise, window, process_mean, low, high):
+    """One update of :meth:`ExtendedKalman._step_numpy` as loops, the process noise's adaptation
+    (:meth:`ExtendedKalman._adapted`) included: ``(ok, x+, q+, P_joint+, P_q+, nu, nis, Q_x+, mean+)``.
 
     Parameters
     ----------
@@ -261,17 +267,21 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
         The caller replaced P: the parameter block of P_joint takes P - P_q_previous (not at a restart).
     theta_known, rows, cols : ndarray
         The structure's known [A B] and the row and column of each unknown.
-    noise_var, Q_joint, start_state_covariance : ndarray (n,), (n+p, n+p), (n, n)
-        R's diagonal, diag(Q_x, Q_q) and R + Q_x.
+    noise_var, state_process_var, parameter_process_noise : ndarray (n,), (n,), (p, p)
+        R's diagonal, Q_x's diagonal and Q_q.
+    window, process_mean, low, high : int, ndarray (n,), float, float
+        The adaptation's window (0: Q_x is fixed), the running mean it carries and its bounds
+        (multiples of noise_var).
 
     Returns
     -------
     ok : bool
         False when S is not finite, not positive definite or its inverse not finite (then nothing
         else is set, and the caller lets the numpy path decide).
-    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis, predicted_variance
+    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis, Q_x_plus, mean_plus
         The state and parameter estimates, the joint covariance and its parameter block (a copy),
-        the innovation y(k+1) - xh-, nu^T S^-1 nu and diag(S).
+        the innovation y(k+1) - xh-, nu^T S^-1 nu, and the next update's Q_x with its running
+        mean (Q_x itself when the window is 0).
     """
     n, width, p = y_next.shape[0], phi.shape[0], q.shape[0]
     N = n + p
@@ -288,8 +298,7 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
             for b in range(N):
                 Pj[a, b] = 0.0
         for a in range(n):
-            for b in range(n):
-                Pj[a, b] = start_state_covariance[a, b]              # R + Q_x
+            Pj[a, a] = noise_var[a] + state_process_var[a]            # R + Q_x
         for a in range(p):
             for b in range(p):
                 Pj[n + a, n + b] = P[a, b]                           # uncorrelated with q
@@ -350,9 +359,11 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
             P_pred[n + a, rows[k]] += Pj[n + a, n + k] * c[k]        # + P_qq C^T
         for b in range(p):
             P_pred[n + a, n + b] = Pj[n + a, n + b]                  # P_qq
-    for a in range(N):
-        for b in range(N):
-            P_pred[a, b] += Q_joint[a, b]
+    for a in range(n):
+        P_pred[a, a] += state_process_var[a]                          # + Q = diag(Q_x, Q_q)
+    for a in range(p):
+        for b in range(p):
+            P_pred[n + a, n + b] += parameter_process_noise[a, b]
     # S = H P- H^T + R = P-[:n, :n] + R, inverted through its Cholesky factor.
     S, L, Linv, S_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
     for i in range(n):
@@ -365,13 +376,13 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
         for l in range(n):
             finite = finite and np.isfinite(S[i, l])
     if not (finite and cholesky_inverse(S, n, L, Linv, S_inv)):
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu, nu
     total = 0.0
     for i in range(n):
         for l in range(n):
             total += S_inv[i, l]
     if not np.isfinite(total):                                       # as spd_inverse's check
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu
+        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu, nu
     # K = P- H^T S^-1 = P-[:, :n] S^-1 (N, n)
     K = np.empty((N, n))
     for a in range(N):
@@ -418,7 +429,9 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
     for a in range(p):
         for b in range(p):
             Pq_out[a, b] = Pj_out[n + a, n + b]
-    predicted_variance = np.empty(n)
-    for i in range(n):
-        predicted_variance[i] = S[i, i]
-    return True, x_out, q_out, Pj_out, Pq_out, nu, nis, predicted_variance
+    Q_x_out, mean_out = state_process_var.copy(), process_mean.copy()
+    if window > 0:                                                   # ExtendedKalman._adapted
+        for i in range(n):
+            mean_out[i] = process_mean[i] + (nu[i] * nu[i] - S[i, i] + state_process_var[i] - process_mean[i]) / window
+            Q_x_out[i] = min(max(mean_out[i], low * noise_var[i]), high * noise_var[i])
+    return True, x_out, q_out, Pj_out, Pq_out, nu, nis, Q_x_out, mean_out
