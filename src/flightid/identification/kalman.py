@@ -67,7 +67,7 @@ DEFAULT_PROCESS_NOISE_BOUNDS = (0.01, 100.0)
 
 
 class ExtendedKalman(RecursiveEstimator):
-    """Extended Kalman filter on [x; q], processing every sample (ell = 1).
+    """Extended Kalman filter on [x; q], every sample (ell = 1), its state process noise matched to its innovations.
 
     Parameters
     ----------
