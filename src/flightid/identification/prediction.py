@@ -32,6 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.optimize
 
+from flightid.compiled import jit
 from flightid.identification.information import reachable_fit
 from flightid.identification.structure import ParameterStructure, regressor
 
@@ -46,13 +47,34 @@ def simulate_segments(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray
     """x_hat (N+1, n): the model simulated on ``u``, restarted from the true state every
     ``segment_samples``: x_hat(k) for k in (sL, (s+1)L] is segment s's prediction from x(sL)
     (x_hat(0) = x(0)); every segment at once."""
-    x_hat, _ = _segments(A, B, x, u, segment_samples, structure=None)
-    return x_hat
+    return _restarted_simulation(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(B, dtype=float),
+                                 np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float),
+                                 int(segment_samples))
+
+
+@jit
+def _restarted_simulation(A, B, x, u, L):
+    """:func:`simulate_segments` as one loop over the samples (scoring a run's checkpoints calls
+    it some forty times; as numpy steps over the segments it cost a campaign run 10 to 20 %)."""
+    N, n, m = u.shape[0], A.shape[0], B.shape[1]
+    out = np.empty((N + 1, n))
+    for i in range(n):
+        out[0, i] = x[0, i]
+    for k in range(N):
+        start = x[k] if k % L == 0 else out[k]            # a segment restarts from the true state
+        for i in range(n):
+            total = 0.0
+            for j in range(n):
+                total += A[i, j] * start[j]
+            for j in range(m):
+                total += B[i, j] * u[k, j]
+            out[k + 1, i] = total
+    return out
 
 
 def _segments(A, B, x, u, L, *, structure):
-    """The segment simulation, and (with a structure) the sensitivities d x_hat / d q (N+1, n, p):
-    s(j+1) = A s(j) + C(x_hat(j), u(j)), zero at every restart."""
+    """The segment simulation with its sensitivities d x_hat / d q (N+1, n, p) for the output-error
+    fit: s(j+1) = A s(j) + C(x_hat(j), u(j)), zero at every restart."""
     N, n = len(u), A.shape[0]
     S = -(-N // L)                                        # segments
     u_padded = np.zeros((S * L, u.shape[1]))
@@ -60,19 +82,14 @@ def _segments(A, B, x, u, L, *, structure):
     u_segments = u_padded.reshape(S, L, -1)
     x_hat = np.empty((S, L + 1, n))
     x_hat[:, 0] = x[0:S * L:L]
-    sensitivity = None
-    if structure is not None:
-        sensitivity = np.zeros((S, L + 1, n, structure.n_unknowns))
+    sensitivity = np.zeros((S, L + 1, n, structure.n_unknowns))
     for j in range(L):
-        if sensitivity is not None:
-            C = regressor(structure, np.concatenate([x_hat[:, j], u_segments[:, j]], axis=1))    # (S, n, p)
-            sensitivity[:, j + 1] = A @ sensitivity[:, j] + C
+        C = regressor(structure, np.concatenate([x_hat[:, j], u_segments[:, j]], axis=1))    # (S, n, p)
+        sensitivity[:, j + 1] = A @ sensitivity[:, j] + C
         x_hat[:, j + 1] = x_hat[:, j] @ A.T + u_segments[:, j] @ B.T
     out = np.empty((N + 1, n))
     out[0] = x[0]
     out[1:] = x_hat[:, 1:].reshape(S * L, n)[:N]
-    if sensitivity is None:
-        return out, None
     sens = np.zeros((N + 1, n, structure.n_unknowns))
     sens[1:] = sensitivity[:, 1:].reshape(S * L, n, -1)[:N]
     return out, sens
