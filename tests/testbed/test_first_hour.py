@@ -180,6 +180,13 @@ def test_bench_says_what_it_is_doing(capsys):
     # the default scenario's identifier and MV, flown in the same run
     for method in {Scenario().estimator.method, "mv"}:
         assert f"closed loop: JSBSim + hold + {method.upper()} +" in captured.out
+    # where a sample's time goes, on both plants: every stage, the shares adding up to the sample
+    for plant in ("jsbsim", "linear"):
+        table = captured.out.split(f"the default scenario on the {plant} plant")[1].split("\n\n")[0]
+        rows = [line for line in table.splitlines()[2:] if line.strip()]
+        assert [row.split("  ")[1].strip() for row in rows][:2] == ["plant step", "measurement and sensor faults"]
+        shares = [float(row.rsplit(None, 1)[1].rstrip("%")) for row in rows[:-1]]
+        assert all(share >= 0 for share in shares) and abs(sum(shares) - 100) <= len(shares)
 
 
 def test_out_never_overwrites_a_folder_that_holds_anything(tmp_path, capsys):
