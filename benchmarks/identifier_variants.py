@@ -18,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from flightid.evidence.evaluation import evaluation_of
 from flightid.evidence.predictions import predict
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
@@ -58,7 +59,7 @@ def fly(job):
     if not (result.completed and result.identified_any):
         return label, None
     prediction = predict(result, ceilings=False)
-    scored = result.evaluation()
+    scored = evaluation_of(result)
     times = list(prediction.times_s)
     at = [times.index(t) for t in TIMES if t in times[:-1]] + [len(times) - 1]
     margin = prediction.margin()[at][:, :, :3]                            # (times, groups, p r beta)
