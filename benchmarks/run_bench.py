@@ -1,6 +1,8 @@
-"""Run flightid's benchmarks (the same tables as ``flightid bench``)."""
+"""Run flightid's benchmarks: the tables of ``flightid bench`` (its options too, e.g. ``--quick``)."""
 
-from flightid.evidence.bench import closed_loop_table, format_tables, identifier_table, scaling_table
+import sys
+
+from flightid.cli import main
 
 if __name__ == "__main__":
-    print(format_tables(identifier_table(), closed_loop_table(), scaling_table()))
+    sys.exit(main(["bench", *sys.argv[1:]]))
