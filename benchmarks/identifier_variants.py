@@ -14,11 +14,11 @@ the end, the median worst sensitive error against the reachable model and the tr
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from flightid.evidence.evaluation import evaluation_of
+from flightid.evidence.parallel import process_pool
 from flightid.evidence.predictions import predict
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.scenario import Scenario
@@ -87,7 +87,7 @@ def main() -> None:
     flight = {"plant": args.plant, "mach": args.mach, "altitude_m": args.altitude_m}
     jobs = [(label, seed, args.duration, flight) for label in labels for seed in range(args.seeds)]
     runs: dict[str, list] = {label: [] for label in labels}
-    with ProcessPoolExecutor(args.workers) as pool:
+    with process_pool(args.workers) as pool:
         for label, run in pool.map(fly, jobs):
             runs[label].append(run)
     times = [f"{t:g} s" for t in TIMES if t < args.duration] + [f"{args.duration:g} s"]

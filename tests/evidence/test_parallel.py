@@ -1,5 +1,5 @@
-"""The studies and the fault table give the same table in this process, in a process pool and on a
-real Dask LocalCluster of two worker processes."""
+"""The closed-loop study and the fault table give the same table in this process and on a real
+Dask LocalCluster of two worker processes (test_campaign compares this process with a pool)."""
 
 import csv
 import json
@@ -35,3 +35,11 @@ def test_closed_loop_study_and_fault_table_on_dask_match_this_process(tmp_path):
 def test_dask_is_refused_by_the_open_loop_study(capsys):
     assert main(["study", "--dask", "local"]) == 2
     assert "--dask is an option of the closed-loop study" in capsys.readouterr().err
+
+
+def test_a_malformed_scheduler_address_is_one_error_line(tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    assert main(["faults", "--plant", "linear", "--duration", "4", "--estimator", "mv", "--dask", "nonsense",
+                 "--out", str(tmp_path / "faults")]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "--dask nonsense: no Dask scheduler answered" in error[0]

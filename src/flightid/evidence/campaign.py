@@ -29,7 +29,6 @@ from flightid.evidence.evaluation import evaluation_of
 from flightid.evidence.parallel import completed
 from flightid.evidence.predictions import predict
 from flightid.identification.registry import expanded_variant
-from flightid.testbed import interruption
 from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
@@ -215,8 +214,6 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
             table.append(row)
             if progress:
                 progress(len(table.rows), len(tasks))
-            if interruption.requested():
-                break
     finally:
         table.close()
     return table

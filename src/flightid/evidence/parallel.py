@@ -59,6 +59,8 @@ def completed(function: Callable, items: Iterable, *, workers: int = 2, dask: st
         try:
             for future in as_completed(futures):
                 yield future.result()
+                if interruption.requested():          # the workers ignore the signal: the caller stops
+                    return
         finally:                       # stopped early (Ctrl-C, an error): drop the items not started
             for future in futures:
                 future.cancel()
@@ -74,7 +76,9 @@ def _on_dask(function: Callable, items: list, *, address: str, workers: int, key
                            dashboard_address=None) if address == "local" else None
     try:
         client = Client(cluster if cluster is not None else address, timeout=10)
-    except OSError as error:
+    except (OSError, ValueError, TypeError) as error:
+        if cluster is not None:
+            cluster.close()
         raise InputError(f"--dask {address}: no Dask scheduler answered ({error}); expected the address "
                          "of a running scheduler, e.g. tcp://host:8786, or 'local'") from None
     try:

@@ -294,8 +294,8 @@ class RecursiveEstimator:
     """Template of every recursive identifier on sample pairs (Stone Soup style strategy).
 
     Subclasses set ``method`` and ``default_ell`` and implement ``_step(estimate, pair)``, which
-    performs one identification on a finite :class:`RegressionPair` (its C and z built here,
-    once); they may override ``_initial_state``.
+    performs one identification on a finite :class:`RegressionPair` (its C and z built on first
+    use); they may override ``_initial_state``.
 
     Parameters
     ----------

@@ -16,9 +16,10 @@ simulation has; they score an estimator against what no estimator could beat on 
       D_0 = S_0,   L_j = S_1^T D_{j-1}^-1,   D_j = S_0 - L_j S_1,   C~_j = C_j - L_j C~_{j-1}
       I  += C~_j^T D_j^-1 C~_j                       (S_0 = R + A R A^T, S_1 = -R A^T)
 
-- The **filter-error bound** (:func:`filter_error_information`, the output-error form with the
-  process noise the EKF assumes): the information of the one-step predictions of a steady-state
-  Kalman filter on (A, B), through their sensitivities to q
+- The **filter-error bound** (:func:`filter_error_information`, the output-error form with a
+  given process noise; the evaluation uses the measurement noise's level, where the EKF starts):
+  the information of the one-step predictions of a steady-state Kalman filter on (A, B), through
+  their sensitivities to q
 
       s(k+1) = A (I - K) s(k) + C(x(k), u(k)),    I += s^T (P + R)^-1 s
 

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.optimize
 
 from flightid.compiled import jit
+from flightid.errors import InputError
 from flightid.identification.information import reachable_fit
 from flightid.identification.structure import ParameterStructure, regressor
 
@@ -47,6 +48,9 @@ def simulate_segments(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray
     """x_hat (N+1, n): the model simulated on ``u``, restarted from the true state every
     ``segment_samples``: x_hat(k) for k in (sL, (s+1)L] is segment s's prediction from x(sL)
     (x_hat(0) = x(0)); every segment at once."""
+    if not (x.shape == (u.shape[0] + 1, A.shape[0]) and u.shape[1:] == (B.shape[1],)):
+        raise InputError(f"simulate_segments: x {x.shape} and u {u.shape} are inconsistent; expected "
+                         f"({u.shape[0] + 1}, {A.shape[0]}) and (N, {B.shape[1]})")
     return _restarted_simulation(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(B, dtype=float),
                                  np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float),
                                  int(segment_samples))
