@@ -210,7 +210,7 @@ def pilot_for(scenario: Scenario, *, n_samples: int) -> np.ndarray:
 #: Each surface's effect on the identified state it mainly moves, whose sign the airframe fixes:
 #: the aileron rolls, the rudder sideslips. In a starved experiment (the paper's input) MV's early
 #: rudder-to-sideslip estimate can come out reversed; a design on it drives the rudder the wrong
-#: way into its stop and the aircraft departs (4 of 100 JSBSim runs at FC2). ``[monitor]
+#: way into its stop and the aircraft departs (1 of 100 JSBSim runs at FC2 without excitation). ``[monitor]
 #: reversal_guard`` keeps the last good gains instead, which flies a different loop (measured in
 #: docs/findings.md, "Departures").
 SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta"}
