@@ -127,12 +127,10 @@ class ExtendedKalman(RecursiveEstimator):
         self.Q_joint[n:, n:] = Qq
         self._H = np.hstack([np.eye(n), np.zeros((n, p))])      # y = [I 0] [x; q] + eta
         self._eye_p = np.eye(p)
-        # The configured Q_x and Q_q apart (the compiled step's arguments), the restarted state
-        # block's covariance R + Q_x, and stand-ins (never read) for the carried x, y_last and
-        # P_joint before the first update.
+        # The configured Q_x and Q_q apart (the compiled step's arguments), and stand-ins (never
+        # read) for the carried x, y_last and P_joint before the first update.
         self._fixed_state_process_var = read_only(w**2)
         self._parameter_process_noise = read_only(np.ascontiguousarray(Qq))
-        self._start_state_covariance = read_only(self.R + self.Q_joint[:n, :n])
         self._no_state = np.zeros(n)
         self._no_joint = np.zeros((n + p, n + p))
 
@@ -182,13 +180,12 @@ class ExtendedKalman(RecursiveEstimator):
         return self._new(estimate, q_new, P_q_new, {"innovation": read_only(nu), "nis": nis}, state)
 
     def _process_noise(self, state):
-        """(Q = diag(Q_x, Q_q), R + Q_x) of this update: the fixed ones, or with the adapted Q_x."""
-        if state.get("Q_x") is None:
-            return self.Q_joint, self._start_state_covariance
+        """(Q = diag(Q_x, Q_q), R + Q_x) of this update, with the adapted Q_x once there is one."""
+        Q_x = state.get("Q_x", self._fixed_state_process_var)
         n = self.structure.n_states
         Q_joint = self.Q_joint.copy()
-        Q_joint[:n, :n] = np.diag(state["Q_x"])
-        return Q_joint, np.diag(self.noise_var + state["Q_x"])
+        Q_joint[:n, :n] = np.diag(Q_x)
+        return Q_joint, np.diag(self.noise_var + Q_x)
 
     def _adapted(self, state, nu, predicted_variance) -> dict:
         """Q_x matched to the innovations (covariance matching, Myers and Tapley 1976).
@@ -214,11 +211,12 @@ class ExtendedKalman(RecursiveEstimator):
         st = estimate.state
         y, u, y_next = pair.phi[:n], pair.phi[n:], pair.y_next
         q = estimate.q
+        Q_joint, start_state_covariance = self._process_noise(st)
         if st["x"] is None or not np.array_equal(st["y_last"], y):
             # (Re)start the state block from the measurement, uncorrelated with q.
             x = y
             Pj = np.zeros_like(self.Q_joint)
-            Pj[:n, :n] = self._process_noise(st)[1]                 # R + Q_x
+            Pj[:n, :n] = start_state_covariance                     # R + Q_x
             Pj[n:, n:] = estimate.P
         else:
             x, Pj = st["x"], st["P_joint"]
@@ -233,7 +231,6 @@ class ExtendedKalman(RecursiveEstimator):
         F[:n, n:] = regressor(s, xu)                             # d(Theta phi)/dq = C(xh, u)
         F[n:, n:] = self._eye_p
         x_pred = theta_from(s, q) @ xu                           # xh- = Theta(qh) [xh; u]
-        Q_joint, _ = self._process_noise(st)
         P_pred = F @ Pj @ F.T + Q_joint                          # P- = F P F^T + Q
         xa, Pj_new, nu, S_inv = regression_step(np.concatenate((x_pred, q)), P_pred, self._H, y_next, self.R)
         P_q = read_only(Pj_new[n:, n:].copy())
