@@ -24,7 +24,7 @@ from flightid.identification import kernels
 from flightid.identification.base import InnovationCovarianceError, regression_step
 from flightid.identification.least_squares import WeightedLeastSquares
 from flightid.identification.minimum_variance import MinimumVariance, mv_update
-from flightid.identification.structure import check_shape, regression_terms
+from flightid.identification.structure import check_shape, pseudo_measurement_entry, regression_terms
 
 __all__ = ["BatchEstimate", "BatchedEstimator"]
 
@@ -180,8 +180,5 @@ def _soa_inputs(y, u, y_next, theta_known, cols, row_states):
         for k in range(p):
             c[k, r] = phi[cols[k]]
         for i in range(nr):
-            total = y_next[r, row_states[i]]
-            for j in range(n + m):
-                total -= theta_known[row_states[i], j] * phi[j]
-            z[i, r] = total
+            z[i, r] = pseudo_measurement_entry(theta_known, row_states[i], phi, y_next[r, row_states[i]])
     return c, z, good

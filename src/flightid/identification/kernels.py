@@ -33,6 +33,7 @@ import numpy as np
 
 from flightid.compiled import AVAILABLE, jit
 from flightid.compiled import cholesky_inverse as _cholesky_inverse
+from flightid.identification.structure import pseudo_measurement_entry
 
 __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout"]
 
@@ -102,10 +103,7 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
             K[a, i] = total
     # nu = z - C q
     for i in range(n):
-        total = y_next[i]                     # z = y(k+1) - D(y(k), u(k)) s  (7)
-        for j in range(phi.shape[0]):
-            total -= theta_known[i, j] * phi[j]
-        nu_out[i] = total
+        nu_out[i] = pseudo_measurement_entry(theta_known, i, phi, y_next[i])
     for k in range(p):
         nu_out[rows[k]] -= c[k] * q[k]
     nis = 0.0
@@ -436,13 +434,11 @@ def soa_layout(config) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def mv_step_soa(config, q, P, c, z, cross, good, layout=None, T=None):
     """(q+ (p, R), P+ (p, p, R), status (R,)) for runs on the last axis: c (p, R) the non-zeros
-    of C, z (n, R) or already on the layout's rows (nr, R), cross
+    of C, z (nr, R) the pseudo-measurement on the layout's rows, cross
     (m, n, R) or None, good (R,) the runs whose pair is finite; ``layout`` is :func:`soa_layout`
     of ``config`` (made here if not given); ``T`` (p, p, R) the prior second moment (29) when the
     config's ``second_moment`` is "prior"."""
     layout = soa_layout(config) if layout is None else layout
-    if z.shape[0] != layout[0].shape[0]:
-        z = np.ascontiguousarray(z[layout[0]])
     runs = q.shape[1]
     if runs <= RUNS_PER_BLOCK:
         return _mv_block(config, layout, q, P, c, z, cross, T, good)

@@ -229,14 +229,20 @@ def regression_terms(structure: ParameterStructure, phi: np.ndarray, y_next: np.
 
 
 @jit
+def pseudo_measurement_entry(theta_known, i, phi, y_next_i):
+    """z_i(k) = y_i(k+1) - (D(y(k), u(k)) s)_i (eq. 7) as a loop: the compiled steps' one form of it."""
+    total = y_next_i
+    for j in range(phi.shape[0]):
+        total -= theta_known[i, j] * phi[j]
+    return total
+
+
+@jit
 def _regression_terms(theta_known, rows, cols, phi, y_next):
-    n, width = theta_known.shape
+    n = theta_known.shape[0]
     C, z = np.zeros((n, rows.shape[0])), np.empty(n)
     for i in range(n):
-        total = y_next[i]
-        for j in range(width):
-            total -= theta_known[i, j] * phi[j]
-        z[i] = total
+        z[i] = pseudo_measurement_entry(theta_known, i, phi, y_next[i])
     for k in range(rows.shape[0]):
         C[rows[k], k] = phi[cols[k]]
     return C, z
