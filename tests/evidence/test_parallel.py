@@ -1,18 +1,12 @@
 """The closed-loop study and the fault table give the same table in this process and on a real
 Dask LocalCluster of two worker processes (test_campaign compares this process with a pool)."""
 
-import csv
 import json
 
 import pytest
+from test_campaign import rows_without_timing
 
 from flightid.cli import main
-
-
-def rows_without_timing(path):
-    with open(path, newline="") as handle:
-        rows = [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(handle)]
-    return sorted(rows, key=lambda r: r["task"])
 
 
 def test_closed_loop_study_and_fault_table_on_dask_match_this_process(tmp_path):
