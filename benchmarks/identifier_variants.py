@@ -9,6 +9,7 @@ the end, the median worst sensitive error against the reachable model and the tr
     python benchmarks/identifier_variants.py --seeds 10                    # every configuration below
     python benchmarks/identifier_variants.py --seeds 10 --only ekf,mv,wls --plant linear --duration 60
     python benchmarks/identifier_variants.py --seeds 10 --mach 0.8 --altitude-m 2000
+    python benchmarks/identifier_variants.py --seeds 10 --no-excitation --only ekf,ekf_s2
 """
 
 from __future__ import annotations
@@ -33,6 +34,13 @@ CONFIGURATIONS = {
     **{f"ekf_q{round(100 * fraction)}": (f"EKF, process noise fixed at {100 * fraction:g} %", {
         "method": "ekf", "options": {"state_process_fraction": fraction, "process_noise_window": 0}})
        for fraction in (0.01, 0.1, 0.3, 2.0)},
+    "ekf_s15": ("EKF, process noise from its innovations, starting at 1.5 times the measurement noise", {
+        "method": "ekf", "options": {"state_process_fraction": 1.5}}),
+    "ekf_s2": ("EKF, process noise from its innovations, starting at twice the measurement noise", {
+        "method": "ekf", "options": {"state_process_fraction": 2.0}}),
+    "ekf_w1000s2": ("EKF, process noise from its innovations over 1000 updates, starting at twice the measurement "
+                    "noise", {"method": "ekf",
+                              "options": {"state_process_fraction": 2.0, "process_noise_window": 1000}}),
     "ekf_prs": ("EKF, rows p, r, beta", {"method": "ekf", "rows": ("p", "r", "beta")}),
     "ekf_all": ("EKF, every row", {"method": "ekf", "rows": ("p", "r", "beta", "phi")}),
     "ekf_prior": ("EKF from the trim model, prior 30 %", {"method": "ekf", "initial_fraction": 1.0,
@@ -51,10 +59,11 @@ TIMES = (20.0, 60.0)
 
 
 def fly(job):
-    label, seed, duration, flight = job
+    label, seed, duration, flight, excited = job
     estimator = dict(CONFIGURATIONS[label][1])
     scenario = Scenario().replace(flight={"seed": seed, "duration_s": duration, **flight},
-                                  estimator={"options": {}, **estimator})
+                                  estimator={"options": {}, **estimator},
+                                  excitation={} if excited else {"kind": "none"})
     result = run_scenario(scenario)
     if not (result.completed and result.identified_any):
         return label, None
@@ -78,21 +87,24 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--plant", default="jsbsim", choices=("jsbsim", "linear"))
-    parser.add_argument("--mach", type=float, default=Scenario().flight.mach)
-    parser.add_argument("--altitude-m", type=float, default=Scenario().flight.altitude_m)
+    parser.add_argument("--mach", type=float, default=Scenario().flight.condition.mach)
+    parser.add_argument("--altitude-m", type=float, default=Scenario().flight.condition.altitude_m)
     parser.add_argument("--only", help="comma-separated keys of CONFIGURATIONS (default: every one)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--no-excitation", action="store_true", help="the pilot's square waves only")
     args = parser.parse_args()
     labels = args.only.split(",") if args.only else list(CONFIGURATIONS)
     flight = {"plant": args.plant, "mach": args.mach, "altitude_m": args.altitude_m}
-    jobs = [(label, seed, args.duration, flight) for label in labels for seed in range(args.seeds)]
+    jobs = [(label, seed, args.duration, flight, not args.no_excitation)
+            for label in labels for seed in range(args.seeds)]
     runs: dict[str, list] = {label: [] for label in labels}
     with process_pool(args.workers) as pool:
         for label, run in pool.map(fly, jobs):
             runs[label].append(run)
     times = [f"{t:g} s" for t in TIMES if t < args.duration] + [f"{args.duration:g} s"]
     columns = [f"regime {t}" for t in times] + [f"{g} {times[-1]}" for g in GROUPS[1:]]
-    print(f"{args.plant} at Mach {args.mach:g}, {args.altitude_m:g} m, {args.seeds} seeds, {args.duration:g} s: "
+    print(f"{args.plant} at Mach {args.mach:g}, {args.altitude_m:g} m, {args.seeds} seeds, {args.duration:g} s"
+          + (", no excitation" if args.no_excitation else "") + ": "
           "validation fit minus the trim model's, points (p/r/beta), medians over the seeds\n")
     print("| configuration | completed | " + " | ".join(columns) + " | reachable, regime/other at the end "
           "| worst error vs reachable | tracking |")
