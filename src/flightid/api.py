@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FC2, FlightCondition
+from flightid.aircraft.catalogue import condition_for
+from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG
 from flightid.aircraft.truth_model import DEFAULT_DT_S, TruthModel, build_truth_model
 from flightid.arrays import as_array, read_only
 from flightid.errors import InputError
@@ -264,7 +265,7 @@ def validate(model, *, scenario: Scenario | None = None, label: str | None = Non
     return fits
 
 
-def linearize(*, mach: float = FC2.mach, altitude_m: float = FC2.altitude_m, aircraft: str = "f16",
+def linearize(*, mach: float | None = None, altitude_m: float | None = None, aircraft: str = "f16",
               airframe: str = "bare", dt: float = DEFAULT_DT_S, heading_deg: float = 0.0,
               latitude_deg: float = EDWARDS_AFB_LATITUDE_DEG,
               longitude_deg: float = EDWARDS_AFB_LONGITUDE_DEG) -> TruthModel:
@@ -276,12 +277,12 @@ def linearize(*, mach: float = FC2.mach, altitude_m: float = FC2.altitude_m, air
 
     Parameters
     ----------
-    mach : float
-        Trim Mach number (default 0.9, FC2).
-    altitude_m : float
-        Trim altitude above mean sea level, m (default 3000, FC2).
+    mach : float, optional
+        Trim Mach number (default: the aircraft's own, FC2's 0.9 for the F-16).
+    altitude_m : float, optional
+        Trim altitude above mean sea level, m (default: the aircraft's own, FC2's 3000 for the F-16).
     aircraft : str
-        The JSBSim aircraft (``"f16"``).
+        A JSBSim model of the wheel (``"f16"``, ``"737"``, ``"c172p"``, ...).
     airframe : str
         ``"bare"``: the surfaces follow the commands; ``"augmented"``: as shipped, with its
         stability loops.
@@ -295,8 +296,8 @@ def linearize(*, mach: float = FC2.mach, altitude_m: float = FC2.altitude_m, air
     TruthModel
         ``.A``, ``.B``, ``.theta`` = [A B], the continuous model, the trim point and the modes.
     """
-    condition = FlightCondition.at(mach=mach, altitude_m=altitude_m, heading_deg=heading_deg,
-                                   latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    condition = condition_for(aircraft, mach=mach, altitude_m=altitude_m, heading_deg=heading_deg,
+                              latitude_deg=latitude_deg, longitude_deg=longitude_deg)
     return build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, dt=dt)
 
 

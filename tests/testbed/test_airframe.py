@@ -48,5 +48,6 @@ def test_the_flying_commands_take_the_aircraft_and_its_airframe(tmp_path, capsys
         out = tmp_path / command
         assert main([command, "--plant", "linear", "--aircraft", "c172", "--duration", "1", "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip()
-        assert err.endswith("--aircraft: unknown aircraft 'c172'; expected one of: f16") and len(err.splitlines()) == 1
+        assert "--aircraft: unknown aircraft 'c172'; expected a model of the jsbsim wheel: 737, " in err
+        assert len(err.splitlines()) == 1
         assert not out.exists()

@@ -1,4 +1,4 @@
-"""The aircraft: the JSBSim F-16, flight conditions, trim, linearisation and the truth model.
+"""The aircraft: the JSBSim models of the wheel, flight conditions, trim, linearisation and the truth model.
 
 Names are imported from their modules on first use (:mod:`flightid.exports`).
 """
@@ -6,8 +6,9 @@ Names are imported from their modules on first use (:mod:`flightid.exports`).
 from flightid.exports import lazy_exports
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "catalogue": ("default_condition", "wheel_aircraft"),
     "condition": ("FC2", "FlightCondition"),
-    "jsbsim_model": ("AIRFRAMES", "SUPPORTED_AIRCRAFT", "AircraftSpec", "aircraft_spec", "load_aircraft"),
+    "jsbsim_model": ("AIRFRAMES", "AircraftSpec", "aircraft_spec", "load_aircraft"),
     "linearize": ("LATERAL_INPUTS", "LATERAL_STATES", "discretize", "linearize_lateral"),
     "trim": ("TrimPoint",),
     "truth_model": ("TruthModel", "build_truth_model"),

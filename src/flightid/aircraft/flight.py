@@ -137,9 +137,10 @@ class JSBSimFlight:
         ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
         """
         fdm = self.fdm
-        aileron_rad, rudder_rad = float(surfaces_rad[0]), float(surfaces_rad[1])
-        fdm["fcs/aileron-cmd-norm"] = min(max(aileron_rad / self.spec.aileron_limit_rad, -1.0), 1.0)
-        fdm["fcs/rudder-cmd-norm"] = min(max(rudder_rad / self.spec.rudder_limit_rad, -1.0), 1.0)
+        for command, deflection_rad, (low, high) in zip(self.spec.commands, surfaces_rad,
+                                                           self.spec.command_scales_rad, strict=True):
+            deflection_rad = float(deflection_rad)
+            fdm[command] = min(max(deflection_rad / (high if deflection_rad >= 0 else low), -1.0), 1.0)
         run = fdm.run
         frames = int(round(duration_s / self.dt))
         before = self._surface_sums()
@@ -189,7 +190,7 @@ class JSBSimFlight:
             velocity_north_m_s=fdm["velocities/v-north-fps"] * METRES_PER_FOOT,
             velocity_east_m_s=fdm["velocities/v-east-fps"] * METRES_PER_FOOT,
             velocity_down_m_s=fdm["velocities/v-down-fps"] * METRES_PER_FOOT,
-            aileron_rad=fdm["fcs/aileron-pos-rad"],
-            rudder_rad=fdm["fcs/rudder-pos-rad"],
+            aileron_rad=fdm[self.spec.surface_positions[0]],
+            rudder_rad=fdm[self.spec.surface_positions[1]],
             elevator_rad=fdm["fcs/elevator-pos-rad"],
         )

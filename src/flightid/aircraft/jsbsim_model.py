@@ -1,12 +1,13 @@
-"""Loading the JSBSim F-16 shipped with the ``jsbsim`` wheel, in two airframe variants.
+"""Loading a JSBSim aircraft shipped with the ``jsbsim`` wheel, in two airframe variants.
 
 ``bare`` (the default) is the airframe the paper identifies: aileron and rudder surfaces follow
 the pilot's commands directly. The shipped ``f16.xml`` routes a roll-rate PID into the aileron
 and a yaw-rate/lateral-load PID into the rudder; the bare variant is built at run time, from the
-installed file, in a temporary JSBSim root with those two loops removed. ``augmented`` is the
-aircraft as shipped. Both carry flightid's longitudinal hold as a JSBSim system
-(:data:`HOLD_SYSTEM`), idle until a flight engages it. No JSBSim file is copied into this
-repository.
+installed file, in a temporary JSBSim root with those two loops removed. Another model's
+bare variant has the scale of each surface its aerodynamics read fed the command itself (yaw
+dampers, trim and limiters on the way bypassed). ``augmented`` is the aircraft as shipped.
+Both carry flightid's longitudinal hold as a JSBSim system (:data:`HOLD_SYSTEM`), idle until a
+flight engages it. No JSBSim file is copied into this repository.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -24,6 +26,7 @@ from pathlib import Path
 
 import jsbsim
 
+from flightid.aircraft.catalogue import check_aircraft_name
 from flightid.errors import InputError
 
 METRES_PER_FOOT = 0.3048
@@ -49,19 +52,33 @@ class AircraftSpec:
     name : str
         JSBSim model name.
     aileron_limit_rad, rudder_limit_rad : float
-        Surface travel: deflection (rad) at normalised command 1, read from the aircraft file.
+        Surface travel: the deflection (rad) the controller may ask of each surface either way
+        (the smaller side's, where a surface moves further one way than the other).
     surface_positions : tuple of str
         The properties holding each surface's deflection as the aerodynamics use it (rad), in
         the order of the inputs: after the actuator (the F-16's rudder is rate limited).
+    command_scales_rad : tuple of (float, float)
+        Each surface's deflection (rad) at normalised command -1 (as a magnitude) and +1: a
+        command in radians is divided by the side's scale.
     """
 
     name: str
     aileron_limit_rad: float
     rudder_limit_rad: float
     surface_positions: tuple[str, ...] = ("fcs/aileron-pos-rad", "fcs/rudder-pos-rad")
+    command_scales_rad: tuple[tuple[float, float], ...] = ()
+    commands: tuple[str, ...] = ("fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm")
 
+    def __post_init__(self):
+        if not self.command_scales_rad:
+            limits = (self.aileron_limit_rad, self.rudder_limit_rad)
+            object.__setattr__(self, "command_scales_rad", tuple((v, v) for v in limits))
 
-SUPPORTED_AIRCRAFT = ("f16",)
+    @property
+    def mean_scales_rad(self) -> tuple[float, ...]:
+        """Each surface's mean deflection per unit command about zero (rad): what a central
+        difference of the aerodynamics in the command sees."""
+        return tuple(0.5 * (low + high) for low, high in self.command_scales_rad)
 
 
 @contextlib.contextmanager
@@ -80,10 +97,13 @@ def quiet_stdout():
 
 
 def _check_aircraft(aircraft: str, airframe: str) -> None:
-    if aircraft not in SUPPORTED_AIRCRAFT:
-        raise InputError(f"unknown aircraft {aircraft!r}; expected one of: {', '.join(SUPPORTED_AIRCRAFT)}")
+    check_aircraft_name(aircraft)
     if airframe not in AIRFRAMES:
         raise InputError(f"unknown airframe variant {airframe!r}; expected one of: {', '.join(AIRFRAMES)}")
+
+
+def _aircraft_file(aircraft: str) -> Path:
+    return Path(jsbsim.get_default_root_dir()) / "aircraft" / aircraft / f"{aircraft}.xml"
 
 
 def _surface_range(fcs: ET.Element, component: str) -> float:
@@ -93,17 +113,90 @@ def _surface_range(fcs: ET.Element, component: str) -> float:
     raise InputError(f"aircraft file has no aerosurface_scale {component!r}")
 
 
+def _system_files(aircraft: str, root: ET.Element) -> list[tuple[str, Path]]:
+    """(name, path) of each system file the aircraft file names, where JSBSim finds it: the
+    aircraft's own ``Systems`` folder first, then the package's ``systems``."""
+    source = Path(jsbsim.get_default_root_dir())
+    found = []
+    for element in root.findall("system"):
+        name = element.get("file")
+        if not name:
+            continue
+        stem = name.removesuffix(".xml")
+        for folder in (source / "aircraft" / aircraft / "Systems", source / "systems"):
+            if (folder / f"{stem}.xml").is_file():
+                found.append((f"{stem}.xml", folder / f"{stem}.xml"))
+                break
+    return found
+
+
+def _documents(aircraft: str) -> list[tuple[str | None, ET.ElementTree]]:
+    """The aircraft file (name None) and its system files (by file name), parsed."""
+    main = ET.parse(_aircraft_file(aircraft))
+    return [(None, main)] + [(name, ET.parse(path)) for name, path in _system_files(aircraft, main.getroot())]
+
+
+def _aerodynamics_position(root: ET.Element, aircraft: str, surface: str) -> str:
+    """The deflection property (rad) of ``surface`` the aerodynamics read most often."""
+    aerodynamics = root.find("aerodynamics")
+    text = ET.tostring(aerodynamics, encoding="unicode") if aerodynamics is not None else ""
+    found = re.findall(rf"fcs/[\w-]*{surface}[\w-]*", text)
+    if not found:
+        raise InputError(f"aircraft {aircraft!r}: its aerodynamics read no {surface} deflection "
+                         f"(fcs/...{surface}...); it cannot fly on the lateral axis")
+    name = max(sorted(set(found)), key=found.count)
+    if not name.endswith("-rad"):
+        raise InputError(f"aircraft {aircraft!r}: its aerodynamics read the {surface} as {name}; expected a "
+                         "deflection in radians (fcs/...-pos-rad)")
+    return name
+
+
+def _scale_of(documents, aircraft: str, position: str) -> ET.Element:
+    """The ``aerosurface_scale`` of the flight control or a system file that writes ``position``."""
+    for _, tree in documents:
+        for element in tree.getroot().iter("aerosurface_scale"):
+            if any(output.text.strip() == position for output in element.findall("output")):
+                return element
+    raise InputError(f"aircraft {aircraft!r}: no aerosurface_scale of its flight control or systems writes "
+                     f"{position}; flightid drives a surface through its scale")
+
+
+def _command_scales(scale: ET.Element) -> tuple[float, float]:
+    """Deflection at command -1 (magnitude) and +1 of an ``aerosurface_scale`` fed the command
+    directly (zero centred: each side of its domain maps onto that side of its range)."""
+    def bound(path, default):
+        text = scale.findtext(path)
+        return float(text) if text is not None else default
+
+    gain = bound("gain", 1.0)
+    low, high = bound("range/min", -1.0), bound("range/max", 1.0)
+    domain_low, domain_high = bound("domain/min", -1.0), bound("domain/max", 1.0)
+    return abs(gain * low / domain_low), abs(gain * high / domain_high)
+
+
 @cache
 def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
-    """Surface ranges of ``aircraft``, read from the installed JSBSim file."""
+    """Surface deflections and travel of ``aircraft``, read from the installed JSBSim file.
+
+    The F-16's are its two summed surfaces. Any other model's are the aileron and the rudder
+    deflection its aerodynamics read (the left aileron's, for most), with each one's travel from
+    the scale that writes it.
+    """
     _check_aircraft(aircraft, "bare")
-    path = Path(jsbsim.get_default_root_dir()) / "aircraft" / aircraft / f"{aircraft}.xml"
-    fcs = ET.parse(path).getroot().find("flight_control")
-    return AircraftSpec(
-        name=aircraft,
-        aileron_limit_rad=_surface_range(fcs, "fcs/aileron-control"),
-        rudder_limit_rad=_surface_range(fcs, "fcs/rudder-control"),
-    )
+    documents = _documents(aircraft)
+    root = documents[0][1].getroot()
+    if aircraft == "f16":
+        fcs = root.find("flight_control")
+        return AircraftSpec(name=aircraft, aileron_limit_rad=_surface_range(fcs, "fcs/aileron-control"),
+                            rudder_limit_rad=_surface_range(fcs, "fcs/rudder-control"))
+    positions = tuple(_aerodynamics_position(root, aircraft, surface) for surface in ("aileron", "rudder"))
+    scales = tuple(_command_scales(_scale_of(documents, aircraft, position)) for position in positions)
+    for surface, (low, high) in zip(("aileron", "rudder"), scales, strict=True):
+        if not (low > 0 and high > 0):
+            raise InputError(f"aircraft {aircraft!r}: its {surface} scale moves {low:g} / {high:g} rad at full "
+                             "command; expected travel either way")
+    return AircraftSpec(name=aircraft, aileron_limit_rad=min(scales[0]), rudder_limit_rad=min(scales[1]),
+                        surface_positions=positions, command_scales_rad=scales)
 
 
 #: The altitude and Mach hold of :class:`flightid.aircraft.flight.LongitudinalHold`, as a JSBSim
@@ -192,14 +285,44 @@ def surface_sums_channel(positions: tuple[str, ...]) -> str:
     return f'<channel name="flightid-surface-sums">{summers}</channel>'
 
 
+def _remove_f16_loops(fcs: ET.Element) -> None:
+    for component, loop in _F16_AUGMENTATION_LOOPS:
+        summer = next(e for e in fcs.iter() if e.get("name") == component)
+        removed = [i for i in summer.findall("input") if i.text.strip() == loop]
+        if not removed:
+            raise InputError(f"f16.xml: {component} has no input {loop}; cannot build the bare airframe")
+        for element in removed:
+            summer.remove(element)
+        for channel in fcs.iter("channel"):
+            for pid in channel.findall("pid"):
+                if pid.get("name") == loop:
+                    channel.remove(pid)
+
+
+def _feed_scales_the_commands(documents, aircraft: str) -> None:
+    """Make the scale of each surface the aerodynamics read take the pilot's command itself:
+    whatever the shipped flight control adds on the way (trim, dampers, limiters, mixers) is
+    bypassed, so the surface follows the command as the F-16's bare airframe does."""
+    spec = aircraft_spec(aircraft)
+    for position, command in zip(spec.surface_positions, spec.commands, strict=True):
+        scale = _scale_of(documents, aircraft, position)
+        for element in scale.findall("input"):
+            scale.remove(element)
+        feed = ET.Element("input")
+        feed.text = command
+        scale.insert(0, feed)
+
+
 @cache
 def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     """A JSBSim root whose ``aircraft`` carries flightid's hold system and, for the bare
-    airframe, has its lateral stability loops removed.
+    airframe, flies its lateral surfaces straight from the commands.
 
-    The engines, systems and the aircraft's own ``Systems`` folder are symbolic links into
-    the installed package; only the edited aircraft file is written. Kept for the process's
-    life (one per variant) and removed at exit.
+    The bare F-16 has its two stability loops removed (:data:`_F16_AUGMENTATION_LOOPS`); any
+    other model has the scales of its aileron and rudder fed the commands directly. The
+    engines, systems and the aircraft's own folders are symbolic links into the installed
+    package; only the edited aircraft file is written. Kept for the process's life (one per
+    variant) and removed at exit.
     """
     source = Path(jsbsim.get_default_root_dir())
     root = Path(tempfile.mkdtemp(prefix="flightid-jsbsim-"))
@@ -207,23 +330,29 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     (root / "aircraft" / aircraft).mkdir(parents=True)
     for folder in ("engine", "systems"):
         os.symlink(source / folder, root / folder)
+    # The aircraft's Systems folder is a real one (the files it ships linked into it), so that an
+    # edited system file can stand in it, where JSBSim looks before the package's systems.
+    systems = root / "aircraft" / aircraft / "Systems"
+    systems.mkdir()
     for entry in (source / "aircraft" / aircraft).iterdir():
-        if entry.name != f"{aircraft}.xml":
+        if entry.name == "Systems" and entry.is_dir():
+            for item in entry.iterdir():
+                os.symlink(item, systems / item.name)
+        elif entry.name != f"{aircraft}.xml":
             os.symlink(entry, root / "aircraft" / aircraft / entry.name)
-    tree = ET.parse(source / "aircraft" / aircraft / f"{aircraft}.xml")
+    documents = _documents(aircraft)
+    tree = documents[0][1]
     fcs = tree.getroot().find("flight_control")
+    if fcs is None:                 # its flight control is all in system files: flightid's channels need one
+        fcs = ET.SubElement(tree.getroot(), "flight_control", name="flightid")
     if airframe == "bare":
-        for component, loop in _F16_AUGMENTATION_LOOPS:
-            summer = next(e for e in fcs.iter() if e.get("name") == component)
-            removed = [i for i in summer.findall("input") if i.text.strip() == loop]
-            if not removed:
-                raise InputError(f"{aircraft}.xml: {component} has no input {loop}; cannot build the bare airframe")
-            for element in removed:
-                summer.remove(element)
-            for channel in fcs.iter("channel"):
-                for pid in channel.findall("pid"):
-                    if pid.get("name") == loop:
-                        channel.remove(pid)
+        if aircraft == "f16":
+            _remove_f16_loops(fcs)
+        else:
+            _feed_scales_the_commands(documents, aircraft)
+            for name, system in documents[1:]:
+                (systems / name).unlink(missing_ok=True)
+                system.write(systems / name)
     # Last in the flight control, so that each frame adds the deflection it flies with.
     fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
@@ -232,14 +361,52 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     return str(root)
 
 
+_MISSING_PROPERTY = re.compile(r"The property (\S+) does not exist")
+#: At most this many properties are made for one model before its load or initial run is refused.
+_MOST_MADE = 20
+
+
+def run_ic(fdm: jsbsim.FGFDMExec) -> None:
+    """``fdm.run_ic()``, making (at 0) each property FlightGear would have made that the model
+    reads (a pushback, weight on wheels) as JSBSim reports it missing, and running again."""
+    made: set[str] = set()
+    while True:
+        try:
+            with quiet_stdout():
+                fdm.run_ic()
+            return
+        except Exception as error:  # JSBSim raises its own BaseException subclasses here
+            missing = _MISSING_PROPERTY.search(str(error))
+            if missing is None or missing.group(1) in made or len(made) >= _MOST_MADE:
+                raise
+            made.add(missing.group(1))
+            fdm.get_property_manager().get_node(missing.group(1), True)
+
+
 def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4) -> jsbsim.FGFDMExec:
     """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant, its hold
-    system (:data:`HOLD_SYSTEM`, disengaged) run every ``hold_every_steps`` frames once engaged."""
+    system (:data:`HOLD_SYSTEM`, disengaged) run every ``hold_every_steps`` frames once engaged.
+
+    Some models read properties that FlightGear would have made (a pushback, a radar range);
+    each one JSBSim reports missing is made, at 0, and the load tried again.
+    """
     _check_aircraft(aircraft, airframe)
     root = _flightid_root(aircraft, airframe, int(hold_every_steps))
-    with quiet_stdout():
-        fdm = jsbsim.FGFDMExec(root)
-        fdm.set_debug_level(0)
-        if not fdm.load_model(aircraft):
+    made: list[str] = []
+    while True:
+        with quiet_stdout():
+            fdm = jsbsim.FGFDMExec(root)
+            fdm.set_debug_level(0)
+            for name in made:
+                fdm.get_property_manager().get_node(name, True)
+            try:
+                loaded = fdm.load_model(aircraft)
+            except Exception as error:  # JSBSim raises its own BaseException subclasses here
+                missing = _MISSING_PROPERTY.search(str(error))
+                if missing is None or missing.group(1) in made or len(made) >= _MOST_MADE:
+                    raise InputError(f"JSBSim could not load aircraft {aircraft!r}: {str(error).strip()}") from None
+                made.append(missing.group(1))
+                continue
+        if not loaded:
             raise InputError(f"JSBSim could not load aircraft {aircraft!r}")
-    return fdm
+        return fdm

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 import jsbsim
 
 from flightid.aircraft.condition import FlightCondition
-from flightid.aircraft.jsbsim_model import METRES_PER_FOOT, quiet_stdout
+from flightid.aircraft.jsbsim_model import METRES_PER_FOOT, quiet_stdout, run_ic
 from flightid.errors import TrimError
 
 #: JSBSim's own integration rate for the F-16 (its default, 120 Hz).
@@ -76,12 +76,12 @@ def trim(fdm: jsbsim.FGFDMExec, condition: FlightCondition) -> TrimPoint:
     fdm["ic/lat-geod-deg"] = condition.latitude_deg
     fdm["ic/long-gc-deg"] = condition.longitude_deg
     fdm["ic/gamma-deg"] = 0.0
+    run_ic(fdm)
     with quiet_stdout():
-        fdm.run_ic()
         # The model starts on the runway with the gear down: retract it before trimming.
         fdm["gear/gear-cmd-norm"] = 0.0
         fdm["gear/gear-pos-norm"] = 0.0
-        fdm["propulsion/engine/set-running"] = 1
+        fdm["propulsion/set-running"] = -1      # every engine
         try:
             fdm["simulation/do_simple_trim"] = 1
         except jsbsim.TrimFailureError as error:

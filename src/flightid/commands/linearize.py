@@ -1,4 +1,4 @@
-"""``flightid linearize`` and ``flightid validate``: build and check the FC2 truth model."""
+"""``flightid linearize`` and ``flightid validate``: build and check the truth model."""
 
 from __future__ import annotations
 
@@ -53,8 +53,14 @@ def describe_truth_model(truth) -> str:
 
 
 def run_linearize(args: argparse.Namespace) -> int:
+    from flightid.aircraft.finite_difference import NEGLIGIBLE_FRACTION, finite_difference_check
+
     truth = truth_model_from_args(args)
     print(describe_truth_model(truth))
+    difference_A, difference_B = finite_difference_check(truth)
+    print(f"\nchecked against central differences of the aircraft's own derivatives: largest relative "
+          f"difference {difference_A:.1e} on A, {difference_B:.1e} on B (entries above {NEGLIGIBLE_FRACTION:g} "
+          "of the largest)")
     if args.json:
         print(f"\nwrote {truth.save(args.json)}")
     return 0

@@ -18,7 +18,6 @@ import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 
-from flightid.aircraft.condition import FC2, FlightCondition
 from flightid.control.base import resolve_law
 from flightid.errors import InputError
 from flightid.identification.registry import METHODS, UnknownMethodError, expected_methods, resolve_method
@@ -41,8 +40,10 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
     group.add_argument("--plant", choices=PLANTS,
                        help=f"jsbsim: the nonlinear F-16; linear: the truth model itself (default {flight.plant})")
     add_aircraft_options(group, keep_scenario=True)
-    group.add_argument("--mach", type=float, help=f"trim Mach number (default {flight.mach:g}, FC2)")
-    group.add_argument("--altitude-m", type=float, help=f"trim altitude, m (default {flight.altitude_m:g}, FC2)")
+    group.add_argument("--mach", type=float,
+                       help="trim Mach number (default: the aircraft's own; FC2's 0.9 for the f16)")
+    group.add_argument("--altitude-m", type=float,
+                       help="trim altitude, m (default: the aircraft's own; FC2's 3000 for the f16)")
     group.add_argument("--duration", type=float, metavar="SECONDS",
                        help=f"simulated time, s (default {duration_s:g})")
     group.add_argument("--seed", type=int, help=f"measurement-noise seed (default {flight.seed})")
@@ -62,19 +63,21 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
 
 
 def add_aircraft_options(group, *, keep_scenario: bool) -> None:
-    """Add ``--aircraft`` (a name :data:`~flightid.aircraft.jsbsim_model.SUPPORTED_AIRCRAFT` allows:
+    """Add ``--aircraft`` (a model of the jsbsim wheel, :func:`~flightid.aircraft.catalogue.wheel_aircraft`:
     :func:`scenario_from_args` and the truth model's factory refuse another) and ``--airframe``
     to ``group``, a parser or an argument group.
 
     With ``keep_scenario`` an option not given is None, so that the ``--config`` scenario's value
     stands; without, it is the default scenario's.
     """
-    from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
+    from flightid.aircraft.jsbsim_model import AIRFRAMES  # (JSBSim itself: light)
 
     flight = DEFAULTS.flight
     # Not argparse's choices: an unknown aircraft is one line, the one the truth model's factory says.
     group.add_argument("--aircraft", default=None if keep_scenario else flight.aircraft,
-                       help=f"JSBSim aircraft: {', '.join(SUPPORTED_AIRCRAFT)} (default {flight.aircraft})")
+                       help="a JSBSim model of the jsbsim wheel: f16, 737, c172p, ... (docs/aircraft.md; "
+                            f"default {flight.aircraft}); its flight condition is its own unless --mach or "
+                            "--altitude-m say otherwise")
     group.add_argument("--airframe", choices=AIRFRAMES, default=None if keep_scenario else flight.airframe,
                        help="bare: the surfaces follow the commands; augmented: as shipped, with its stability loops "
                             f"(default {flight.airframe}); the truth model is the airframe's")
@@ -177,12 +180,14 @@ def out_folder(args: argparse.Namespace) -> Path:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """The ``--config`` scenario (or the default one) with the flags given on top of it."""
-    from flightid.aircraft.jsbsim_model import SUPPORTED_AIRCRAFT  # (JSBSim itself: light)
+    from flightid.aircraft.catalogue import check_aircraft_name  # (JSBSim itself: light)
 
     scenario = Scenario.load(args.config) if getattr(args, "config", None) else Scenario()
-    if args.aircraft is not None and args.aircraft not in SUPPORTED_AIRCRAFT:
-        raise InputError(f"--aircraft: unknown aircraft {args.aircraft!r}; expected one of: "
-                         f"{', '.join(SUPPORTED_AIRCRAFT)}")
+    if args.aircraft is not None:
+        try:
+            check_aircraft_name(args.aircraft)
+        except InputError as error:
+            raise InputError(f"--aircraft: {error}") from None
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration {args.duration}: expected a number of seconds > 0")
     flight = {key: value for key, value in (("plant", args.plant), ("duration_s", args.duration),
@@ -236,19 +241,24 @@ def add_truth_model_options(parser: argparse.ArgumentParser) -> None:
     """Which truth model to build (linearize, validate, study)."""
     group = parser.add_argument_group("truth model")
     add_aircraft_options(group, keep_scenario=False)
-    group.add_argument("--mach", type=float, default=FC2.mach, help=f"trim Mach number (default {FC2.mach:g}, FC2)")
-    group.add_argument("--altitude-m", type=float, default=FC2.altitude_m,
-                       help=f"trim altitude, m (default {FC2.altitude_m:g}, FC2)")
+    group.add_argument("--mach", type=float,
+                       help="trim Mach number (default: the aircraft's own; FC2's 0.9 for the f16)")
+    group.add_argument("--altitude-m", type=float,
+                       help="trim altitude, m (default: the aircraft's own; FC2's 3000 for the f16)")
     group.add_argument("--dt", type=float, default=DEFAULTS.timing.dt_s,
                        help=f"sample time of the discrete model, s (default {DEFAULTS.timing.dt_s:g})")
 
 
 def truth_model_from_args(args: argparse.Namespace):
     """The truth model the truth-model options name (the one factory, :func:`build_truth_model`)."""
+    from flightid.aircraft.catalogue import condition_for
     from flightid.aircraft.truth_model import build_truth_model  # (JSBSim and SciPy: imported to run)
 
-    return build_truth_model(condition=FlightCondition.at(mach=args.mach, altitude_m=args.altitude_m),
-                             aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+    try:
+        condition = condition_for(args.aircraft, mach=args.mach, altitude_m=args.altitude_m)
+    except InputError as error:
+        raise InputError(f"--aircraft: {error}") from None
+    return build_truth_model(condition=condition, aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
 
 
 def truth_model_scenario(args: argparse.Namespace, **flight) -> Scenario:

@@ -105,7 +105,8 @@ def identity(task: Task, scenario: Scenario) -> dict:
     """The identity columns of a task's row."""
     return {"task": task.task, "seed": task.seed, "estimator": task.estimator,
             "estimator_options": json.dumps(scenario.estimator.options, sort_keys=True),
-            "plant": scenario.flight.plant, "mach": scenario.flight.mach, "altitude_m": scenario.flight.altitude_m,
+            "plant": scenario.flight.plant, "mach": scenario.flight.condition.mach,
+            "altitude_m": scenario.flight.condition.altitude_m,
             "noise_scale": scenario.noise.scale, "excitation": scenario.excitation.kind,
             "fingerprint": fingerprint(scenario)}
 

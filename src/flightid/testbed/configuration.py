@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import tomli_w
 
-from flightid.aircraft.jsbsim_model import AIRFRAMES, SUPPORTED_AIRCRAFT
+from flightid.aircraft.jsbsim_model import AIRFRAMES
 from flightid.errors import InputError
 from flightid.testbed import faults as faults_module
 from flightid.testbed import scenario as scenario_module
@@ -50,7 +50,6 @@ REGENERATE = "python -m flightid.testbed.configuration > docs/configuration.md"
 #: The values a key takes, where a fixed list of them is checked.
 CHOICES = {
     ("flight", "plant"): PLANTS,
-    ("flight", "aircraft"): SUPPORTED_AIRCRAFT,
     ("flight", "airframe"): AIRFRAMES,
     ("estimator", "input"): INPUT_FORMS,
     ("excitation", "kind"): EXCITATION_KINDS,

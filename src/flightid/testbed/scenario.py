@@ -8,10 +8,10 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
     plant = "jsbsim"          # jsbsim: the nonlinear F-16; linear: its truth model (the linearisation) itself
     duration_s = 60.0         # simulated time
     seed = 0                  # the measurement noise's seed (and the random faults')
-    aircraft = "f16"          # the JSBSim aircraft
+    aircraft = "f16"          # the JSBSim aircraft: a model of the jsbsim wheel (docs/aircraft.md)
     airframe = "bare"         # bare: the surfaces follow the commands; augmented: with its stability loops
-    mach = 0.9                # trim Mach number
-    altitude_m = 3000.0       # trim altitude above sea level
+    # mach = 0.9              # trim Mach number; unset: the aircraft's own (FC2's 0.9 for the f16)
+    # altitude_m = 3000.0     # trim altitude above sea level; unset: the aircraft's own (FC2's for the f16)
     heading_deg = 0.0         # true heading at trim
     latitude_deg = 34.9054    # where the flight starts: Edwards AFB
     longitude_deg = -117.8839 # where the flight starts: Edwards AFB
@@ -89,6 +89,7 @@ from pathlib import Path
 
 import tomli_w
 
+from flightid.aircraft.catalogue import condition_for
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
 from flightid.control.base import DEFAULT_LAW, resolve_law
 from flightid.errors import InputError
@@ -109,8 +110,8 @@ class Flight:
     seed: int = 0
     aircraft: str = "f16"
     airframe: str = "bare"
-    mach: float = 0.9
-    altitude_m: float = 3000.0
+    mach: float | None = None
+    altitude_m: float | None = None
     heading_deg: float = 0.0
     latitude_deg: float = EDWARDS_AFB_LATITUDE_DEG
     longitude_deg: float = EDWARDS_AFB_LONGITUDE_DEG
@@ -124,8 +125,8 @@ class Flight:
 
     @property
     def condition(self) -> FlightCondition:
-        return FlightCondition.at(mach=self.mach, altitude_m=self.altitude_m, heading_deg=self.heading_deg,
-                                  latitude_deg=self.latitude_deg, longitude_deg=self.longitude_deg)
+        return condition_for(self.aircraft, mach=self.mach, altitude_m=self.altitude_m, heading_deg=self.heading_deg,
+                             latitude_deg=self.latitude_deg, longitude_deg=self.longitude_deg)
 
 
 @dataclass(frozen=True)
