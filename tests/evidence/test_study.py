@@ -139,13 +139,15 @@ def test_the_median_difference_interval_decides_only_what_the_seeds_decide():
 def test_the_signed_error_tells_a_bias_from_scatter():
     # WLS in the unexcited loop: a33 near zero in every seed (a bias); MV: centred, wide (scatter).
     def rows(errors):
-        return [{"completed": "1", "final_a33": str(0.47 * (1 + e)), "reachable_a33": "0.47"} for e in errors]
+        return [{"completed": "1", "final_a33": str(0.47 * (1 + e)), "reachable_a33": "0.47",
+                 "sensitive_parameters": "a33"} for e in errors]
 
     biased = cell_figures(rows([-1.05, -1.0, -0.98, -1.02, -1.01]))["signed_error"]["a33"]
     scattered = cell_figures(rows([-0.9, -0.4, 0.05, 0.5, 0.9]))["signed_error"]["a33"]
     np.testing.assert_allclose(biased, [-1.02, -1.01, -1.0])            # quartiles: 25th, median, 75th
     np.testing.assert_allclose(scattered, [-0.4, 0.05, 0.5])
-    departed = rows([0.0, 5.0]) + [{"completed": "0", "final_a33": "40", "reachable_a33": "0.47"}]
+    departed = rows([0.0, 5.0]) + [{"completed": "0", "final_a33": "40", "reachable_a33": "0.47",
+                                    "sensitive_parameters": "a33"}]
     assert cell_figures(departed)["signed_error"]["a33"][1] == pytest.approx(2.5)   # completed runs only
 
 
@@ -154,7 +156,7 @@ def test_a_cell_whose_every_run_departed_is_failed_not_empty():
     rows = [{"completed": "0", "tracking_ratio": "0.2", "median_scaled_error": "0.1",
              "worst_sensitive_error_at_20s": "0.3", "worst_sensitive_bound_at_20s": "0.1",
              "sensitive_within_10pct_at_20s": "0", "relative_error_vs_reachable_a11_at_20s": "0.05",
-             "reachable_a11": "0.4", "error_over_bound_a11": "2.0"} for _ in range(3)]
+             "reachable_a11": "0.4", "error_over_bound_a11": "2.0", "sensitive_parameters": "a11"} for _ in range(3)]
     figures = cell_figures(rows)
     assert figures["worst_error_at_20s"] == figures["median_scaled_error"] == np.inf
     assert figures["median_error_over_bound"] == np.inf

@@ -23,6 +23,9 @@ from flightid.commands.options import (
 from flightid.identification.registry import METHODS
 from flightid.testbed.scenario import Flight, Scenario
 
+NUMBER_WORDS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten", "eleven",
+                "twelve")
+
 
 def progress_bar(scenario: Scenario, label: str):
     """A progress callable ``(k, n)`` for one run, a bar of simulated seconds; ``.close()`` ends it."""
@@ -65,7 +68,9 @@ def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
                          f"{100 * parameters['relative_error_vs_reachable'][i]:19.1f}%"
                          f"{parameters['scaled_error'][i]:13.4f}")
         worst = identification["worst_sensitive_relative_error_vs_reachable"][-1]
-        lines += ["", f"  * the eight sensitive parameters: worst error vs reachable {100 * worst:.1f} % (its bound "
+        count = len(sensitive)
+        lines += ["", f"  * the {NUMBER_WORDS[count] if count < len(NUMBER_WORDS) else count} sensitive parameters: "
+                  f"worst error vs reachable {100 * worst:.1f} % (its bound "
                   f"{100 * identification['worst_sensitive_relative_bound'][-1]:.1f} %), vs trim "
                   f"{100 * identification['worst_sensitive_relative_error_vs_trim'][-1]:.1f} %; median scale-aware "
                   f"error {identification['median_scaled_error'][-1]:.4f} (error x regressor RMS / RMS step of "

@@ -31,7 +31,6 @@ from flightid.evidence.campaign import (
 from flightid.evidence.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
 from flightid.evidence.variants import CLOSED_LOOP_ESTIMATORS
 from flightid.identification.registry import resolve_method
-from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
 
 #: The target for MV: its median worst sensitive error within this factor of the median bound.
@@ -129,8 +128,14 @@ def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
     return dict(sorted(grouped.items()))
 
 
+def sensitive_names(rows: list[dict]) -> list[str]:
+    """The sensitive parameters the rows' evaluations name (one case's: every row names the same)."""
+    return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
+
+
 def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
+    sensitive = sensitive_names(rows)
     figures = {"runs": len(rows), "completed": int(np.nansum(column_values(rows, "completed"))),
                "tracking_ratio": _median(rows, "tracking_ratio"),
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
@@ -144,10 +149,10 @@ def cell_figures(rows: list[dict]) -> dict:
         figures[f"all_within_{at}"] = finite_mean(_scored(rows, f"sensitive_within_10pct_{at}", failed=0.0))
     names = [c[len("reachable_"):] for c in rows[0] if c.startswith("reachable_")]
     over = np.array([_scored(rows, f"error_over_bound_{n}", failed=math.inf) for n in names
-                     if n in SENSITIVE_PARAMETERS])
+                     if n in sensitive])
     figures["median_error_over_bound"] = _median_counting_failures(over)
     figures["within"] = {name: {t: _fraction_within(rows, name, t) for t in CHECKPOINTS_S} for name in names}
-    figures["signed_error"] = {name: _signed_error_quartiles(rows, name) for name in SENSITIVE_PARAMETERS}
+    figures["signed_error"] = {name: _signed_error_quartiles(rows, name) for name in sensitive}
     return figures
 
 
@@ -169,6 +174,7 @@ def _fraction_within(rows: list[dict], name: str, t: float) -> float:
 def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: float) -> tuple[str, dict]:
     """The markdown report and its figures, by cell (``initial_fraction``: where the estimates started)."""
     rows_by_cell = cells(table.rows)
+    sensitive = sensitive_names(table.rows)
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = [t for t in CHECKPOINTS_S
                    if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
@@ -177,15 +183,15 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
              "least-squares fit of the flown trajectory, flightid/evidence/evaluation.py); the bound is the "
              "equation-error Cramér–Rao bound of the identifier's pairs with the known noise levels. "
-             "\"worst\": the largest of the eight sensitive parameters "
-             f"({', '.join(SENSITIVE_PARAMETERS)}). Scale-aware error: a parameter's error times its regressor's "
+             "\"worst\": the largest of the sensitive parameters, those the aircraft's flights determine "
+             f"({', '.join(sensitive)}). Scale-aware error: a parameter's error times its regressor's "
              "RMS over the RMS of its row's state change, the median over the 12 parameters. A run that did not "
              "complete (it left the envelope, or its estimator failed) counts as a failure: infinite errors, not "
              f"within 10 %. Every unknown starts at {100 * initial_fraction:g} % of its trim value.", "",
              "## Accuracy against the bound, and tracking", "",
              "| plant | excitation | estimator | runs (completed) | " + " | ".join(f"worst error / bound at {t:g} s"
                                                                   for t in checkpoints)
-             + " | 8 within 10 % at the end | scale-aware error | error / bound | tracking |",
+             + f" | {len(sensitive)} within 10 % at the end | scale-aware error | error / bound | tracking |",
              "|---|---|---|---:|" + "---:|" * len(checkpoints) + "---:|---:|---:|---:|"]
     for (plant, excitation, estimator), f in by_cell.items():
         pairs = [f"{_percent(f[f'worst_error_at_{t:g}s'])} / {_percent(f[f'worst_bound_at_{t:g}s'])}"
@@ -197,14 +203,14 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
               "Median of final / reachable - 1 over the completed runs, and the middle half of them (25th to 75th "
               "percentile), %: a median far from zero with a narrow middle half is a bias, a wide middle half "
               f"around zero is scatter. After the slash, the median relative bound at {last:g} s, %.", "",
-              "| plant | excitation | estimator | " + " | ".join(SENSITIVE_PARAMETERS) + " |",
-              "|---|---|---|" + "---:|" * len(SENSITIVE_PARAMETERS)]
+              "| plant | excitation | estimator | " + " | ".join(sensitive) + " |",
+              "|---|---|---|" + "---:|" * len(sensitive)]
     for (plant, excitation, estimator), f in by_cell.items():
         rows = rows_by_cell[(plant, excitation, estimator)]
         lines.append(f"| {plant} | {excitation} | {estimator} | " + " | ".join(
             f"{_signed_percent(*f['signed_error'][name])} / "
             f"{_percent(_median(rows, f'relative_bound_{name}_at_{last:g}s')).removesuffix(' %')}"
-            for name in SENSITIVE_PARAMETERS) + " |")
+            for name in sensitive) + " |")
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
               "without excitation)", "", "| plant | excitation | estimator | aileron deg | rudder deg | sideslip deg | "
               "extra aileron | extra rudder | extra sideslip |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
@@ -231,9 +237,9 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
                   "model", "", "| parameter | " + " | ".join(f"{t:g} s" for t in checkpoints) + " |",
                   "|---|" + "---:|" * len(checkpoints)]
         for name, fractions in f["within"].items():
-            mark = " (sensitive)" if name in SENSITIVE_PARAMETERS else ""
+            mark = " (sensitive)" if name in sensitive else ""
             lines.append(f"| {name}{mark} | " + " | ".join(_percent(fractions[t]) for t in checkpoints) + " |")
-        lines.append("| **all 8 sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
+        lines.append(f"| **all {len(sensitive)} sensitive** | " + " | ".join(_percent(f[f"all_within_at_{t:g}s"])
                                                             for t in checkpoints) + " |")
     lines += ["", *prediction_report(rows_by_cell)]
     lines += ["", "## MV against its targets: the bound, WLS and 10 % of the reachable model", ""]
@@ -354,6 +360,7 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
     """One line per floor: what was measured, and whether it holds (with the bootstrap interval of
     the MV-WLS difference, so that a reader sees whether 100 seeds decide it)."""
     lines = []
+    sensitive = sensitive_names([row for rows in rows_by_cell.values() for row in rows])
 
     def verdict(ok: bool) -> str:
         return "holds" if ok else "**does not hold**"
@@ -384,8 +391,10 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
                          f"{ratio:.2f} (floor {BOUND_FACTOR}): {verdict(ratio <= BOUND_FACTOR)}.")
             if plant == "jsbsim":
                 fraction = f[f"all_within_{last}"]
-                lines.append(f"- jsbsim, {excitation}: all eight sensitive parameters within 10 % of the reachable "
-                             f"model in {_percent(fraction)} of the seeds at {checkpoints[-1]:g} s (floor 70 %; "
+                lines.append(f"- jsbsim, {excitation}: all {len(sensitive)} sensitive parameters within 10 % of "
+                             f"the reachable model in {_percent(fraction)} of the seeds at {checkpoints[-1]:g} s "
+                             "(floor 70 %; "
                              f"at 20 s {_percent(f.get('all_within_at_20s', math.nan))}, at 60 s "
                              f"{_percent(f.get('all_within_at_60s', math.nan))}): {verdict(fraction >= 0.7)}.")
     return lines
+

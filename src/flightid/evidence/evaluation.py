@@ -38,7 +38,7 @@ from flightid.identification.information import (
 )
 from flightid.identification.kalman import DEFAULT_STATE_PROCESS_FRACTION
 from flightid.identification.structure import ParameterStructure
-from flightid.testbed.experiment import SENSITIVE_PARAMETERS
+from flightid.testbed.sensitivity import sensitive_parameters
 
 #: Times (s) at which estimates, the reachable model and the bound are kept.
 CHECKPOINTS_S = (20.0, 60.0, 120.0, 300.0)
@@ -176,7 +176,8 @@ class Evaluation:
             row[f"reachable_{name}"] = float(self.reachable[-1, j])
             row[f"scaled_error_{name}"] = float(scaled[-1, j])
             row[f"error_over_bound_{name}"] = float(error_over_bound[-1, j])
-        row.update(sensitive_within_10pct=int(figures["sensitive_within_10pct"][-1]),
+        row.update(sensitive_parameters=" ".join(n for n, s in zip(self.names, self.sensitive, strict=True) if s),
+                   sensitive_within_10pct=int(figures["sensitive_within_10pct"][-1]),
                    median_scaled_error=float(figures["median_scaled_error"][-1]),
                    worst_sensitive_error=float(figures["worst_sensitive_error"][-1]),
                    worst_sensitive_bound=float(figures["worst_sensitive_bound"][-1]),
@@ -291,7 +292,8 @@ def evaluate(result) -> Evaluation:
     applied = result.history[:, [columns.index(f"control_{i}") for i in truth.input_names]]
     rows = flown.rows
     return Evaluation(
-        names=structure.names, sensitive=np.isin(structure.names, SENSITIVE_PARAMETERS), times_s=flown.times_s,
+        names=structure.names, sensitive=np.isin(structure.names, sensitive_parameters(result.scenario)),
+        times_s=flown.times_s,
         trim=trim, estimate=estimates[rows], estimator_std=stds[rows], reachable=reachable,
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
         surface_rms_deg=np.degrees(np.sqrt(np.mean(applied**2, axis=0))),

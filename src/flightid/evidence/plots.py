@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from flightid.evidence.evaluation import evaluation_of
-from flightid.testbed.experiment import SENSITIVE_PARAMETERS
 from flightid.testbed.records import TRACKING_START_S
+from flightid.testbed.sensitivity import sensitive_parameters
 
 #: Legend and panel-text size (points).
 LEGEND_FONTSIZE = 8
@@ -137,6 +137,7 @@ def parameters_figure(results: dict, *, failed: Collection[str] = ()):
     first = next(iter(results.values()))
     names = first.parameter_names
     evaluation = evaluation_of(first) if first.identified_any else None
+    sensitive = sensitive_parameters(first.scenario)
     trusted = [label for label in results if label not in failed] or list(results)
     trim_times, trim_values = _trim_model_over_time(first)
     change_s = first.scenario.faults.model_change_time_s    # the checkpoints after it are another aircraft's
@@ -179,7 +180,7 @@ def parameters_figure(results: dict, *, failed: Collection[str] = ()):
                 continue
             axis.fill_between(result.column("time_s"), np.clip(lower, low, high), np.clip(upper, low, high),
                               color=f"C{colour}", alpha=band_alpha, lw=0)
-        title = f"{name}{' (sensitive)' if name in SENSITIVE_PARAMETERS else ''}"
+        title = f"{name}{' (sensitive)' if name in sensitive else ''}"
         if too_wide:
             title += f"\nno band, wider than the panel: {', '.join(too_wide)}"
         axis.set_title(title, fontsize=9)

@@ -30,11 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
-from flightid.control.model_following import ModelFollowingController
-from flightid.identification.excitation import designed_input
 from flightid.identification.prediction import one_step_nrmse, simulation_fit
-from flightid.testbed.faults import FaultInjector, Faults
-from flightid.testbed.parts import make_plant, pilot_for, reference_model_for, truth_for
+from flightid.testbed.faults import Faults
+from flightid.testbed.fixed_gains import fly_fixed_gains
+from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Excitation, Scenario
 
 GROUPS = ("regime", "other", "small")
@@ -165,30 +164,7 @@ def _validation_set(flight, timing, excitation, pilot, reference_model, input_fo
 
 def fly_manoeuvre(scenario: Scenario, truth: TruthModel, manoeuvre: Manoeuvre, *, aircraft: Faults) -> ValidationFlight:
     """Fly one validation manoeuvre (module docstring) for :data:`FLIGHT_S`."""
-    dt = truth.dt
-    n_samples = int(round(FLIGHT_S / dt))
-    plant = make_plant(dataclasses.replace(scenario, faults=Faults()), truth)
-    reference = reference_model_for(scenario, truth)
-    controller = ModelFollowingController(reference=reference, input_limits_rad=truth.input_limits_rad)
-    gains = controller.adapt(A_hat=truth.A, B_hat=truth.B)
-    faults = FaultInjector(aircraft, n_samples=n_samples, dt=dt, noise_std=np.zeros(len(truth.state_names)), seed=0)
-    times = np.arange(n_samples + 1) * dt
-    excitation = designed_input(manoeuvre.kind, times_s=times, peak_amplitudes=np.radians(manoeuvre.amplitude_deg),
-                                period_s=manoeuvre.period_s, band_hz=manoeuvre.band_hz, sample_time_s=dt)
-    at_reference = scenario.excitation.enters == "reference"
-    pilot = pilot_for(scenario, n_samples=n_samples)
-    form = scenario.estimator.input
-    x = plant.lateral_state()
-    x_model = np.zeros_like(x)
-    states, inputs = [x], []
-    for k in range(n_samples):
-        u_model = pilot[k] + excitation[k] if at_reference else pilot[k]
-        command = controller.command(gains, x_plant=x, x_model=x_model, u_model=u_model,
-                                     excitation=None if at_reference else excitation[k])
-        x = plant.step(surfaces_rad=faults.actuate(command.u, k))
-        inputs.append(faults.surface_reading(deflection=plant.deflection, command=command.u, k=k, form=form))
-        states.append(x)
-        x_model = reference.step(x_model, u_model)
-        if plant.end_reason:
-            return ValidationFlight(manoeuvre, np.array(states), np.array(inputs), plant.end_reason)
-    return ValidationFlight(manoeuvre, np.array(states), np.array(inputs))
+    flown = fly_fixed_gains(scenario, truth, kind=manoeuvre.kind, amplitude_deg=manoeuvre.amplitude_deg,
+                            period_s=manoeuvre.period_s, band_hz=manoeuvre.band_hz, duration_s=FLIGHT_S,
+                            aircraft=aircraft)
+    return ValidationFlight(manoeuvre, flown.x, flown.u, flown.end_reason)

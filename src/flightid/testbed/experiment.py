@@ -3,7 +3,8 @@
 The input (:func:`flightid.identification.excitation.designed_input`) enters either through the
 reference model's input, as commanded motion the loop follows, or at the surfaces after the
 control law and before the limits, the flight-test way (the feedback then opposes part of it).
-With ``until_identified`` it stops once the data so far determine every sensitive parameter to
+With ``until_identified`` it stops once the data so far determine every sensitive parameter
+(:mod:`flightid.testbed.sensitivity`, the loop's parts name them) to
 ``target_relative_std``: an on-line equation-error information from the *filtered* states (the
 loop does not know the true ones), sqrt(diag I^-1) / |q|.
 """
@@ -17,16 +18,12 @@ from flightid.identification.information import bound_std
 from flightid.identification.structure import ParameterStructure, regressor, state_matrix
 from flightid.testbed.scenario import Excitation
 
-#: The FC2 parameters the paper's experiment can determine (docs/method.md section 11); the other four
-#: (a14, a31, a34, b31) are small, and relative errors on them say little.
-SENSITIVE_PARAMETERS = ("a11", "a12", "a13", "b11", "b12", "a32", "a33", "b32")
-
 
 class Experiment:
     """The excitation of one run (from the ``[excitation]`` table)."""
 
     def __init__(self, settings: Excitation, *, n_samples: int, dt: float, structure: ParameterStructure,
-                 noise_var: np.ndarray) -> None:
+                 noise_var: np.ndarray, sensitive: tuple[str, ...] = ()) -> None:
         self.settings = settings
         #: (N+1, m) the designed input at each sample, rad (zeroed from where it stops)
         self.signal = designed_input(settings.kind, times_s=np.arange(n_samples + 1) * dt,
@@ -37,7 +34,7 @@ class Experiment:
         self.active = settings.kind != "none"
         self.watching = self.active and settings.until_identified
         self._structure, self._noise_var = structure, noise_var
-        self._sensitive = [i for i, name in enumerate(structure.names) if name in SENSITIVE_PARAMETERS]
+        self._sensitive = [i for i, name in enumerate(structure.names) if name in sensitive]
         self._information = np.zeros((structure.n_unknowns,) * 2)
         self._stop_k = n_samples + 1
 

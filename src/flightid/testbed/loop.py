@@ -40,6 +40,7 @@ from flightid.testbed.records import (
     substep_listeners,
 )
 from flightid.testbed.scenario import Scenario
+from flightid.testbed.sensitivity import sensitive_parameters
 
 #: Estimator faults (a failed factorisation, a lost covariance) survived by a reset before the run ends.
 MAX_ESTIMATOR_RESETS = 10
@@ -63,7 +64,10 @@ class ClosedLoop:
 
     def __init__(self, scenario: Scenario, *, truth: TruthModel | None = None, plant: Plant | None = None,
                  noise: np.ndarray | None = None) -> None:
-        self.parts = parts = loop_parts(scenario, truth=truth, plant=plant, noise=noise)
+        self.parts = parts = loop_parts(
+            scenario, truth=truth, plant=plant, noise=noise,
+            # (the sensitive parameters cost a short flight: only where the excitation waits for them)
+            sensitive=sensitive_parameters(scenario) if scenario.excitation.until_identified else ())
         self.scenario, self.truth, self.plant = scenario, parts.truth, parts.plant
         self.columns = history_columns(parts.truth, parts.structure.names)
         self._flown = False

@@ -75,9 +75,10 @@ class LoopParts:
 
 
 def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Plant | None = None,
-               noise: np.ndarray | None = None) -> LoopParts:
+               noise: np.ndarray | None = None, sensitive: tuple[str, ...] = ()) -> LoopParts:
     """Everything one run of ``scenario`` needs; ``truth``, ``plant`` and ``noise`` may be given
-    (a comparison shares one truth model and one noise draw between estimators)."""
+    (a comparison shares one truth model and one noise draw between estimators); ``sensitive``:
+    the parameters an ``until_identified`` excitation waits for."""
     truth = truth if truth is not None else truth_for(scenario)
     dt = scenario.timing.dt_s
     n_samples = scenario.n_samples
@@ -105,7 +106,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt, noise_std=noise_std,
                         state_names=truth.state_names, n_inputs=len(truth.input_names)),
         experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
-                              noise_var=noise_std**2),
+                              noise_var=noise_std**2, sensitive=sensitive),
     )
 
 
