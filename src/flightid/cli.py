@@ -16,12 +16,12 @@ import sys
 from pathlib import Path
 
 from flightid import __version__
-from flightid.commands import bench, campaign, estimators, faults, fly, identify, linearize, study
+from flightid.commands import aircraft, bench, campaign, estimators, faults, fly, identify, linearize, study
 from flightid.errors import FlightIdError
 from flightid.testbed import interruption
 
 #: Modules that each add subcommands, in the order ``flightid --help`` lists them.
-COMMAND_MODULES = (linearize, fly, identify, study, campaign, bench, faults, estimators)
+COMMAND_MODULES = (linearize, aircraft, fly, identify, study, campaign, bench, faults, estimators)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -97,3 +97,28 @@ def test_fly_and_linearize_take_any_aircraft_at_its_own_condition(tmp_path, caps
     out = capsys.readouterr().out
     assert "737 bare airframe at Mach 0.7, 7000 m" in out
     assert math.isfinite(float(out.split("ratio ")[1].split()[0]))
+
+
+def test_the_aircraft_table_says_how_far_each_model_got(tmp_path, capsys):
+    table = tmp_path / "aircraft.md"
+    assert main(["aircraft", "--aircraft", "737,T38", "--no-flight", "--out", str(table)]) == 0
+    rows = {line.split(" | ")[0].strip("| "): line for line in table.read_text().splitlines()[2:]}
+    assert set(rows) == {"737", "T38"}
+    assert "| Mach 0.7, 7000 m | yes |" in rows["737"]
+    assert "no (surfaces: aircraft 'T38'" in rows["T38"]
+    assert main(["aircraft", "--aircraft", "c172"]) == 2
+    assert "--aircraft: unknown aircraft 'c172'" in capsys.readouterr().err
+
+
+def test_the_closed_loop_study_across_aircraft_writes_one_study_each_and_a_table(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["study", "--closed-loop", "--aircraft", "737,c172p", "--runs", "1", "--duration", "20",
+                 "--plants", "jsbsim", "--excitations", "multisine", "--estimator", "ekf", "--out", str(out)]) == 0
+    assert (out / "737" / "results.csv").is_file() and (out / "c172p" / "closed_loop.md").is_file()
+    table = (out / "aircraft.md").read_text()
+    assert "| 737 | Mach 0.7, 7000 m | ekf | 1 (1) | a11 a12 a13 b11 a32 a33 b32 |" in table
+    assert "| c172p | Mach 0.15, 1000 m | ekf | 1 (1) |" in table
+    capsys.readouterr()
+    assert main(["study", "--closed-loop", "--aircraft", "737,c172p", "--runs", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("several aircraft need --out, the folder their studies go in") and len(err.splitlines()) == 1

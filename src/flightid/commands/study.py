@@ -80,6 +80,30 @@ def run_study_command(args: argparse.Namespace) -> int:
 
 
 def run_closed_loop_study_command(args: argparse.Namespace) -> int:
+    """The closed-loop study of ``--aircraft`` (several, comma-separated: one study each, in a
+    folder of its own under ``--out``, and a table across them)."""
+    from flightid.evidence.closed_loop_study import across_aircraft_report
+    from flightid.files import write_text_atomic
+
+    names = comma_separated(args.aircraft) or [args.aircraft]
+    if len(names) == 1:
+        args.aircraft = names[0]
+        return _closed_loop_study(args)[0]
+    if args.out is None:
+        raise InputError("--aircraft: several aircraft need --out, the folder their studies go in")
+    out, studies = args.out, {}
+    for name in names:
+        one = argparse.Namespace(**{**vars(args), "aircraft": name, "out": out / name})
+        studies[name] = _closed_loop_study(one)[1]
+    report = across_aircraft_report(studies)
+    write_text_atomic(out / "aircraft.md", report)
+    print(report)
+    print(f"studies of {', '.join(names)} in {out}/; the table across them in {out}/aircraft.md")
+    return 0
+
+
+def _closed_loop_study(args: argparse.Namespace):
+    """(exit status, (the base scenario, the results table)) of one aircraft's closed-loop study."""
     from flightid.evidence.closed_loop_study import ClosedLoopStudyConfig, closed_loop_report, run_closed_loop_study
     from flightid.files import write_text_atomic
     from flightid.testbed.run_folder import write_json_atomic
@@ -110,7 +134,7 @@ def run_closed_loop_study_command(args: argparse.Namespace) -> int:
     write_json_atomic(out / "closed_loop.json", figures)
     print(report)
     print(f"{len(table.rows)} of {total} runs in {out}/results.csv; report in {out}/closed_loop.md")
-    return 0
+    return 0, (base, table)
 
 
 def add_parsers(subparsers) -> None:
@@ -143,7 +167,8 @@ def add_parsers(subparsers) -> None:
     closed = study.add_argument_group("closed loop (seeds x plants x excitations x estimators, as a campaign)")
     closed.add_argument("--closed-loop", action="store_true",
                         help="fly the adaptive loop instead (default estimators "
-                             f"{','.join(CLOSED_LOOP_ESTIMATORS)})")
+                             f"{','.join(CLOSED_LOOP_ESTIMATORS)}); with --aircraft a,b,c, one study per aircraft "
+                             "in a folder of its own under --out and a table across them (aircraft.md)")
     closed.add_argument("--plants", default="linear,jsbsim", metavar="PLANT,...",
                         help="plants of the cells, comma-separated (default linear,jsbsim)")
     closed.add_argument("--excitations", default="none,multisine", metavar="KIND,...",

@@ -398,3 +398,32 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
                              f"{_percent(f.get('all_within_at_60s', math.nan))}): {verdict(fraction >= 0.7)}.")
     return lines
 
+
+def across_aircraft_report(studies: dict) -> str:
+    """The table across aircraft: per aircraft ``name -> (base scenario, results table)``, each
+    excited JSBSim cell's completed runs, its sensitive parameters within 10 % of the reachable model
+    at the end, the worst sensitive bound at 60 s, tracking, and the validation fit at the end
+    against the trim model's (regime flown and other waveforms)."""
+    lines = ["# Closed-loop study across aircraft", "",
+             "Each aircraft at its default condition, the default scenario, JSBSim, with the designed excitation; "
+             "medians over the seeds. Sensitive parameters: those each aircraft's flights determine. Fit: the "
+             "identified model's validation fit at the end minus the trim model's, points, p/r/beta.", "",
+             "| aircraft | condition | estimator | runs (completed) | sensitive | all within 10 % at the end | "
+             "worst bound at 60 s | tracking | fit, regime | fit, other |",
+             "|---|---|---|---:|---|---:|---:|---:|---:|---:|"]
+    for name, (base, table) in studies.items():
+        rows_by_cell = cells(table.rows)
+        for (plant, excitation, estimator), rows in rows_by_cell.items():
+            if plant != "jsbsim" or excitation == "none":
+                continue
+            f = cell_figures(rows)
+            ends = [t for t in CHECKPOINTS_S if math.isfinite(f[f"worst_error_at_{t:g}s"])]
+            last = f"at_{ends[-1]:g}s" if ends else None
+            fits = prediction_figures(rows)
+            fit = [_points(fits[(group, "end")]["margin"][:3]) if (group, "end") in fits else "-"
+                   for group in ("regime", "other")]
+            lines.append(f"| {name} | {base.flight.condition.label} | {estimator} | {f['runs']} ({f['completed']}) | "
+                         f"{' '.join(sensitive_names(rows))} | {_percent(f[f'all_within_{last}']) if last else '-'} | "
+                         f"{_percent(f.get('worst_bound_at_60s', math.nan))} | {f['tracking_ratio']:.3f} | "
+                         f"{fit[0]} | {fit[1]} |")
+    return "\n".join(lines) + "\n"
