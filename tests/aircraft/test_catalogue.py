@@ -122,3 +122,13 @@ def test_the_closed_loop_study_across_aircraft_writes_one_study_each_and_a_table
     assert main(["study", "--closed-loop", "--aircraft", "737,c172p", "--runs", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("several aircraft need --out, the folder their studies go in") and len(err.splitlines()) == 1
+
+
+def test_a_propeller_aircraft_holds_its_trim_deflections():
+    # Its torque asks for aileron and rudder at trim; commands are perturbations from them.
+    flight = JSBSimFlight(condition=default_condition("pa28"), aircraft="pa28")
+    assert np.all(np.abs(flight.trim_deflection_rad) > 1e-3)
+    for _ in range(150):
+        flight.step(surfaces_rad=np.zeros(2), duration_s=0.2)
+    np.testing.assert_allclose(flight.mean_deflection_rad, 0.0, atol=1e-12)
+    assert np.max(np.abs(np.degrees(flight.lateral_state()))) < 0.05      # 30 s later, still in trim

@@ -28,7 +28,9 @@ def test_held_rudder_stays_deflected_on_the_bare_airframe():
     # The shipped yaw loop washes a held rudder out; the bare airframe must not.
     flight = JSBSimFlight(hold=None)
     flight.step(surfaces_rad=np.array([0.0, np.radians(2.0)]), duration_s=1.0)
-    assert flight.state().rudder_rad == pytest.approx(np.radians(2.0), rel=1e-9)
+    # (commands are from the trim deflection, 1e-5 rad on the F-16)
+    assert flight.state().rudder_rad == pytest.approx(flight.trim_deflection_rad[1] + np.radians(2.0), rel=1e-9)
+    assert flight.mean_deflection_rad[1] > 0.5 * np.radians(2.0)
 
 
 def test_longitudinal_hold_keeps_altitude_and_mach_in_bank():

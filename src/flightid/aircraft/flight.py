@@ -107,8 +107,12 @@ class JSBSimFlight:
         self.steps = 0
         self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
         self._sums = [SURFACE_SUM.format(index=i) for i in range(len(self.spec.surface_positions))]
-        #: The mean deflection of each surface over the last :meth:`step` (rad), as the aerodynamics
-        #: flew it: the command after the actuator (a rate limit makes it lag a large step).
+        #: Each surface's deflection at trim (rad): what a propeller's torque and slipstream ask of the
+        #: aileron and rudder (0.03 and 0.004 rad on the pa28; 1e-5 on the F-16). The commands and
+        #: deflections of a flight are perturbations from it, as the linear model's are.
+        self.trim_deflection_rad = np.array([self.fdm[position] for position in self.spec.surface_positions])
+        #: The mean deflection of each surface over the last :meth:`step` (rad, from trim), as the
+        #: aerodynamics flew it: the command after the actuator (a rate limit makes it lag a large step).
         self.mean_deflection_rad = np.zeros(len(self._sums))
         if hold is not None:
             self._engage_hold(hold)
@@ -131,15 +135,15 @@ class JSBSimFlight:
         duration_s: float,
         on_substep: Callable[[JSBSimFlight], None] | None = None,
     ) -> None:
-        """Command aileron and rudder to ``surfaces_rad`` for ``duration_s`` of JSBSim steps; the
-        deflections they flew are :attr:`mean_deflection_rad` afterwards.
+        """Command aileron and rudder to ``surfaces_rad`` from their trim deflections for ``duration_s``
+        of JSBSim steps; the deflections they flew are :attr:`mean_deflection_rad` afterwards.
 
         ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
         """
         fdm = self.fdm
-        for command, deflection_rad, (low, high) in zip(self.spec.commands, surfaces_rad,
-                                                           self.spec.command_scales_rad, strict=True):
-            deflection_rad = float(deflection_rad)
+        for command, deflection_rad, trim_rad, (low, high) in zip(
+                self.spec.commands, surfaces_rad, self.trim_deflection_rad, self.spec.command_scales_rad, strict=True):
+            deflection_rad = trim_rad + float(deflection_rad)
             fdm[command] = min(max(deflection_rad / (high if deflection_rad >= 0 else low), -1.0), 1.0)
         run = fdm.run
         frames = int(round(duration_s / self.dt))
@@ -149,7 +153,7 @@ class JSBSimFlight:
             self.steps += 1
             if on_substep is not None:
                 on_substep(self)
-        self.mean_deflection_rad = (self._surface_sums() - before) / max(frames, 1)
+        self.mean_deflection_rad = (self._surface_sums() - before) / max(frames, 1) - self.trim_deflection_rad
 
     def _surface_sums(self) -> np.ndarray:
         fdm = self.fdm
