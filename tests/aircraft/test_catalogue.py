@@ -132,3 +132,12 @@ def test_a_propeller_aircraft_holds_its_trim_deflections():
         flight.step(surfaces_rad=np.zeros(2), duration_s=0.2)
     np.testing.assert_allclose(flight.mean_deflection_rad, 0.0, atol=1e-12)
     assert np.max(np.abs(np.degrees(flight.lateral_state()))) < 0.05      # 30 s later, still in trim
+
+
+def test_a_model_that_reads_flightgears_properties_is_trimmed_and_flies():
+    # fokker100 reads properties FlightGear would make (a pushback, weight on wheels): each is made
+    # on demand, and the time that JSBSim's interrupted initial run suspended is resumed.
+    flight = JSBSimFlight(condition=default_condition("fokker100"), aircraft="fokker100")
+    flight.step(surfaces_rad=np.array([0.05, 0.0]), duration_s=1.0)
+    assert flight.time_s == pytest.approx(1.0) and flight.fdm.get_sim_time() == pytest.approx(1.0)
+    assert np.degrees(flight.lateral_state()[0]) > 1.0             # it rolls

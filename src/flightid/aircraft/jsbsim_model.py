@@ -152,13 +152,15 @@ def _aerodynamics_position(root: ET.Element, aircraft: str, surface: str) -> str
 
 
 def _scale_of(documents, aircraft: str, position: str) -> ET.Element:
-    """The ``aerosurface_scale`` of the flight control or a system file that writes ``position``."""
-    for _, tree in documents:
-        for element in tree.getroot().iter("aerosurface_scale"):
-            if any(output.text.strip() == position for output in element.findall("output")):
-                return element
-    raise InputError(f"aircraft {aircraft!r}: no aerosurface_scale of its flight control or systems writes "
-                     f"{position}; flightid drives a surface through its scale")
+    """The one component of the flight control or the system files that writes ``position``: an
+    ``aerosurface_scale`` (a surface written twice, or by another kind of component, is refused)."""
+    writers = [element for _, tree in documents for element in tree.getroot().iter()
+               if any((output.text or "").strip() == position for output in element.findall("output"))]
+    if len(writers) == 1 and writers[0].tag == "aerosurface_scale":
+        return writers[0]
+    found = ", ".join(f"{w.tag} {w.get('name')!r}" for w in writers) or "none"
+    raise InputError(f"aircraft {aircraft!r}: {position} is written by {found}; flightid drives a surface "
+                     "through the one aerosurface_scale that writes it")
 
 
 def _command_scales(scale: ET.Element) -> tuple[float, float]:
@@ -381,6 +383,8 @@ def run_ic(fdm: jsbsim.FGFDMExec) -> None:
                 raise
             made.add(missing.group(1))
             fdm.get_property_manager().get_node(missing.group(1), True)
+            # run_ic suspends time while it runs; stopped half way, it leaves it suspended.
+            fdm.resume_integration()
 
 
 def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4) -> jsbsim.FGFDMExec:
