@@ -42,12 +42,16 @@ def test_surfaces_and_travel_are_read_from_the_aircraft_file():
     f16 = aircraft_spec("f16")
     assert (f16.aileron_limit_rad, f16.rudder_limit_rad) == (0.375, 0.524)
     assert f16.command_scales_rad == ((0.375, 0.375), (0.524, 0.524))
-    cessna = aircraft_spec("c172p")
+    shipped = aircraft_spec("c172p", "augmented")
     # Its aileron scale: -20 to 15 deg at 0.01745 rad/deg; the aerodynamics read the left aileron.
-    assert cessna.surface_positions == ("fcs/left-aileron-pos-rad", "fcs/rudder-pos-rad")
-    assert cessna.command_scales_rad[0] == pytest.approx((20 * 0.01745, 15 * 0.01745), rel=1e-12)
-    assert cessna.aileron_limit_rad == pytest.approx(15 * 0.01745, rel=1e-12)
-    assert cessna.mean_scales_rad[0] == pytest.approx(17.5 * 0.01745, rel=1e-12)
+    assert shipped.surface_positions == ("fcs/left-aileron-pos-rad", "fcs/rudder-pos-rad")
+    assert shipped.command_scales_rad[0] == pytest.approx((20 * 0.01745, 15 * 0.01745), rel=1e-12)
+    assert shipped.scales_at([0.1, 0.0]) == pytest.approx((15 * 0.01745, 16 * 0.01745), rel=1e-12)
+    assert shipped.scales_at([-0.1, 0.0])[0] == pytest.approx(20 * 0.01745, rel=1e-12)
+    # The bare airframe moves it the smaller travel either way: no kink at zero.
+    bare = aircraft_spec("c172p")
+    assert bare.command_scales_rad[0] == pytest.approx((15 * 0.01745, 15 * 0.01745), rel=1e-12)
+    assert bare.aileron_limit_rad == shipped.aileron_limit_rad
 
 
 def test_a_model_whose_aerodynamics_read_no_deflection_in_radians_is_refused_in_one_line(capsys):
@@ -74,7 +78,7 @@ def test_the_bare_airframe_flies_each_surface_as_commanded_where_the_shipped_one
     assert np.max(np.abs(deflections["augmented"][:, 1] - 0.03)) > 1e-3
 
 
-@pytest.mark.parametrize("aircraft", ["f16", "737", "c172p"])
+@pytest.mark.parametrize("aircraft", ["f16", "737", "c172p", "A320"])
 def test_the_truth_model_agrees_with_central_differences_of_the_aircraft(aircraft):
     truth = build_truth_model(condition=default_condition(aircraft), aircraft=aircraft)
     difference_A, difference_B = finite_difference_check(truth)

@@ -41,11 +41,14 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
     """Continuous lateral (A, B) of the trimmed ``fdm`` by central differences (module docstring).
 
     ``state_step`` is in rad/s and rad; ``command_step`` in normalised command, each column
-    divided by the surface's mean travel (rad per unit command) as the truth model's is. The
-    aircraft is left at its trim point.
+    divided by the change of the surface's deflection that JSBSim reports between the two
+    steps, so that B is per radian of deflection whatever the scale between. The aircraft is
+    left at its trim point.
     """
     trimmed = {ic: fdm[prop] for ic, prop in _STATE_IC.items()}
     commands = {command: fdm[command] for command in spec.commands}
+
+    deflections = {}
 
     def derivative(state: dict | None = None, command: dict | None = None) -> np.ndarray:
         for name, value in trimmed.items():
@@ -53,6 +56,7 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
         for name, value in commands.items():
             fdm[name] = value + (command or {}).get(name, 0.0)
         run_ic(fdm)
+        deflections[tuple(sorted((command or {}).items()))] = [fdm[p] for p in spec.surface_positions]
         phi, theta = fdm["attitude/phi-rad"], fdm["attitude/theta-rad"]
         bank_rate = fdm["velocities/p-rad_sec"] + math.tan(theta) * (
             fdm["velocities/q-rad_sec"] * math.sin(phi) + fdm["velocities/r-rad_sec"] * math.cos(phi))
@@ -61,9 +65,12 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
 
     A = np.column_stack([(derivative({name: state_step}) - derivative({name: -state_step})) / (2 * state_step)
                          for name in _LATERAL_IC])
-    B = np.column_stack([(derivative(command={name: command_step}) - derivative(command={name: -command_step}))
-                         / (2 * command_step * travel)
-                         for name, travel in zip(spec.commands, spec.mean_scales_rad, strict=True)])
+    columns = []
+    for i, name in enumerate(spec.commands):
+        up, down = derivative(command={name: command_step}), derivative(command={name: -command_step})
+        moved = deflections[((name, command_step),)][i] - deflections[((name, -command_step),)][i]
+        columns.append((up - down) / moved)
+    B = np.column_stack(columns)
     derivative()
     return A, B
 
@@ -85,5 +92,5 @@ def finite_difference_check(truth) -> tuple[float, float]:
 
     fdm = load_aircraft(truth.aircraft, truth.airframe)
     trim(fdm, truth.condition)
-    A, B = finite_difference_lateral(fdm, aircraft_spec(truth.aircraft))
+    A, B = finite_difference_lateral(fdm, aircraft_spec(truth.aircraft, truth.airframe))
     return (largest_relative_difference(A, truth.A_continuous), largest_relative_difference(B, truth.B_continuous))

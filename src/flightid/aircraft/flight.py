@@ -99,7 +99,7 @@ class JSBSimFlight:
         hold: LongitudinalHold | None = LongitudinalHold(),
     ) -> None:
         self.condition = condition
-        self.spec = aircraft_spec(aircraft)
+        self.spec = aircraft_spec(aircraft, airframe)
         self.fdm = load_aircraft(aircraft, airframe, hold_every_steps=hold.every_steps if hold else 4)
         self.trim: TrimPoint = trim(self.fdm, condition)
         self.hold = hold

@@ -74,11 +74,11 @@ class AircraftSpec:
             limits = (self.aileron_limit_rad, self.rudder_limit_rad)
             object.__setattr__(self, "command_scales_rad", tuple((v, v) for v in limits))
 
-    @property
-    def mean_scales_rad(self) -> tuple[float, ...]:
-        """Each surface's mean deflection per unit command about zero (rad): what a central
-        difference of the aerodynamics in the command sees."""
-        return tuple(0.5 * (low + high) for low, high in self.command_scales_rad)
+    def scales_at(self, commands) -> tuple[float, ...]:
+        """Each surface's deflection per unit command (rad) about the normalised ``commands`` (a
+        trim): its side's scale, the mean of the two at exactly zero."""
+        return tuple(high if command > 0 else low if command < 0 else 0.5 * (low + high)
+                     for command, (low, high) in zip(commands, self.command_scales_rad, strict=True))
 
 
 @contextlib.contextmanager
@@ -177,14 +177,17 @@ def _command_scales(scale: ET.Element) -> tuple[float, float]:
 
 
 @cache
-def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
+def aircraft_spec(aircraft: str = "f16", airframe: str = "bare") -> AircraftSpec:
     """Surface deflections and travel of ``aircraft``, read from the installed JSBSim file.
 
     The F-16's are its two summed surfaces. Any other model's are the aileron and the rudder
     deflection its aerodynamics read (the left aileron's, for most), with each one's travel from
-    the scale that writes it.
+    the scale that writes it. A surface that moves further one way than the other (the c172p's
+    aileron: 20 deg up, 15 deg down) keeps its two scales as shipped; its bare airframe's scale
+    moves it the smaller travel either way, so that the deflection per unit command has no kink
+    at zero for a trim or a linearisation to straddle.
     """
-    _check_aircraft(aircraft, "bare")
+    _check_aircraft(aircraft, airframe)
     documents = _documents(aircraft)
     root = documents[0][1].getroot()
     if aircraft == "f16":
@@ -197,6 +200,8 @@ def aircraft_spec(aircraft: str = "f16") -> AircraftSpec:
         if not (low > 0 and high > 0):
             raise InputError(f"aircraft {aircraft!r}: its {surface} scale moves {low:g} / {high:g} rad at full "
                              "command; expected travel either way")
+    if airframe == "bare":
+        scales = tuple((min(scale), min(scale)) for scale in scales)
     return AircraftSpec(name=aircraft, aileron_limit_rad=min(scales[0]), rudder_limit_rad=min(scales[1]),
                         surface_positions=positions, command_scales_rad=scales)
 
@@ -304,15 +309,19 @@ def _remove_f16_loops(fcs: ET.Element) -> None:
 def _feed_scales_the_commands(documents, aircraft: str) -> None:
     """Make the scale of each surface the aerodynamics read take the pilot's command itself:
     whatever the shipped flight control adds on the way (trim, dampers, limiters, mixers) is
-    bypassed, so the surface follows the command as the F-16's bare airframe does."""
-    spec = aircraft_spec(aircraft)
-    for position, command in zip(spec.surface_positions, spec.commands, strict=True):
+    bypassed, so the surface follows the command as the F-16's bare airframe does. Each scale
+    moves its surface the same travel either way (:func:`aircraft_spec`)."""
+    spec = aircraft_spec(aircraft, "bare")
+    for position, command, (travel, _) in zip(spec.surface_positions, spec.commands, spec.command_scales_rad,
+                                              strict=True):
         scale = _scale_of(documents, aircraft, position)
-        for element in scale.findall("input"):
+        for element in [*scale.findall("input"), *scale.findall("gain"), *scale.findall("range"),
+                        *scale.findall("domain"), *scale.findall("zero_centered")]:
             scale.remove(element)
         feed = ET.Element("input")
         feed.text = command
         scale.insert(0, feed)
+        scale.insert(1, ET.fromstring(f"<range><min>{-travel!r}</min><max>{travel!r}</max></range>"))
 
 
 @cache
@@ -356,7 +365,7 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
                 (systems / name).unlink(missing_ok=True)
                 system.write(systems / name)
     # Last in the flight control, so that each frame adds the deflection it flies with.
-    fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft).surface_positions)))
+    fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft, airframe).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
     tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")

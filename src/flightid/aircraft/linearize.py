@@ -27,8 +27,8 @@ def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.nda
     turns them into surface deflections in radians (exact for the bare airframe, where the
     surface follows the command; for the augmented airframe the column is the command scaled
     to the travel, stability loops included). A surface that moves further one way than the
-    other is divided by its mean travel, which is what the linearisation's central difference
-    about zero sees.
+    other is divided by the travel of the side its trim command is on (the c172p's aileron trims
+    at +0.036, on its 15 deg side, not its 20 deg one).
 
     Returns
     -------
@@ -47,7 +47,7 @@ def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.nda
     except ValueError as error:
         raise InputError(f"JSBSim linearisation lacks a lateral state or input ({error}); "
                          f"got {x_names}, {u_names}") from None
-    travel = np.array(spec.mean_scales_rad)
+    travel = np.array(spec.scales_at([fdm[command] for command in spec.commands]))
     A_continuous = np.array(linearization.system_matrix)[np.ix_(states, states)]
     B_continuous = np.array(linearization.input_matrix)[np.ix_(states, inputs)] / travel
     return A_continuous, B_continuous

@@ -254,7 +254,7 @@ def build_truth_model(
     """
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise InputError(f"sample time dt = {dt!r} s; expected a number > 0")
-    spec = aircraft_spec(aircraft)
+    spec = aircraft_spec(aircraft, airframe)
     fdm = load_aircraft(aircraft, airframe)
     point = trim(fdm, condition)
     A_continuous, B_continuous = linearize_lateral(fdm, spec)
