@@ -655,10 +655,13 @@ def test_the_observer_streams_states_estimates_events_and_reports(receiver, tmp_
 
     report = observer.report()
     assert set(report) == {"summary", "table", "messages_sent", "send_errors", "first_error", "tlog"}
-    assert report["messages_sent"]["STATUSTEXT"] == 3 and report["messages_sent"]["NAMED_VALUE_FLOAT"] == 8
+    assert report["messages_sent"]["STATUSTEXT"] == 4 and report["messages_sent"]["NAMED_VALUE_FLOAT"] == 8
     assert report["messages_sent"]["PARAM_VALUE"] == 4
     assert (report["send_errors"], report["first_error"], report["tlog"]) == (0, None, str(tlog_path))
     assert report["summary"] == observer.stats.summary()
     logged = read_tlog(tlog_path)
-    assert [m.get_type() for m in logged].count("STATUSTEXT") == 3
+    assert [m.get_type() for m in logged].count("STATUSTEXT") == 4
+    # The first says what flies, for the ground station's log.
+    first = next(m for m in logged if m.get_type() == "STATUSTEXT")
+    assert (first.text, first.severity) == ("f16 bare, Mach 0.9, 3000 m, lateral, ekf", info)
     assert observer.link.closed

@@ -33,7 +33,8 @@ class TelemetryObserver:
     def from_scenario(
         cls, scenario: Scenario, *, parameter_names: Sequence[str], initial_state: AircraftState
     ) -> TelemetryObserver:
-        """Open the link ``scenario.telemetry`` asks for and send `initial_state`.
+        """Open the link ``scenario.telemetry`` asks for, say what flies (a STATUSTEXT: the aircraft,
+        its airframe, the condition and the axis) and send `initial_state`.
 
         The ground station's parameter list offers the sampling period (``FID_DT``), the
         identification interval (``FID_ELL``), the seed (``FID_SEED``) and ``SYSID_THISMAV``.
@@ -59,6 +60,9 @@ class TelemetryObserver:
             parameters=parameters,
         )
         link.send_state(initial_state)
+        flight, condition = scenario.flight, scenario.flight.condition     # (one STATUSTEXT: 50 characters)
+        link.send_event(0.0, f"{flight.aircraft} {flight.airframe}, Mach {condition.mach:g}, "
+                             f"{condition.altitude_m:g} m, lateral, {scenario.estimator.method}", severity="info")
         return cls(link, parameter_names=parameter_names)
 
     def on_substep(self, state: AircraftState) -> None:
