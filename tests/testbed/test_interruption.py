@@ -102,3 +102,18 @@ def test_every_interrupt_at_a_random_moment_ends_cleanly(tmp_path):
             for process, *_ in flights:
                 if process.poll() is None:
                     process.kill()
+
+
+def test_a_stop_asked_before_the_first_sample_leaves_a_readable_folder(tmp_path):
+    # (a SIGTERM during a slow model's trim and linearisation left no sample, and the figures of an
+    # empty history raised a traceback)
+    from flightid.evidence.flights import fly_once
+    from flightid.testbed import interruption
+
+    out = tmp_path / "run"
+    with interruption.handled():
+        os.kill(os.getpid(), signal.SIGTERM)
+        _, summary = fly_once(Scenario().replace(flight={"plant": "linear"}), out=out, label="ekf")
+    assert summary["completed"] is False and summary["end_reason"] == "interrupted"
+    assert json.loads((out / "summary.json").read_text())["end_reason"] == "interrupted"
+    assert (out / "history.csv").is_file() and not list(out.glob("*.png"))

@@ -152,8 +152,10 @@ def run_fly(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary(summary, flight=scenario.flight))
-    print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json, parameters.png, "
-          "prediction.png, roll_rate.png, surfaces.png")
+    figures = [name for name in ("parameters.png", "prediction.png", "roll_rate.png", "surfaces.png")
+               if (out / name).exists()]
+    print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json"
+          + "".join(f", {name}" for name in figures))
     return 0
 
 

@@ -50,7 +50,8 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
         plot_prediction(validation_set(scenario, aircraft=faults), path=out / "prediction.png",
                         models={"trim model": result.truth.theta, label: result.final_estimate.theta},
                         title=run_title(results))
-    plot_parameters(results, path=out / "parameters.png")
-    plot_roll_rate(results, path=out / "roll_rate.png")
-    plot_surfaces(result, path=out / "surfaces.png")
+    if len(result.history):              # (a run stopped before its first sample has nothing to draw)
+        plot_parameters(results, path=out / "parameters.png")
+        plot_roll_rate(results, path=out / "roll_rate.png")
+        plot_surfaces(result, path=out / "surfaces.png")
     return result, summary
