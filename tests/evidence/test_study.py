@@ -6,7 +6,8 @@ import pytest
 from flightid.aircraft import build_truth_model
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.evidence.closed_loop_study import cell_figures, median_difference_interval
+from flightid.evidence.campaign import ResultsTable
+from flightid.evidence.closed_loop_study import cell_figures, closed_loop_report, median_difference_interval
 from flightid.evidence.evaluation import evaluation_of
 from flightid.evidence.study import StudyConfig, open_loop_flight, run_study
 
@@ -162,6 +163,21 @@ def test_a_cell_whose_every_run_departed_is_failed_not_empty():
     assert figures["median_error_over_bound"] == np.inf
     assert figures["within"]["a11"][20.0] == 0.0 and figures["all_within_at_20s"] == 0.0
     assert figures["worst_bound_at_20s"] == pytest.approx(0.1)      # a bound is no failure
+
+
+def test_a_study_whose_every_run_departed_reports_the_failures(tmp_path):
+    # (the A320 left the envelope in 199 of 200 runs: the report had no checkpoint left and raised)
+    table = ResultsTable(tmp_path / "results.csv")
+    for seed in range(3):
+        table.append({"task": str(seed), "plant": "jsbsim", "excitation": "multisine", "estimator": "ekf",
+                      "completed": "0", "tracking_ratio": "0.2", "median_scaled_error": "0.1",
+                      "worst_sensitive_error_at_20s": "0.3", "worst_sensitive_bound_at_20s": "0.1",
+                      "sensitive_within_10pct_at_20s": "0", "sensitive_parameters": "a11", "reachable_a11": "0.4",
+                      "relative_error_vs_reachable_a11_at_20s": "0.05", "error_over_bound_a11": "2.0",
+                      "final_a11": "0.3", "relative_bound_a11_at_20s": "0.1"})
+    table.close()
+    report, _ = closed_loop_report(ResultsTable(tmp_path / "results.csv"), title="departed", initial_fraction=0.5)
+    assert "| jsbsim | multisine | ekf | 3 (0) | failed / 10 % |" in report
 
 
 def test_the_closed_loop_term_stops_mvs_drift_without_excitation(truth):

@@ -177,7 +177,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     sensitive = sensitive_names(table.rows)
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = [t for t in CHECKPOINTS_S
-                   if any(math.isfinite(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
+                   if any(not math.isnan(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
     last = checkpoints[-1]
     lines = [f"# {title}", "",
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
@@ -417,7 +417,7 @@ def across_aircraft_report(studies: dict) -> str:
             if plant != "jsbsim" or excitation == "none":
                 continue
             f = cell_figures(rows)
-            ends = [t for t in CHECKPOINTS_S if math.isfinite(f[f"worst_error_at_{t:g}s"])]
+            ends = [t for t in CHECKPOINTS_S if not math.isnan(f[f"worst_error_at_{t:g}s"])]
             last = f"at_{ends[-1]:g}s" if ends else None
             fits = prediction_figures(rows)
             fit = [_points(fits[(group, "end")]["margin"][:3]) if (group, "end") in fits else "-"
