@@ -123,11 +123,13 @@ def test_the_surface_sensors_average_what_jsbsim_flew():
     for _ in range(frames):
         flight.step(surfaces_rad=command, duration_s=flight.dt)
         total += (fdm["fcs/aileron-pos-rad"], fdm["fcs/rudder-pos-rad"])
-    # (one frame at a time, so the per-frame mean is the frame's own deflection)
-    np.testing.assert_allclose(flight.mean_deflection_rad, (fdm["fcs/aileron-pos-rad"], fdm["fcs/rudder-pos-rad"]))
+    # (one frame at a time, so the per-frame mean is the frame's own deflection; both from trim)
+    trim = flight.trim_deflection_rad
+    np.testing.assert_allclose(flight.mean_deflection_rad,
+                               np.array([fdm["fcs/aileron-pos-rad"], fdm["fcs/rudder-pos-rad"]]) - trim)
     flight = JSBSimFlight()
     flight.step(surfaces_rad=command, duration_s=frames * flight.dt)
-    np.testing.assert_allclose(flight.mean_deflection_rad, total / frames, rtol=1e-12)
+    np.testing.assert_allclose(flight.mean_deflection_rad, total / frames - trim, rtol=1e-12)
     # the F-16's rudder is rate limited (full travel in 0.4 s): a 15 deg step takes half of a 0.2 s
     # sample, so the sample's mean deflection is about three quarters of it; the aileron is not
     assert 0.72 * command[1] < flight.mean_deflection_rad[1] < 0.8 * command[1]

@@ -114,6 +114,8 @@ def test_a_stop_asked_before_the_first_sample_leaves_a_readable_folder(tmp_path)
     with interruption.handled():
         os.kill(os.getpid(), signal.SIGTERM)
         _, summary = fly_once(Scenario().replace(flight={"plant": "linear"}), out=out, label="ekf")
+    with interruption.handled():        # (entering clears the request, for the tests after this one)
+        assert not interruption.requested()
     assert summary["completed"] is False and summary["end_reason"] == "interrupted"
     assert json.loads((out / "summary.json").read_text())["end_reason"] == "interrupted"
     assert (out / "history.csv").is_file() and not list(out.glob("*.png"))
