@@ -128,7 +128,8 @@ def _closed_loop_study(args: argparse.Namespace):
     with ProgressBar(total=total, desc="closed-loop study", unit="run") as bar:
         table = run_closed_loop_study(base, config, out=out, resume=args.resume,
                                       progress=lambda done, _: bar.to(done))
-    title = f"Closed-loop identification study, {base.flight.condition.label}"
+    flight = base.flight
+    title = f"Closed-loop identification study, {flight.aircraft} {flight.airframe} airframe, {flight.condition.label}"
     report, figures = closed_loop_report(table, title=title, initial_fraction=args.initial_fraction)
     write_text_atomic(out / "closed_loop.md", report)
     write_json_atomic(out / "closed_loop.json", figures)
@@ -139,7 +140,7 @@ def _closed_loop_study(args: argparse.Namespace):
 
 def add_parsers(subparsers) -> None:
     study = subparsers.add_parser(
-        "study", help="Monte Carlo study of every identifier on the linear FC2 truth model (open loop)",
+        "study", help="Monte Carlo study of every identifier on the linear truth model (open loop; FC2 by default)",
         description="Many noise seeds on one open-loop input history: bias, scatter and RMS error per parameter "
         "and method at fixed horizons, the paper's most-accurate count, scatter against the filters' predicted "
         "standard deviations, and the mean-square error against updates with its slope.")

@@ -1,6 +1,6 @@
 """Monte Carlo evidence for the identifiers (paper sections 6 and 8; docs/method.md sections 4 and 6).
 
-Open loop on the linear FC2 truth model: one input history (the paper's aileron square wave,
+Open loop on the linear truth model (FC2 by default): one input history (the paper's aileron square wave,
 5 deg at 0.4 Hz, plus a rudder square wave so every parameter is excited), many measurement-noise
 seeds, every estimate starting at 50 % of truth, at several noise levels. For each method it
 reports bias, scatter and RMS error at fixed horizons beside the equation-error Cramér–Rao bound
@@ -158,6 +158,8 @@ class StudyResult:
     #: ``bound[scale][ell]`` (horizons, p): the equation-error bound of every ell-th pair of the
     #: (shared) true trajectory up to each horizon, with the known noise
     bound: dict = field(default_factory=dict)
+    #: which truth model the study flew: aircraft, airframe, condition
+    model: str = "the f16 bare airframe at FC2 (Mach 0.9, 3000 m)"
 
     def statistics(self, scale: float, variant: str) -> dict:
         """bias, std, RMS error, predicted std (mean over runs) and the scatter ratio: (horizons, p) each."""
@@ -199,7 +201,8 @@ def run_study(truth: TruthModel, config: StudyConfig, *, progress=None) -> Study
     config.check()
     structure = ParameterStructure.fc2(truth.theta)
     x, u = open_loop_flight(truth, config)
-    result = StudyResult(config=config, names=structure.names, true=structure.unknowns(truth.theta))
+    result = StudyResult(config=config, names=structure.names, true=structure.unknowns(truth.theta),
+                         model=f"the {truth.aircraft} {truth.airframe} airframe at {truth.condition.label}")
     for scale in config.noise_scales:
         noise_std = np.radians(np.asarray(config.noise_std_deg)) * scale
         jobs = [_Job(truth.theta, x, u, truth.dt, noise_std, config.first_seed + i, config.variants,
@@ -234,7 +237,7 @@ def study_report(result: StudyResult) -> str:
     config = result.config
     variants = list(config.variants)
     lines = [
-        "# Identifier study: open loop on the linear FC2 truth model",
+        f"# Identifier study: open loop on the linear truth model of {result.model}",
         "",
         f"{config.runs} noise seeds per level, {config.duration_s:g} s, estimates from "
         f"{100 * config.initial_fraction:g} % of truth; inputs: aileron square wave "

@@ -1,4 +1,4 @@
-"""The linear FC2 truth model as a plant, with a flown track for telemetry."""
+"""The linear truth model as a plant, with a flown track for telemetry."""
 
 from __future__ import annotations
 
