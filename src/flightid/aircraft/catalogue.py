@@ -17,8 +17,6 @@ import jsbsim
 from flightid.aircraft.condition import FC2, FlightCondition
 from flightid.errors import InputError
 
-ENGINE_KINDS = ("piston", "turboprop", "turbine", "rocket", "electric", "none")
-
 #: A default condition per engine type, (Mach, altitude m): what such aircraft cruise at.
 ENGINE_CONDITIONS = {
     "piston": (0.15, 1000.0),

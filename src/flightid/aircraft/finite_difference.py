@@ -20,7 +20,8 @@ import math
 import jsbsim
 import numpy as np
 
-from flightid.aircraft.jsbsim_model import AircraftSpec, run_ic
+from flightid.aircraft.jsbsim_model import AircraftSpec, aircraft_spec, load_aircraft, run_ic
+from flightid.aircraft.trim import trim
 
 #: Initial-condition property and the flight property it starts from.
 _STATE_IC = {
@@ -48,15 +49,12 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
     trimmed = {ic: fdm[prop] for ic, prop in _STATE_IC.items()}
     commands = {command: fdm[command] for command in spec.commands}
 
-    deflections = {}
-
     def derivative(state: dict | None = None, command: dict | None = None) -> np.ndarray:
         for name, value in trimmed.items():
             fdm[name] = value + (state or {}).get(name, 0.0)
         for name, value in commands.items():
             fdm[name] = value + (command or {}).get(name, 0.0)
         run_ic(fdm)
-        deflections[tuple(sorted((command or {}).items()))] = [fdm[p] for p in spec.surface_positions]
         phi, theta = fdm["attitude/phi-rad"], fdm["attitude/theta-rad"]
         bank_rate = fdm["velocities/p-rad_sec"] + math.tan(theta) * (
             fdm["velocities/q-rad_sec"] * math.sin(phi) + fdm["velocities/r-rad_sec"] * math.cos(phi))
@@ -66,10 +64,11 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
     A = np.column_stack([(derivative({name: state_step}) - derivative({name: -state_step})) / (2 * state_step)
                          for name in _LATERAL_IC])
     columns = []
-    for i, name in enumerate(spec.commands):
-        up, down = derivative(command={name: command_step}), derivative(command={name: -command_step})
-        moved = deflections[((name, command_step),)][i] - deflections[((name, -command_step),)][i]
-        columns.append((up - down) / moved)
+    for name, position in zip(spec.commands, spec.surface_positions, strict=True):
+        up = derivative(command={name: command_step})
+        deflected_up = fdm[position]                          # (derivative leaves the aircraft there)
+        down = derivative(command={name: -command_step})
+        columns.append((up - down) / (deflected_up - fdm[position]))
     B = np.column_stack(columns)
     derivative()
     return A, B
@@ -87,9 +86,6 @@ def finite_difference_check(truth) -> tuple[float, float]:
     """How far a truth model's continuous A and B lie from the central differences of its aircraft,
     trimmed afresh at its condition: the largest relative difference on each one's non-negligible
     entries (:func:`largest_relative_difference`)."""
-    from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
-    from flightid.aircraft.trim import trim
-
     fdm = load_aircraft(truth.aircraft, truth.airframe)
     trim(fdm, truth.condition)
     A, B = finite_difference_lateral(fdm, aircraft_spec(truth.aircraft, truth.airframe))

@@ -151,14 +151,15 @@ def _aerodynamics_position(root: ET.Element, aircraft: str, surface: str) -> str
     return name
 
 
-def _scale_of(documents, aircraft: str, position: str) -> ET.Element:
-    """The one component of the flight control or the system files that writes ``position``: an
-    ``aerosurface_scale`` (a surface written twice, or by another kind of component, is refused)."""
-    writers = [element for _, tree in documents for element in tree.getroot().iter()
+def _scale_of(documents, aircraft: str, position: str) -> tuple[str | None, ET.Element]:
+    """(the document's name, the element) of the one component of the flight control or the system
+    files that writes ``position``: an ``aerosurface_scale`` (a surface written twice, or by another
+    kind of component, is refused)."""
+    writers = [(name, element) for name, tree in documents for element in tree.getroot().iter()
                if any((output.text or "").strip() == position for output in element.findall("output"))]
-    if len(writers) == 1 and writers[0].tag == "aerosurface_scale":
+    if len(writers) == 1 and writers[0][1].tag == "aerosurface_scale":
         return writers[0]
-    found = ", ".join(f"{w.tag} {w.get('name')!r}" for w in writers) or "none"
+    found = ", ".join(f"{w.tag} {w.get('name')!r}" for _, w in writers) or "none"
     raise InputError(f"aircraft {aircraft!r}: {position} is written by {found}; flightid drives a surface "
                      "through the one aerosurface_scale that writes it")
 
@@ -195,7 +196,7 @@ def aircraft_spec(aircraft: str = "f16", airframe: str = "bare") -> AircraftSpec
         return AircraftSpec(name=aircraft, aileron_limit_rad=_surface_range(fcs, "fcs/aileron-control"),
                             rudder_limit_rad=_surface_range(fcs, "fcs/rudder-control"))
     positions = tuple(_aerodynamics_position(root, aircraft, surface) for surface in ("aileron", "rudder"))
-    scales = tuple(_command_scales(_scale_of(documents, aircraft, position)) for position in positions)
+    scales = tuple(_command_scales(_scale_of(documents, aircraft, position)[1]) for position in positions)
     for surface, (low, high) in zip(("aileron", "rudder"), scales, strict=True):
         if not (low > 0 and high > 0):
             raise InputError(f"aircraft {aircraft!r}: its {surface} scale moves {low:g} / {high:g} rad at full "
@@ -306,15 +307,18 @@ def _remove_f16_loops(fcs: ET.Element) -> None:
                     channel.remove(pid)
 
 
-def _feed_scales_the_commands(documents, aircraft: str) -> None:
+def _feed_scales_the_commands(documents, aircraft: str) -> set[str | None]:
     """Make the scale of each surface the aerodynamics read take the pilot's command itself:
     whatever the shipped flight control adds on the way (trim, dampers, limiters, mixers) is
     bypassed, so the surface follows the command as the F-16's bare airframe does. Each scale
-    moves its surface the same travel either way (:func:`aircraft_spec`)."""
+    moves its surface the same travel either way (:func:`aircraft_spec`). Returns the names of
+    the documents edited (None: the aircraft file)."""
     spec = aircraft_spec(aircraft, "bare")
+    edited = set()
     for position, command, (travel, _) in zip(spec.surface_positions, spec.commands, spec.command_scales_rad,
                                               strict=True):
-        scale = _scale_of(documents, aircraft, position)
+        document, scale = _scale_of(documents, aircraft, position)
+        edited.add(document)
         for element in [*scale.findall("input"), *scale.findall("gain"), *scale.findall("range"),
                         *scale.findall("domain"), *scale.findall("zero_centered")]:
             scale.remove(element)
@@ -322,6 +326,7 @@ def _feed_scales_the_commands(documents, aircraft: str) -> None:
         feed.text = command
         scale.insert(0, feed)
         scale.insert(1, ET.fromstring(f"<range><min>{-travel!r}</min><max>{travel!r}</max></range>"))
+    return edited
 
 
 @cache
@@ -360,10 +365,11 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
         if aircraft == "f16":
             _remove_f16_loops(fcs)
         else:
-            _feed_scales_the_commands(documents, aircraft)
+            edited = _feed_scales_the_commands(documents, aircraft)
             for name, system in documents[1:]:
-                (systems / name).unlink(missing_ok=True)
-                system.write(systems / name)
+                if name in edited:
+                    (systems / name).unlink(missing_ok=True)
+                    system.write(systems / name)
     # Last in the flight control, so that each frame adds the deflection it flies with.
     fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft, airframe).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
@@ -377,6 +383,15 @@ _MISSING_PROPERTY = re.compile(r"The property (\S+) does not exist")
 _MOST_MADE = 20
 
 
+def _property_to_make(error: BaseException, made) -> str | None:
+    """The property a JSBSim error reports missing, where it is one more to make; None where the
+    error is another, the property was made already, or too many were."""
+    missing = _MISSING_PROPERTY.search(str(error))
+    if missing is None or missing.group(1) in made or len(made) >= _MOST_MADE:
+        return None
+    return missing.group(1)
+
+
 def run_ic(fdm: jsbsim.FGFDMExec) -> None:
     """``fdm.run_ic()``, making (at 0) each property FlightGear would have made that the model
     reads (a pushback, weight on wheels) as JSBSim reports it missing, and running again."""
@@ -387,11 +402,11 @@ def run_ic(fdm: jsbsim.FGFDMExec) -> None:
                 fdm.run_ic()
             return
         except Exception as error:  # JSBSim raises its own BaseException subclasses here
-            missing = _MISSING_PROPERTY.search(str(error))
-            if missing is None or missing.group(1) in made or len(made) >= _MOST_MADE:
+            name = _property_to_make(error, made)
+            if name is None:
                 raise
-            made.add(missing.group(1))
-            fdm.get_property_manager().get_node(missing.group(1), True)
+            made.add(name)
+            fdm.get_property_manager().get_node(name, True)
             # run_ic suspends time while it runs; stopped half way, it leaves it suspended.
             fdm.resume_integration()
 
@@ -415,10 +430,10 @@ def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_s
             try:
                 loaded = fdm.load_model(aircraft)
             except Exception as error:  # JSBSim raises its own BaseException subclasses here
-                missing = _MISSING_PROPERTY.search(str(error))
-                if missing is None or missing.group(1) in made or len(made) >= _MOST_MADE:
+                name = _property_to_make(error, made)
+                if name is None:
                     raise InputError(f"JSBSim could not load aircraft {aircraft!r}: {str(error).strip()}") from None
-                made.append(missing.group(1))
+                made.append(name)
                 continue
         if not loaded:
             raise InputError(f"JSBSim could not load aircraft {aircraft!r}")

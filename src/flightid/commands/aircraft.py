@@ -6,21 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from flightid.commands.options import comma_separated, workers
-from flightid.errors import InputError
+from flightid.commands.options import check_aircraft_option, comma_separated, workers
 
 
 def run_aircraft(args: argparse.Namespace) -> int:
-    from flightid.aircraft.catalogue import check_aircraft_name, wheel_aircraft
+    from flightid.aircraft.catalogue import wheel_aircraft
     from flightid.evidence.aircraft_table import markdown_table, probe_all
     from flightid.files import write_text_atomic
 
     names = comma_separated(args.aircraft) or list(wheel_aircraft())
     for name in names:
-        try:
-            check_aircraft_name(name)
-        except InputError as error:
-            raise InputError(f"--aircraft: {error}") from None
+        check_aircraft_option(name)
 
     def said(row: dict) -> None:
         print(f"  {row['aircraft']}: {row['stage']}" + (f" ({row['error']})" if "error" in row else ""),

@@ -178,16 +178,21 @@ def out_folder(args: argparse.Namespace) -> Path:
     return out
 
 
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """The ``--config`` scenario (or the default one) with the flags given on top of it."""
+def check_aircraft_option(aircraft: str | None) -> None:
+    """Refuse an ``--aircraft`` the jsbsim wheel does not ship, in one line naming the option."""
     from flightid.aircraft.catalogue import check_aircraft_name  # (JSBSim itself: light)
 
-    scenario = Scenario.load(args.config) if getattr(args, "config", None) else Scenario()
-    if args.aircraft is not None:
+    if aircraft is not None:
         try:
-            check_aircraft_name(args.aircraft)
+            check_aircraft_name(aircraft)
         except InputError as error:
             raise InputError(f"--aircraft: {error}") from None
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The ``--config`` scenario (or the default one) with the flags given on top of it."""
+    scenario = Scenario.load(args.config) if getattr(args, "config", None) else Scenario()
+    check_aircraft_option(args.aircraft)
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration {args.duration}: expected a number of seconds > 0")
     flight = {key: value for key, value in (("plant", args.plant), ("duration_s", args.duration),
@@ -254,10 +259,8 @@ def truth_model_from_args(args: argparse.Namespace):
     from flightid.aircraft.catalogue import condition_for
     from flightid.aircraft.truth_model import build_truth_model  # (JSBSim and SciPy: imported to run)
 
-    try:
-        condition = condition_for(args.aircraft, mach=args.mach, altitude_m=args.altitude_m)
-    except InputError as error:
-        raise InputError(f"--aircraft: {error}") from None
+    check_aircraft_option(args.aircraft)
+    condition = condition_for(args.aircraft, mach=args.mach, altitude_m=args.altitude_m)
     return build_truth_model(condition=condition, aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
 
 

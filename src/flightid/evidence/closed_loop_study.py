@@ -133,6 +133,12 @@ def sensitive_names(rows: list[dict]) -> list[str]:
     return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
 
 
+def reported_checkpoints(*cell_figures: dict) -> list[float]:
+    """The checkpoints at which any of these cells has a worst error (a failure's counts; a run too
+    short for it has none)."""
+    return [t for t in CHECKPOINTS_S if any(not math.isnan(f[f"worst_error_at_{t:g}s"]) for f in cell_figures)]
+
+
 def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
     sensitive = sensitive_names(rows)
@@ -176,18 +182,18 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     rows_by_cell = cells(table.rows)
     sensitive = sensitive_names(table.rows)
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
-    checkpoints = [t for t in CHECKPOINTS_S
-                   if any(not math.isnan(f[f"worst_error_at_{t:g}s"]) for f in by_cell.values())]
+    checkpoints = reported_checkpoints(*by_cell.values())
     last = checkpoints[-1]
+    parameters = sum(1 for key in table.rows[0] if key.startswith("reachable_"))
     lines = [f"# {title}", "",
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
              "least-squares fit of the flown trajectory, flightid/evidence/evaluation.py); the bound is the "
              "equation-error Cramér–Rao bound of the identifier's pairs with the known noise levels. "
              "\"worst\": the largest of the sensitive parameters, those the aircraft's flights determine "
              f"({', '.join(sensitive)}). Scale-aware error: a parameter's error times its regressor's "
-             "RMS over the RMS of its row's state change, the median over the 12 parameters. A run that did not "
-             "complete (it left the envelope, or its estimator failed) counts as a failure: infinite errors, not "
-             f"within 10 %. Every unknown starts at {100 * initial_fraction:g} % of its trim value.", "",
+             f"RMS over the RMS of its row's state change, the median over the {parameters} parameters. A run "
+             "that did not complete (it left the envelope, or its estimator failed) counts as a failure: infinite "
+             f"errors, not within 10 %. Every unknown starts at {100 * initial_fraction:g} % of its trim value.", "",
              "## Accuracy against the bound, and tracking", "",
              "| plant | excitation | estimator | runs (completed) | " + " | ".join(f"worst error / bound at {t:g} s"
                                                                   for t in checkpoints)
@@ -417,7 +423,7 @@ def across_aircraft_report(studies: dict) -> str:
             if plant != "jsbsim" or excitation == "none":
                 continue
             f = cell_figures(rows)
-            ends = [t for t in CHECKPOINTS_S if not math.isnan(f[f"worst_error_at_{t:g}s"])]
+            ends = reported_checkpoints(f)
             last = f"at_{ends[-1]:g}s" if ends else None
             fits = prediction_figures(rows)
             fit = [_points(fits[(group, "end")]["margin"][:3]) if (group, "end") in fits else "-"

@@ -116,6 +116,10 @@ class Evaluation:
     def identifiable(self) -> np.ndarray:
         return self.relative_bound < WITHIN
 
+    @property
+    def sensitive_names(self) -> list[str]:
+        return [name for name, sensitive in zip(self.names, self.sensitive, strict=True) if sensitive]
+
     def worst_sensitive(self, values: np.ndarray) -> np.ndarray:
         """The largest of ``values`` (checkpoints, p) over the sensitive parameters, per checkpoint."""
         return np.max(values[:, self.sensitive], axis=1)
@@ -125,7 +129,7 @@ class Evaluation:
         end = -1
         return {
             "parameters": {
-                "sensitive": [n for n, s in zip(self.names, self.sensitive, strict=True) if s],
+                "sensitive": self.sensitive_names,
                 "trim": self.trim[end].tolist(),
                 "reachable": self.reachable[end].tolist(),
                 "relative_error_vs_reachable": self.relative_error()[end].tolist(),
@@ -176,7 +180,7 @@ class Evaluation:
             row[f"reachable_{name}"] = float(self.reachable[-1, j])
             row[f"scaled_error_{name}"] = float(scaled[-1, j])
             row[f"error_over_bound_{name}"] = float(error_over_bound[-1, j])
-        row.update(sensitive_parameters=" ".join(n for n, s in zip(self.names, self.sensitive, strict=True) if s),
+        row.update(sensitive_parameters=" ".join(self.sensitive_names),
                    sensitive_within_10pct=int(figures["sensitive_within_10pct"][-1]),
                    median_scaled_error=float(figures["median_scaled_error"][-1]),
                    worst_sensitive_error=float(figures["worst_sensitive_error"][-1]),
