@@ -112,7 +112,7 @@ def test_identify_on_the_recorded_flight_reproduces_its_identifier(flight):
     y = np.column_stack([flight.history(f"measured_{state}") for state in truth.state_names])
     u = np.column_stack([flight.history(f"input_{surface}") for surface in truth.input_names])[1:]
     ell = flight.scenario.timing.identification_every      # the loop identifies at k = ell, 2 ell, ...
-    recorded = flightid.identify(y, u, result.structure, method="wls", noise_std=flight.scenario.noise.model_std_si,
+    recorded = flightid.identify(y, u, result.structure, method="wls", noise_std=flight.scenario.noise_model_std_si,
                                  q0=0.5 * result.structure.unknowns(truth.theta), ell=ell, first_pair=ell - 1)
     assert recorded.history.shape == (50, 12)
     np.testing.assert_allclose(recorded.history[-1], result.final_parameters, rtol=1e-12)

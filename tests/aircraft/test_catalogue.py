@@ -40,7 +40,7 @@ def test_default_conditions_come_from_the_aircraft_or_its_engines():
 
 def test_surfaces_and_travel_are_read_from_the_aircraft_file():
     f16 = aircraft_spec("f16")
-    assert (f16.aileron_limit_rad, f16.rudder_limit_rad) == (0.375, 0.524)
+    assert f16.limits_rad == (0.375, 0.524)
     assert f16.command_scales_rad == ((0.375, 0.375), (0.524, 0.524))
     shipped = aircraft_spec("c172p", "augmented")
     # Its aileron scale: -20 to 15 deg at 0.01745 rad/deg; the aerodynamics read the left aileron.
@@ -51,7 +51,7 @@ def test_surfaces_and_travel_are_read_from_the_aircraft_file():
     # The bare airframe moves it the smaller travel either way: no kink at zero.
     bare = aircraft_spec("c172p")
     assert bare.command_scales_rad[0] == pytest.approx((15 * 0.01745, 15 * 0.01745), rel=1e-12)
-    assert bare.aileron_limit_rad == shipped.aileron_limit_rad
+    assert bare.limits_rad[0] == shipped.limits_rad[0]
 
 
 def test_a_model_whose_aerodynamics_read_no_deflection_in_radians_is_refused_in_one_line(capsys):
@@ -135,7 +135,7 @@ def test_a_propeller_aircraft_holds_its_trim_deflections():
     for _ in range(150):
         flight.step(surfaces_rad=np.zeros(2), duration_s=0.2)
     np.testing.assert_allclose(flight.mean_deflection_rad, 0.0, atol=1e-12)
-    assert np.max(np.abs(np.degrees(flight.lateral_state()))) < 0.05      # 30 s later, still in trim
+    assert np.max(np.abs(np.degrees(flight.model_state()))) < 0.05      # 30 s later, still in trim
 
 
 def test_a_model_that_reads_flightgears_properties_is_trimmed_and_flies():
@@ -144,4 +144,4 @@ def test_a_model_that_reads_flightgears_properties_is_trimmed_and_flies():
     flight = JSBSimFlight(condition=default_condition("fokker100"), aircraft="fokker100")
     flight.step(surfaces_rad=np.array([0.05, 0.0]), duration_s=1.0)
     assert flight.time_s == pytest.approx(1.0) and flight.fdm.get_sim_time() == pytest.approx(1.0)
-    assert np.degrees(flight.lateral_state()[0]) > 1.0             # it rolls
+    assert np.degrees(flight.model_state()[0]) > 1.0             # it rolls

@@ -37,7 +37,7 @@ def test_longitudinal_hold_keeps_altitude_and_mach_in_bank():
     flight = JSBSimFlight()
     for k in range(300):  # 60 s of a 5 deg aileron square wave with a weak bank feedback
         square = np.radians(5.0) * np.sign(np.cos(2 * np.pi * 0.4 * k * 0.2))
-        flight.step(surfaces_rad=np.array([square - 0.12 * flight.lateral_state()[3], 0.0]), duration_s=0.2)
+        flight.step(surfaces_rad=np.array([square - 0.12 * flight.model_state()[3], 0.0]), duration_s=0.2)
         state = flight.state()
         assert abs(state.altitude_m - 3000.0) < 15.0
         assert abs(state.mach - 0.9) < 0.02

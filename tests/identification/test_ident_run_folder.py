@@ -156,7 +156,7 @@ def test_mv_differs_from_its_run_by_the_closed_loop_cross_covariance_alone(tmp_p
     for j, covariance in enumerate(given):                 # the j-th identification: the pair from (j + 1) ell - 1
         cross[(j + 1) * ell - 1] = covariance
     start = loop.parts.initial_estimate
-    common = {"method": "mv", "noise_std": result.scenario.noise.model_std_si, "q0": start.q, "P0": start.P, "ell": ell,
+    common = {"method": "mv", "noise_std": result.scenario.noise_model_std_si, "q0": start.q, "P0": start.P, "ell": ell,
               "first_pair": ell - 1}
     replayed = identify(y, u, result.structure, input_noise_cross_covariance=cross, **common)
     np.testing.assert_allclose(replayed.estimate.q, result.final_estimate.q, rtol=1e-9, atol=0)

@@ -115,7 +115,7 @@ def test_aileron_failure_is_detected_and_tracked(truth):
 def test_stuck_rudder_is_survived(truth):
     result = fly(truth, duration=60.0, rudder_stuck_deg=5.0, rudder_stuck_time_s=30.0)
     assert result.completed
-    assert result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.5
+    assert result.summary()["tracking"]["relative_rms_error_after_15s"] < 0.5
 
 
 def test_estimator_faults_are_reset_and_too_many_end_the_run_cleanly(truth, monkeypatch):
@@ -161,7 +161,7 @@ def test_leaving_the_envelope_ends_the_jsbsim_plant_with_a_reason(truth):
 
 
 @pytest.mark.parametrize("faults, message", [
-    ({"dropout_state": "q"}, "faults.dropout_state = 'q'"),
+    ({"dropout_state": "q"}, "faults.dropout_state = 'q'; expected one of this flight's states: p, r, beta, phi"),
     ({"outlier_rate": 2.0}, "faults.outlier_rate"),
     ({"stuck_state": "p", "stuck_start_s": 5.0, "stuck_end_s": 1.0}, "before stuck_start_s"),
     ({"turbulence_severity": 9}, "turbulence_severity"),

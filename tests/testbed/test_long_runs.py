@@ -22,7 +22,7 @@ def check_long_run(scenario):
     settled = t >= TRACKING_START_S
     assert np.max(np.abs(phi[settled] - model[settled])) < np.radians(10)
     assert np.max(np.abs(phi[settled])) < np.radians(45) and np.max(np.abs(phi)) < np.radians(60)
-    assert result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.2
+    assert result.summary()["tracking"]["relative_rms_error_after_15s"] < 0.2
     return result
 
 

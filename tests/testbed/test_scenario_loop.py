@@ -77,7 +77,7 @@ def test_mv_on_linear_plant_tracks_the_reference_model(truth):
     # The target: below 20 % of the model's roll-rate RMS after 15 s at the default noise.
     result = run_scenario(Scenario().replace(flight={"plant": "linear"}, estimator={"method": "mv"}), truth=truth)
     tracking = result.summary()["tracking"]
-    assert tracking["roll_rate_relative_rms_error_after_15s"] < 0.2
+    assert tracking["relative_rms_error_after_15s"] < 0.2
 
 
 def test_same_seed_same_noise_and_result(truth):
@@ -98,7 +98,7 @@ def test_fly_writes_a_rerunnable_run_folder(tmp_path, capsys):
         assert key in summary
     assert summary["completed"] is True and summary["plant"] == "linear"
     assert set(summary["parameters"]) >= {"names", "true", "final", "relative_error"}
-    assert set(summary["tracking"]) >= {"roll_rate_rms_error_after_15s", "roll_rate_model_rms"}
+    assert set(summary["tracking"]) >= {"rms_error_after_15s", "model_rms"}
     history = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
     assert len(history) == 41 and "a11" in history.dtype.names and "model_p" in history.dtype.names
     for figure in ("parameters.png", "roll_rate.png"):
@@ -148,7 +148,7 @@ def test_compare_runs_every_estimator_on_one_noise_draw(tmp_path, capsys):
 def test_jsbsim_loop_stays_bounded_and_tracks(truth):
     result = run_scenario(Scenario().replace(flight={"duration_s": 40.0}), truth=truth)
     assert result.completed, result.end_reason
-    assert result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"] < 0.2
+    assert result.summary()["tracking"]["relative_rms_error_after_15s"] < 0.2
     assert np.max(np.abs(result.column("true_phi"))) < np.radians(60)
 
 

@@ -604,7 +604,7 @@ def record(k: int, *, identified: bool, saturated: bool) -> SampleRecord:
         saturated=saturated,
         identified=identified,
         parameters=np.array([1.0, -2.0, 3.0]) * k,
-        roll_rate_error=0.01 * k,
+        tracking_error=0.01 * k,
     )
 
 

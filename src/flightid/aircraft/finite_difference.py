@@ -1,12 +1,16 @@
 """An independent check of the truth model: central differences of the aircraft's own derivatives.
 
 ``jsbsim.FGLinearization`` perturbs JSBSim's state vector and runs its models. This check goes
-the other way in: it writes the trimmed state into JSBSim's initial condition, moves one of
-p, r, beta, phi (or one surface command) by a small step either way, lets ``run_ic`` evaluate
-the models once without advancing time, and reads the derivatives JSBSim reports (roll and yaw
-accelerations, the sideslip rate) and the bank rate from the kinematics,
+the other way in: it writes the trimmed state into JSBSim's initial condition, moves one state
+of the axis (or one input command) by a small step either way, lets ``run_ic`` evaluate the
+models once without advancing time, and reads the derivatives JSBSim reports. Lateral: the roll
+and yaw accelerations, the sideslip rate and the bank rate from the kinematics,
 
-    phidot = p + tan(theta) (q sin(phi) + r cos(phi)).
+    phidot = p + tan(theta) (q sin(phi) + r cos(phi));
+
+longitudinal: the airspeed's rate from the body accelerations, ``Vdot = (u udot + v vdot + w
+wdot) / V``, the angle of attack's rate, the pitch acceleration and the pitch rate from the
+kinematics, ``thetadot = q cos(phi) - r sin(phi)``.
 
 The two linearisations share only the aircraft model: their steps, their state parametrisation
 (the initial condition's angles against the state vector's velocities) and their differences
@@ -21,7 +25,9 @@ import jsbsim
 import numpy as np
 
 from flightid.aircraft.jsbsim_model import AircraftSpec, aircraft_spec, load_aircraft, run_ic
+from flightid.aircraft.linearize import linearize_axis
 from flightid.aircraft.trim import trim
+from flightid.axes import METRES_PER_FOOT, axis_named
 
 #: Initial-condition property and the flight property it starts from.
 _STATE_IC = {
@@ -30,24 +36,32 @@ _STATE_IC = {
     "ic/p-rad_sec": "velocities/p-rad_sec", "ic/q-rad_sec": "velocities/q-rad_sec",
     "ic/r-rad_sec": "velocities/r-rad_sec", "ic/h-sl-ft": "position/h-sl-ft",
 }
-#: The lateral states, in the truth model's order, as initial-condition properties.
-_LATERAL_IC = ("ic/p-rad_sec", "ic/r-rad_sec", "ic/beta-rad", "ic/phi-rad")
+#: Each axis's states, in the truth model's order, as initial-condition properties, and each
+#: one's factor from the property's unit to the model's (the airspeed's ft/s to m/s).
+_AXIS_IC = {
+    "lateral": (("ic/p-rad_sec", 1.0), ("ic/r-rad_sec", 1.0), ("ic/beta-rad", 1.0), ("ic/phi-rad", 1.0)),
+    "longitudinal": (("ic/vt-fps", METRES_PER_FOOT), ("ic/alpha-rad", 1.0), ("ic/q-rad_sec", 1.0),
+                     ("ic/theta-rad", 1.0)),
+}
 
 #: An entry counts as negligible below this fraction of its matrix's largest entry.
 NEGLIGIBLE_FRACTION = 1e-3
 
 
-def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, state_step: float = 1e-4,
-                              command_step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous lateral (A, B) of the trimmed ``fdm`` by central differences (module docstring).
+def finite_difference_axis(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, state_step: float = 1e-4,
+                           command_step: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A, B) of the trimmed ``fdm`` on the axis of ``spec`` by central differences
+    (module docstring).
 
-    ``state_step`` is in rad/s and rad; ``command_step`` in normalised command, each column
-    divided by the change of the surface's deflection that JSBSim reports between the two
-    steps, so that B is per radian of deflection whatever the scale between. The aircraft is
-    left at its trim point.
+    ``state_step`` is in rad/s and rad (the airspeed's: that fraction of it); ``command_step`` in
+    normalised command, each column divided by the change of the input that JSBSim reports
+    between the two steps, so that B is per radian of deflection whatever the scale between. The
+    aircraft is left at its trim point.
     """
     trimmed = {ic: fdm[prop] for ic, prop in _STATE_IC.items()}
     commands = {command: fdm[command] for command in spec.commands}
+    states = _AXIS_IC[spec.axis]
+    rates = _lateral_rates if spec.axis == "lateral" else _longitudinal_rates
 
     def derivative(state: dict | None = None, command: dict | None = None) -> np.ndarray:
         for name, value in trimmed.items():
@@ -55,14 +69,13 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
         for name, value in commands.items():
             fdm[name] = value + (command or {}).get(name, 0.0)
         run_ic(fdm)
-        phi, theta = fdm["attitude/phi-rad"], fdm["attitude/theta-rad"]
-        bank_rate = fdm["velocities/p-rad_sec"] + math.tan(theta) * (
-            fdm["velocities/q-rad_sec"] * math.sin(phi) + fdm["velocities/r-rad_sec"] * math.cos(phi))
-        return np.array([fdm["accelerations/pdot-rad_sec2"], fdm["accelerations/rdot-rad_sec2"],
-                         fdm["aero/betadot-rad_sec"], bank_rate])
+        return rates(fdm)
 
-    A = np.column_stack([(derivative({name: state_step}) - derivative({name: -state_step})) / (2 * state_step)
-                         for name in _LATERAL_IC])
+    columns = []
+    for name, factor in states:
+        step = state_step * (trimmed[name] if name == "ic/vt-fps" else 1.0)
+        columns.append((derivative({name: step}) - derivative({name: -step})) / (2 * step * factor))
+    A = np.column_stack(columns)
     columns = []
     for name, position in zip(spec.commands, spec.surface_positions, strict=True):
         up = derivative(command={name: command_step})
@@ -74,6 +87,23 @@ def finite_difference_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, stat
     return A, B
 
 
+def _lateral_rates(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    phi, theta = fdm["attitude/phi-rad"], fdm["attitude/theta-rad"]
+    bank_rate = fdm["velocities/p-rad_sec"] + math.tan(theta) * (
+        fdm["velocities/q-rad_sec"] * math.sin(phi) + fdm["velocities/r-rad_sec"] * math.cos(phi))
+    return np.array([fdm["accelerations/pdot-rad_sec2"], fdm["accelerations/rdot-rad_sec2"],
+                     fdm["aero/betadot-rad_sec"], bank_rate])
+
+
+def _longitudinal_rates(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    phi = fdm["attitude/phi-rad"]
+    u, v, w = (fdm[f"velocities/{axis}-aero-fps"] for axis in "uvw")
+    udot, vdot, wdot = (fdm[f"accelerations/{axis}dot-ft_sec2"] for axis in "uvw")
+    airspeed_rate = (u * udot + v * vdot + w * wdot) / math.sqrt(u * u + v * v + w * w) * METRES_PER_FOOT
+    pitch_rate = fdm["velocities/q-rad_sec"] * math.cos(phi) - fdm["velocities/r-rad_sec"] * math.sin(phi)
+    return np.array([airspeed_rate, fdm["aero/alphadot-rad_sec"], fdm["accelerations/qdot-rad_sec2"], pitch_rate])
+
+
 def largest_relative_difference(estimate: np.ndarray, reference: np.ndarray) -> float:
     """The largest |estimate - reference| / |reference| over the reference's non-negligible entries
     (at least :data:`NEGLIGIBLE_FRACTION` of its largest)."""
@@ -83,10 +113,16 @@ def largest_relative_difference(estimate: np.ndarray, reference: np.ndarray) -> 
 
 
 def finite_difference_check(truth) -> tuple[float, float]:
-    """How far a truth model's continuous A and B lie from the central differences of its aircraft,
+    """How far a truth model's continuous A and B lie from the other linearisation of its aircraft,
     trimmed afresh at its condition: the largest relative difference on each one's non-negligible
-    entries (:func:`largest_relative_difference`)."""
-    fdm = load_aircraft(truth.aircraft, truth.airframe)
+    entries (:func:`largest_relative_difference`). The lateral truth model is JSBSim's
+    linearisation, checked against the central differences; the longitudinal one is the central
+    differences, checked against JSBSim's linearisation."""
+    fdm = load_aircraft(truth.aircraft, truth.airframe, axis=truth.axis)
     trim(fdm, truth.condition)
-    A, B = finite_difference_lateral(fdm, aircraft_spec(truth.aircraft, truth.airframe))
+    spec = aircraft_spec(truth.aircraft, truth.airframe, truth.axis)
+    if truth.axis == "longitudinal":
+        A, B = linearize_axis(fdm, spec, axis_named(truth.axis))
+    else:
+        A, B = finite_difference_axis(fdm, spec)
     return (largest_relative_difference(A, truth.A_continuous), largest_relative_difference(B, truth.B_continuous))

@@ -1,10 +1,12 @@
-"""Flying the nonlinear JSBSim aircraft from trim: surface commands in, lateral state out.
+"""Flying the nonlinear JSBSim aircraft from trim: one axis's inputs in, that axis's state out.
 
 The paper's experiment is lateral only and assumes the longitudinal motion stays at trim. On
 the nonlinear aircraft it does not by itself (docs/method.md section 10): in bank the lift's vertical part
 drops and the bare F-16 loses about 1200 m in a minute of the pilot's square wave. A simple
 altitude hold on the elevator and a Mach hold on the throttle, run at JSBSim's own rate, keep
-the trim the lateral model was linearised about.
+the trim the lateral model was linearised about. A longitudinal flight holds the other axis the
+same way: wings level with the sideslip at trim, by a state feedback on the aircraft's own
+lateral model (:class:`LateralHold`).
 """
 
 from __future__ import annotations
@@ -13,10 +15,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from flightid.aircraft.condition import FC2, FlightCondition
-from flightid.aircraft.jsbsim_model import SURFACE_SUM, aircraft_spec, load_aircraft
+from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+from flightid.aircraft.systems import SURFACE_SUM
 from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
+from flightid.aircraft.truth_model import build_truth_model
+from flightid.axes import LATERAL, axis_named
 
 
 @dataclass(frozen=True)
@@ -32,7 +38,7 @@ class LongitudinalHold:
         dt = k_mach e_M + k_mach_integral int e_M
 
     Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave. The hold is a
-    JSBSim system (:data:`flightid.aircraft.jsbsim_model.HOLD_SYSTEM`) run inside JSBSim every
+    JSBSim system (:data:`flightid.aircraft.systems.HOLD_SYSTEM`) run inside JSBSim every
     ``every_steps`` frames (default 4: 30 Hz, ten times the bandwidth it needs), so that the
     120 Hz steps need no Python in between.
     """
@@ -45,6 +51,29 @@ class LongitudinalHold:
     k_mach: float = 8.0
     k_mach_integral: float = 1.5
     every_steps: int = 4
+
+
+@dataclass(frozen=True)
+class LateralHold:
+    """The wings-level hold of a longitudinal flight: aileron and rudder on the lateral state.
+
+    The gain is the linear-quadratic regulator of the aircraft's own lateral truth model at the
+    flight's condition, with state weight ``diag(state_weight)`` on (p, r, beta, phi) and input
+    weight Bryson's rule on the surface travel, so that the aileron and rudder sign conventions,
+    which differ between models, come from the model and not from a table. Run inside JSBSim every
+    ``every_steps`` frames (:func:`flightid.aircraft.systems.lateral_hold_system`).
+    """
+
+    state_weight: tuple[float, float, float, float] = (1.0, 1.0, 10.0, 10.0)
+    every_steps: int = 4
+
+    def gain(self, *, condition: FlightCondition, aircraft: str, airframe: str) -> np.ndarray:
+        """(2, 4): surface deflection (rad) per unit of (p, r, beta, phi) from trim."""
+        lateral = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe)
+        R = np.diag(1.0 / np.square(lateral.input_limits_rad))
+        P = scipy.linalg.solve_continuous_are(lateral.A_continuous, lateral.B_continuous,
+                                              np.diag(self.state_weight), R)
+        return np.linalg.solve(R, lateral.B_continuous.T @ P)
 
 
 @dataclass(frozen=True)
@@ -77,7 +106,7 @@ class AircraftState:
 
 
 class JSBSimFlight:
-    """The JSBSim aircraft trimmed at ``condition``, flown with held surface deflections.
+    """The JSBSim aircraft trimmed at ``condition``, flown with held inputs of one axis.
 
     Parameters
     ----------
@@ -86,8 +115,12 @@ class JSBSimFlight:
     aircraft : str
         JSBSim model name ("f16").
     airframe : {"bare", "augmented"}
-    hold : LongitudinalHold or None
-        Altitude and Mach hold gains; ``None`` leaves elevator and throttle at trim.
+    hold : LongitudinalHold or LateralHold or None
+        The hold of the other axis: altitude and Mach for a lateral flight, wings level for a
+        longitudinal one (default: the axis's, with its default gains); ``None`` leaves the other
+        axis's inputs at trim.
+    axis : {"lateral", "longitudinal"}
+        The axis flown: its inputs are commanded, its state is read (:mod:`flightid.axes`).
     """
 
     def __init__(
@@ -96,16 +129,31 @@ class JSBSimFlight:
         condition: FlightCondition = FC2,
         aircraft: str = "f16",
         airframe: str = "bare",
-        hold: LongitudinalHold | None = LongitudinalHold(),
+        hold: LongitudinalHold | LateralHold | None | str = "default",
+        axis: str = "lateral",
     ) -> None:
+        self.axis = axis_named(axis)
+        if isinstance(hold, str):
+            hold = LateralHold() if self.axis.name == "longitudinal" else LongitudinalHold()
         self.condition = condition
-        self.spec = aircraft_spec(aircraft, airframe)
-        self.fdm = load_aircraft(aircraft, airframe, hold_every_steps=hold.every_steps if hold else 4)
+        self.spec = aircraft_spec(aircraft, airframe, axis)
+        self._airframe = airframe
+        self._lateral_positions = aircraft_spec(aircraft, airframe).surface_positions
+        self.fdm = load_aircraft(aircraft, airframe, hold_every_steps=hold.every_steps if hold else 4, axis=axis)
         self.trim: TrimPoint = trim(self.fdm, condition)
         self.hold = hold
         self.dt = JSBSIM_DT_S
         self.steps = 0
-        self._trim_lateral = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
+        fdm = self.fdm
+        if self.axis.name == "longitudinal":
+            self._trim_state = np.array([fdm["velocities/vt-fps"] * METRES_PER_FOOT, self.trim.alpha_rad, 0.0,
+                                         self.trim.theta_rad])
+            if airframe == "bare":      # the bare elevator takes command and pitch trim summed: hold one of them
+                fdm["fcs/elevator-cmd-norm"] = fdm["fcs/elevator-cmd-norm"] + fdm["fcs/pitch-trim-cmd-norm"]
+                fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+        else:
+            self._trim_state = np.array([0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad])
+        self._state_properties = self.axis.state_properties
         self._sums = [SURFACE_SUM.format(index=i) for i in range(len(self.spec.surface_positions))]
         #: Each surface's deflection at trim (rad): what a propeller's torque and slipstream ask of the
         #: aileron and rudder (0.03 and 0.004 rad on the pa28; 1e-5 on the F-16). The commands and
@@ -114,19 +162,20 @@ class JSBSimFlight:
         #: The mean deflection of each surface over the last :meth:`step` (rad, from trim), as the
         #: aerodynamics flew it: the command after the actuator (a rate limit makes it lag a large step).
         self.mean_deflection_rad = np.zeros(len(self._sums))
-        if hold is not None:
+        if isinstance(hold, LongitudinalHold):
             self._engage_hold(hold)
+        elif isinstance(hold, LateralHold):
+            self._engage_lateral_hold(hold.gain(condition=condition, aircraft=aircraft, airframe=airframe))
 
     @property
     def time_s(self) -> float:
         return self.steps * self.dt
 
-    def lateral_state(self) -> np.ndarray:
-        """(p, r, beta, phi) in rad/s and rad, as perturbations from trim (body axes)."""
+    def model_state(self) -> np.ndarray:
+        """The axis's state as perturbations from trim, SI units (body axes): (p, r, beta, phi) or
+        (V, alpha, q, theta)."""
         fdm = self.fdm
-        return np.array(
-            [fdm["velocities/p-rad_sec"], fdm["velocities/r-rad_sec"], fdm["aero/beta-rad"], fdm["attitude/phi-rad"]]
-        ) - self._trim_lateral
+        return np.array([fdm[name] * factor for name, factor in self._state_properties]) - self._trim_state
 
     def step(
         self,
@@ -135,7 +184,7 @@ class JSBSimFlight:
         duration_s: float,
         on_substep: Callable[[JSBSimFlight], None] | None = None,
     ) -> None:
-        """Command aileron and rudder to ``surfaces_rad`` from their trim deflections for ``duration_s``
+        """Command the axis's inputs to ``surfaces_rad`` from their trim deflections for ``duration_s``
         of JSBSim steps; the deflections they flew are :attr:`mean_deflection_rad` afterwards.
 
         ``on_substep`` is called after every JSBSim step (telemetry samples at 120 Hz).
@@ -170,6 +219,20 @@ class JSBSimFlight:
                             ("k-mach-integral", hold.k_mach_integral), ("engaged", 1.0)):
             fdm[f"flightid/hold/{name}"] = value
 
+    def _engage_lateral_hold(self, gain: np.ndarray) -> None:
+        """Set the wings-level hold's references (the trim), its gains per normalised command and
+        each command's trim value, and engage it."""
+        fdm = self.fdm
+        lateral = aircraft_spec(self.spec.name, self._airframe)
+        base = "flightid/lateral-hold"
+        for j, reference in enumerate((0.0, 0.0, self.trim.beta_rad, self.trim.phi_rad)):
+            fdm[f"{base}/reference-{j}"] = reference
+        for i, (command, scales) in enumerate(zip(lateral.commands, lateral.command_scales_rad, strict=True)):
+            fdm[f"{base}/trim-{i}-norm"] = fdm[command]
+            for j in range(len(LATERAL.states)):
+                fdm[f"{base}/k-{i}-{j}"] = gain[i, j] / min(scales)
+        fdm[f"{base}/engaged"] = 1.0
+
     def state(self) -> AircraftState:
         """The full aircraft state now."""
         fdm = self.fdm
@@ -194,7 +257,7 @@ class JSBSimFlight:
             velocity_north_m_s=fdm["velocities/v-north-fps"] * METRES_PER_FOOT,
             velocity_east_m_s=fdm["velocities/v-east-fps"] * METRES_PER_FOOT,
             velocity_down_m_s=fdm["velocities/v-down-fps"] * METRES_PER_FOOT,
-            aileron_rad=fdm[self.spec.surface_positions[0]],
-            rudder_rad=fdm[self.spec.surface_positions[1]],
+            aileron_rad=fdm[self._lateral_positions[0]],
+            rudder_rad=fdm[self._lateral_positions[1]],
             elevator_rad=fdm["fcs/elevator-pos-rad"],
         )

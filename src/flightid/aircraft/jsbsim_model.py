@@ -6,8 +6,8 @@ and a yaw-rate/lateral-load PID into the rudder; the bare variant is built at ru
 installed file, in a temporary JSBSim root with those two loops removed. Another model's
 bare variant has the scale of each surface its aerodynamics read fed the command itself (yaw
 dampers, trim and limiters on the way bypassed). ``augmented`` is the aircraft as shipped.
-Both carry flightid's longitudinal hold as a JSBSim system (:data:`HOLD_SYSTEM`), idle until a
-flight engages it. No JSBSim file is copied into this repository.
+Both carry flightid's holds as JSBSim systems (:mod:`flightid.aircraft.systems`), idle until a
+flight engages them. No JSBSim file is copied into this repository.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ from pathlib import Path
 import jsbsim
 
 from flightid.aircraft.catalogue import check_aircraft_name
+from flightid.aircraft.systems import HOLD_SYSTEM, lateral_hold_system, surface_sums_channel
+from flightid.axes import METRES_PER_FOOT, axis_named
 from flightid.errors import InputError
-
-METRES_PER_FOOT = 0.3048
 
 AIRFRAMES = ("bare", "augmented")
 
@@ -45,34 +45,37 @@ _F16_AUGMENTATION_LOOPS = (
 
 @dataclass(frozen=True)
 class AircraftSpec:
-    """What flightid needs to know of an aircraft beyond its JSBSim file.
+    """What flightid needs to know of an aircraft beyond its JSBSim file, for one axis's inputs.
 
     Attributes
     ----------
     name : str
         JSBSim model name.
-    aileron_limit_rad, rudder_limit_rad : float
-        Surface travel: the deflection (rad) the controller may ask of each surface either way
+    limits_rad : tuple of float
+        Each input's travel: the deflection (rad) the controller may ask of each surface either way
         (the smaller side's, where a surface moves further one way than the other).
     surface_positions : tuple of str
-        The properties holding each surface's deflection as the aerodynamics use it (rad), in
-        the order of the inputs: after the actuator (the F-16's rudder is rate limited).
+        The properties holding each surface's deflection as the aerodynamics use it (rad), in the
+        order of the inputs: after the actuator (the F-16's rudder is rate limited).
     command_scales_rad : tuple of (float, float)
-        Each surface's deflection (rad) at normalised command -1 (as a magnitude) and +1: a
-        command in radians is divided by the side's scale.
+        Each input's deflection (rad) at normalised command -1 (as a magnitude) and +1: a command
+        in radians is divided by the side's scale.
+    commands : tuple of str
+        Each input's normalised command property.
+    axis : str
+        The axis whose inputs these are.
     """
 
     name: str
-    aileron_limit_rad: float
-    rudder_limit_rad: float
+    limits_rad: tuple[float, ...]
     surface_positions: tuple[str, ...] = ("fcs/aileron-pos-rad", "fcs/rudder-pos-rad")
     command_scales_rad: tuple[tuple[float, float], ...] = ()
     commands: tuple[str, ...] = ("fcs/aileron-cmd-norm", "fcs/rudder-cmd-norm")
+    axis: str = "lateral"
 
     def __post_init__(self):
         if not self.command_scales_rad:
-            limits = (self.aileron_limit_rad, self.rudder_limit_rad)
-            object.__setattr__(self, "command_scales_rad", tuple((v, v) for v in limits))
+            object.__setattr__(self, "command_scales_rad", tuple((v, v) for v in self.limits_rad))
 
     def scales_at(self, commands) -> tuple[float, ...]:
         """Each surface's deflection per unit command (rad) about the normalised ``commands`` (a
@@ -136,14 +139,14 @@ def _documents(aircraft: str) -> list[tuple[str | None, ET.ElementTree]]:
     return [(None, main)] + [(name, ET.parse(path)) for name, path in _system_files(aircraft, main.getroot())]
 
 
-def _aerodynamics_position(root: ET.Element, aircraft: str, surface: str) -> str:
+def _aerodynamics_position(root: ET.Element, aircraft: str, surface: str, axis: str) -> str:
     """The deflection property (rad) of ``surface`` the aerodynamics read most often."""
     aerodynamics = root.find("aerodynamics")
     text = ET.tostring(aerodynamics, encoding="unicode") if aerodynamics is not None else ""
     found = re.findall(rf"fcs/[\w-]*{surface}[\w-]*", text)
     if not found:
         raise InputError(f"aircraft {aircraft!r}: its aerodynamics read no {surface} deflection "
-                         f"(fcs/...{surface}...); it cannot fly on the lateral axis")
+                         f"(fcs/...{surface}...); it cannot fly on the {axis} axis")
     name = max(sorted(set(found)), key=found.count)
     if not name.endswith("-rad"):
         raise InputError(f"aircraft {aircraft!r}: its aerodynamics read the {surface} as {name}; expected a "
@@ -178,119 +181,49 @@ def _command_scales(scale: ET.Element) -> tuple[float, float]:
 
 
 @cache
-def aircraft_spec(aircraft: str = "f16", airframe: str = "bare") -> AircraftSpec:
-    """Surface deflections and travel of ``aircraft``, read from the installed JSBSim file.
+def aircraft_spec(aircraft: str = "f16", airframe: str = "bare", axis: str = "lateral") -> AircraftSpec:
+    """The inputs of ``aircraft`` on ``axis`` and their travel, read from the installed JSBSim file.
 
-    The F-16's are its two summed surfaces. Any other model's are the aileron and the rudder
-    deflection its aerodynamics read (the left aileron's, for most), with each one's travel from
-    the scale that writes it. A surface that moves further one way than the other (the c172p's
-    aileron: 20 deg up, 15 deg down) keeps its two scales as shipped; its bare airframe's scale
-    moves it the smaller travel either way, so that the deflection per unit command has no kink
-    at zero for a trim or a linearisation to straddle.
+    Lateral: the F-16's are its two summed surfaces. Any other model's are the aileron and the
+    rudder deflection its aerodynamics read (the left aileron's, for most), with each one's travel
+    from the scale that writes it. A surface that moves further one way than the other (the
+    c172p's aileron: 20 deg up, 15 deg down) keeps its two scales as shipped; its bare airframe's
+    scale moves it the smaller travel either way, so that the deflection per unit command has no
+    kink at zero for a trim or a linearisation to straddle.
+
+    Longitudinal: the elevator deflection the aerodynamics read, in the same way.
     """
     _check_aircraft(aircraft, airframe)
+    axis_named(axis)
     documents = _documents(aircraft)
     root = documents[0][1].getroot()
+    if axis == "longitudinal":
+        position = _aerodynamics_position(root, aircraft, "elevator", axis)
+        scale = _command_scales(_scale_of(documents, aircraft, position)[1])
+        _check_travel(aircraft, "elevator", scale)
+        if airframe == "bare":
+            scale = (min(scale), min(scale))
+        return AircraftSpec(name=aircraft, limits_rad=(min(scale),), surface_positions=(position,),
+                            command_scales_rad=(scale,), commands=("fcs/elevator-cmd-norm",), axis=axis)
     if aircraft == "f16":
         fcs = root.find("flight_control")
-        return AircraftSpec(name=aircraft, aileron_limit_rad=_surface_range(fcs, "fcs/aileron-control"),
-                            rudder_limit_rad=_surface_range(fcs, "fcs/rudder-control"))
-    positions = tuple(_aerodynamics_position(root, aircraft, surface) for surface in ("aileron", "rudder"))
+        return AircraftSpec(name=aircraft, limits_rad=(_surface_range(fcs, "fcs/aileron-control"),
+                                                       _surface_range(fcs, "fcs/rudder-control")))
+    positions = tuple(_aerodynamics_position(root, aircraft, surface, axis) for surface in ("aileron", "rudder"))
     scales = tuple(_command_scales(_scale_of(documents, aircraft, position)[1]) for position in positions)
-    for surface, (low, high) in zip(("aileron", "rudder"), scales, strict=True):
-        if not (low > 0 and high > 0):
-            raise InputError(f"aircraft {aircraft!r}: its {surface} scale moves {low:g} / {high:g} rad at full "
-                             "command; expected travel either way")
+    for surface, scale in zip(("aileron", "rudder"), scales, strict=True):
+        _check_travel(aircraft, surface, scale)
     if airframe == "bare":
         scales = tuple((min(scale), min(scale)) for scale in scales)
-    return AircraftSpec(name=aircraft, aileron_limit_rad=min(scales[0]), rudder_limit_rad=min(scales[1]),
+    return AircraftSpec(name=aircraft, limits_rad=(min(scales[0]), min(scales[1])),
                         surface_positions=positions, command_scales_rad=scales)
 
 
-#: The altitude and Mach hold of :class:`flightid.aircraft.flight.LongitudinalHold`, as a JSBSim
-#: system: a channel run every ``execrate`` frames while ``flightid/hold/engaged`` is 1, so that
-#: JSBSim steps without a Python call in between. Its gains and references are properties, set
-#: from Python after the trim. Elevator (normalised, positive nose-down) and throttle::
-#:
-#:     de = trim - (k_h e_h + k_i int e_h - k_hdot hdot + k_bank (1/max(cos phi, 0.3) - 1) - k_q q)
-#:     dt = trim + k_M e_M + k_Mi int e_M
-#:
-#: Against the Python hold it replaces: JSBSim's integrator is trapezoidal (the first step adds
-#: half of e dt), the channel runs on the fourth frame of each four, and it reads the Mach number
-#: of the previous frame (JSBSim computes Mach after the systems). 20 s of the paper's aileron
-#: square wave differ by at most 0.013 m of altitude and 5e-6 of Mach.
-HOLD_SYSTEM = """
-<system name="flightid-longitudinal-hold">
-  <property value="0">flightid/hold/engaged</property>
-  <property value="0">flightid/hold/altitude-m</property>
-  <property value="0">flightid/hold/mach</property>
-  <property value="0">flightid/hold/elevator-trim-norm</property>
-  <property value="0">flightid/hold/throttle-trim-norm</property>
-  <property value="0">flightid/hold/k-altitude</property>
-  <property value="0">flightid/hold/k-integral</property>
-  <property value="0">flightid/hold/k-climb</property>
-  <property value="0">flightid/hold/k-bank</property>
-  <property value="0">flightid/hold/k-pitch-rate</property>
-  <property value="0">flightid/hold/k-mach</property>
-  <property value="0">flightid/hold/k-mach-integral</property>
-  <channel name="flightid-hold" execute="flightid/hold/engaged" execrate="{execrate}">
-    <fcs_function name="flightid/hold/altitude-error-m">
-      <function><difference>
-        <property>flightid/hold/altitude-m</property><property>position/h-sl-meters</property>
-      </difference></function>
-    </fcs_function>
-    <integrator name="flightid/hold/altitude-error-integral">
-      <input>flightid/hold/altitude-error-m</input><c1>1</c1>
-    </integrator>
-    <fcs_function name="flightid/hold/elevator-cmd-norm">
-      <function><difference>
-        <property>flightid/hold/elevator-trim-norm</property>
-        <sum>
-          <product><property>flightid/hold/k-altitude</property><property>flightid/hold/altitude-error-m</property></product>
-          <product><property>flightid/hold/k-integral</property><property>flightid/hold/altitude-error-integral</property></product>
-          <product><value>-{metres_per_foot}</value><property>flightid/hold/k-climb</property><property>velocities/h-dot-fps</property></product>
-          <product><property>flightid/hold/k-bank</property><difference>
-            <quotient><value>1</value><max><cos><property>attitude/phi-rad</property></cos><value>0.3</value></max></quotient>
-            <value>1</value>
-          </difference></product>
-          <product><value>-1</value><property>flightid/hold/k-pitch-rate</property><property>velocities/q-rad_sec</property></product>
-        </sum>
-      </difference></function>
-      <clipto><min>-1</min><max>1</max></clipto>
-      <output>fcs/elevator-cmd-norm</output>
-    </fcs_function>
-    <fcs_function name="flightid/hold/mach-error">
-      <function><difference><property>flightid/hold/mach</property><property>velocities/mach</property></difference></function>
-    </fcs_function>
-    <integrator name="flightid/hold/mach-error-integral">
-      <input>flightid/hold/mach-error</input><c1>1</c1>
-    </integrator>
-    <fcs_function name="flightid/hold/throttle-cmd-norm">
-      <function><sum>
-        <property>flightid/hold/throttle-trim-norm</property>
-        <product><property>flightid/hold/k-mach</property><property>flightid/hold/mach-error</property></product>
-        <product><property>flightid/hold/k-mach-integral</property><property>flightid/hold/mach-error-integral</property></product>
-      </sum></function>
-      <clipto><min>0</min><max>1</max></clipto>
-      <output>fcs/throttle-cmd-norm</output>
-    </fcs_function>
-  </channel>
-</system>
-"""
-
-
-#: The running sum of each surface's deflection over JSBSim frames, one property per surface: a
-#: channel at the end of the flight control system adds the frame's deflection (after the
-#: actuators) to it, so that a flight reads the mean deflection over a sample from two values
-#: instead of one property read per frame.
-SURFACE_SUM = "flightid/surfaces/sum-{index}-rad"
-
-
-def surface_sums_channel(positions: tuple[str, ...]) -> str:
-    """The channel of :data:`SURFACE_SUM` summers (each adds its own last value and the deflection)."""
-    summers = "".join(f'<summer name="{SURFACE_SUM.format(index=i)}"><input>{SURFACE_SUM.format(index=i)}</input>'
-                      f"<input>{position}</input></summer>" for i, position in enumerate(positions))
-    return f'<channel name="flightid-surface-sums">{summers}</channel>'
+def _check_travel(aircraft: str, surface: str, scale: tuple[float, float]) -> None:
+    low, high = scale
+    if not (low > 0 and high > 0):
+        raise InputError(f"aircraft {aircraft!r}: its {surface} scale moves {low:g} / {high:g} rad at full "
+                         "command; expected travel either way")
 
 
 def _remove_f16_loops(fcs: ET.Element) -> None:
@@ -307,13 +240,13 @@ def _remove_f16_loops(fcs: ET.Element) -> None:
                     channel.remove(pid)
 
 
-def _feed_scales_the_commands(documents, aircraft: str) -> set[str | None]:
-    """Make the scale of each surface the aerodynamics read take the pilot's command itself:
-    whatever the shipped flight control adds on the way (trim, dampers, limiters, mixers) is
-    bypassed, so the surface follows the command as the F-16's bare airframe does. Each scale
-    moves its surface the same travel either way (:func:`aircraft_spec`). Returns the names of
-    the documents edited (None: the aircraft file)."""
-    spec = aircraft_spec(aircraft, "bare")
+def _feed_scales_the_commands(documents, aircraft: str, spec: AircraftSpec) -> set[str | None]:
+    """Make the scale of each surface of ``spec`` the aerodynamics read take the pilot's command
+    itself: whatever the shipped flight control adds on the way (trim, dampers, limiters, mixers)
+    is bypassed, so the surface follows the command as the F-16's bare airframe does. Each scale
+    moves its surface the same travel either way (:func:`aircraft_spec`). The elevator's takes the
+    pitch trim as well, which JSBSim's full trim moves to balance the pitching moment. Returns the
+    names of the documents edited (None: the aircraft file)."""
     edited = set()
     for position, command, (travel, _) in zip(spec.surface_positions, spec.commands, spec.command_scales_rad,
                                               strict=True):
@@ -324,21 +257,26 @@ def _feed_scales_the_commands(documents, aircraft: str) -> set[str | None]:
             scale.remove(element)
         feed = ET.Element("input")
         feed.text = command
+        if command == "fcs/elevator-cmd-norm":
+            feed.text = "flightid/elevator-cmd-with-trim-norm"
+            parent = next(p for _, tree in documents for p in tree.getroot().iter() if scale in list(p))
+            parent.insert(list(parent).index(scale), ET.fromstring(
+                f'<summer name="{feed.text}"><input>{command}</input><input>fcs/pitch-trim-cmd-norm</input></summer>'))
         scale.insert(0, feed)
         scale.insert(1, ET.fromstring(f"<range><min>{-travel!r}</min><max>{travel!r}</max></range>"))
     return edited
 
 
 @cache
-def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
-    """A JSBSim root whose ``aircraft`` carries flightid's hold system and, for the bare
-    airframe, flies its lateral surfaces straight from the commands.
+def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int, axis: str = "lateral") -> str:
+    """A JSBSim root whose ``aircraft`` carries flightid's holds and, for the bare airframe, flies
+    the surfaces of ``axis`` straight from the commands.
 
     The bare F-16 has its two stability loops removed (:data:`_F16_AUGMENTATION_LOOPS`); any
-    other model has the scales of its aileron and rudder fed the commands directly. The
-    engines, systems and the aircraft's own folders are symbolic links into the installed
-    package; only the edited aircraft file is written. Kept for the process's life (one per
-    variant) and removed at exit.
+    other model has the scales of its aileron and rudder fed the commands directly, and on the
+    longitudinal axis every model its elevator's too. The engines, systems and the aircraft's own
+    folders are symbolic links into the installed package; only the edited files are written. Kept
+    for the process's life (one per variant) and removed at exit.
     """
     source = Path(jsbsim.get_default_root_dir())
     root = Path(tempfile.mkdtemp(prefix="flightid-jsbsim-"))
@@ -361,19 +299,25 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int) -> str:
     fcs = tree.getroot().find("flight_control")
     if fcs is None:                 # its flight control is all in system files: flightid's channels need one
         fcs = ET.SubElement(tree.getroot(), "flight_control", name="flightid")
+    lateral = aircraft_spec(aircraft, airframe)
     if airframe == "bare":
+        edited = set()
         if aircraft == "f16":
             _remove_f16_loops(fcs)
         else:
-            edited = _feed_scales_the_commands(documents, aircraft)
-            for name, system in documents[1:]:
-                if name in edited:
-                    (systems / name).unlink(missing_ok=True)
-                    system.write(systems / name)
+            edited = _feed_scales_the_commands(documents, aircraft, lateral)
+        if axis == "longitudinal":
+            edited |= _feed_scales_the_commands(documents, aircraft, aircraft_spec(aircraft, airframe, axis))
+        for name, system in documents[1:]:
+            if name in edited:
+                (systems / name).unlink(missing_ok=True)
+                system.write(systems / name)
     # Last in the flight control, so that each frame adds the deflection it flies with.
-    fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft, airframe).surface_positions)))
+    fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft, airframe, axis).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
     tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
+    if axis == "longitudinal":
+        tree.getroot().append(ET.fromstring(lateral_hold_system(execrate=hold_every_steps, commands=lateral.commands)))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")
     return str(root)
 
@@ -411,15 +355,19 @@ def run_ic(fdm: jsbsim.FGFDMExec) -> None:
             fdm.resume_integration()
 
 
-def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4) -> jsbsim.FGFDMExec:
-    """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant, its hold
-    system (:data:`HOLD_SYSTEM`, disengaged) run every ``hold_every_steps`` frames once engaged.
+def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4,
+                  axis: str = "lateral") -> jsbsim.FGFDMExec:
+    """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant for flights on
+    ``axis``, its holds (:data:`~flightid.aircraft.systems.HOLD_SYSTEM`; on the longitudinal axis
+    :func:`~flightid.aircraft.systems.lateral_hold_system`
+    too; disengaged) run every ``hold_every_steps`` frames once engaged.
 
     Some models read properties that FlightGear would have made (a pushback, a radar range);
     each one JSBSim reports missing is made, at 0, and the load tried again.
     """
     _check_aircraft(aircraft, airframe)
-    root = _flightid_root(aircraft, airframe, int(hold_every_steps))
+    axis_named(axis)
+    root = _flightid_root(aircraft, airframe, int(hold_every_steps), axis)
     made: list[str] = []
     while True:
         with quiet_stdout():

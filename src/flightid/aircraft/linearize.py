@@ -1,4 +1,4 @@
-"""Linearising the trimmed JSBSim aircraft and discretising the lateral model."""
+"""Linearising the trimmed JSBSim aircraft and discretising one axis's model."""
 
 from __future__ import annotations
 
@@ -7,28 +7,28 @@ import numpy as np
 import scipy.linalg
 
 from flightid.aircraft.jsbsim_model import AircraftSpec, quiet_stdout
+from flightid.axes import LATERAL, Axis
 from flightid.errors import InputError
 
-#: The lateral-directional states, in the paper's order, and their JSBSim linearisation names.
-LATERAL_STATES = ("p", "r", "beta", "phi")
-LATERAL_STATE_UNITS = ("rad/s", "rad/s", "rad", "rad")
-LATERAL_INPUTS = ("aileron", "rudder")
-LATERAL_INPUT_UNITS = ("rad", "rad")
-_JSBSIM_STATE_NAMES = {"p": "P", "r": "R", "beta": "Beta", "phi": "Phi"}
-_JSBSIM_INPUT_NAMES = {"aileron": "DaCmd", "rudder": "DrCmd"}
+#: The lateral-directional states, in the paper's order, and their inputs (flightid.axes).
+LATERAL_STATES = LATERAL.states
+LATERAL_STATE_UNITS = LATERAL.state_units
+LATERAL_INPUTS = LATERAL.inputs
+LATERAL_INPUT_UNITS = LATERAL.input_units
 
 
-def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous lateral-directional model of the trimmed ``fdm``: ``dx/dt = Ac x + Bc u``.
+def linearize_axis(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, axis: Axis = LATERAL) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous model of one axis of the trimmed ``fdm``: ``dx/dt = Ac x + Bc u``.
 
     ``jsbsim.FGLinearization`` differentiates the full nonlinear model about the current
-    state (body axes). The block for (p, r, beta, phi) and (aileron, rudder) is kept.
-    JSBSim's inputs are normalised commands; dividing their columns by the surface travel
-    turns them into surface deflections in radians (exact for the bare airframe, where the
-    surface follows the command; for the augmented airframe the column is the command scaled
-    to the travel, stability loops included). A surface that moves further one way than the
-    other is divided by the travel of the side its trim command is on (the c172p's aileron trims
-    at +0.036, on its 15 deg side, not its 20 deg one).
+    state (body axes). The block of the axis's states and inputs is kept (lateral: p, r, beta,
+    phi and aileron, rudder; longitudinal: V, alpha, q, theta and elevator), in SI units
+    (JSBSim's airspeed is in ft/s). JSBSim's inputs are normalised commands; dividing their
+    columns by the surface travel turns them into surface deflections in radians (exact for the
+    bare airframe, where the surface follows the command; for the augmented airframe the column
+    is the command scaled to the travel, stability loops included). A surface that moves further
+    one way than the other is divided by the travel of the side its trim command is on (the
+    c172p's aileron trims at +0.036, on its 15 deg side, not its 20 deg one).
 
     Returns
     -------
@@ -42,15 +42,21 @@ def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.nda
     fdm["simulation/dt"] = dt
     x_names, u_names = list(linearization.x_names), list(linearization.u_names)
     try:
-        states = [x_names.index(_JSBSIM_STATE_NAMES[s]) for s in LATERAL_STATES]
-        inputs = [u_names.index(_JSBSIM_INPUT_NAMES[i]) for i in LATERAL_INPUTS]
+        states = [x_names.index(name) for name in axis.linearisation_states]
+        inputs = [u_names.index(name) for name in axis.linearisation_inputs]
     except ValueError as error:
-        raise InputError(f"JSBSim linearisation lacks a lateral state or input ({error}); "
+        raise InputError(f"JSBSim linearisation lacks a {axis.name} state or input ({error}); "
                          f"got {x_names}, {u_names}") from None
     travel = np.array(spec.scales_at([fdm[command] for command in spec.commands]))
-    A_continuous = np.array(linearization.system_matrix)[np.ix_(states, states)]
-    B_continuous = np.array(linearization.input_matrix)[np.ix_(states, inputs)] / travel
+    to_si = np.array([factor for _, factor in axis.state_properties])
+    A_continuous = np.array(linearization.system_matrix)[np.ix_(states, states)] * to_si[:, None] / to_si[None, :]
+    B_continuous = np.array(linearization.input_matrix)[np.ix_(states, inputs)] * to_si[:, None] / travel
     return A_continuous, B_continuous
+
+
+def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`linearize_axis` on the lateral axis."""
+    return linearize_axis(fdm, spec, LATERAL)
 
 
 def discretize(A_continuous: np.ndarray, B_continuous: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,5 @@
-"""The FC2 truth model: the discrete lateral A, B that everything is measured against.
+"""The truth model: the discrete A, B of one axis that everything is measured against (FC2's lateral
+for the paper's experiment).
 
 File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 2``). Top-level keys:
 
@@ -7,9 +8,10 @@ File format (JSON, ``"format": "flightid-truth-model"``, ``"version": 2``). Top-
 ``A_continuous``   continuous matrices ``dx/dt = Ac x + Bc u`` from JSBSim's linearisation
 ``B_continuous``
 ``dt``             sample time, s
-``states``         state names, in order: ``["p", "r", "beta", "phi"]``
-``inputs``         input names: ``["aileron", "rudder"]``
-``units``          ``{"states": [...], "inputs": [...]}``: rad/s, rad; surface deflection in rad
+``axis``           ``"lateral"`` or ``"longitudinal"`` (files without it: lateral)
+``states``         state names, in order: ``["p", "r", "beta", "phi"]`` or ``["V", "alpha", "q", "theta"]``
+``inputs``         input names: ``["aileron", "rudder"]`` or ``["elevator"]``
+``units``          ``{"states": [...], "inputs": [...]}``: rad/s, rad, m/s; surface deflection in rad
 ``input_limits_rad`` each surface's travel, rad (version 1 files lack it: read from the aircraft)
 ``condition``      the flight condition (mach, altitude_m, heading_deg, latitude_deg, ...)
 ``trim``           the trim point (mach, altitude_m, alpha_rad, throttle, ...)
@@ -30,6 +32,7 @@ import jsbsim
 import numpy as np
 
 from flightid.aircraft.condition import FC2, FlightCondition
+from flightid.aircraft.finite_difference import finite_difference_axis
 from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
 from flightid.aircraft.linearize import (
     LATERAL_INPUT_UNITS,
@@ -37,13 +40,14 @@ from flightid.aircraft.linearize import (
     LATERAL_STATE_UNITS,
     LATERAL_STATES,
     discretize,
-    linearize_lateral,
+    linearize_axis,
 )
 from flightid.aircraft.trim import TrimPoint, trim
 from flightid.arrays import frozen
+from flightid.axes import Axis, axis_named
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
-from flightid.lateral_modes import Mode, lateral_modes
+from flightid.modes import Mode, axis_modes
 
 FORMAT_NAME = "flightid-truth-model"
 FORMAT_VERSION = 2
@@ -53,7 +57,7 @@ DEFAULT_DT_S = 0.2
 
 @dataclass(frozen=True)
 class TruthModel:
-    """A linear lateral model with everything needed to interpret it.
+    """A linear model of one axis with everything needed to interpret it.
 
     Attributes
     ----------
@@ -65,6 +69,8 @@ class TruthModel:
         Sample time, s.
     input_limits_rad : tuple of float
         Each surface's travel, rad (from the aircraft file): where the controller clips.
+    axis : str
+        ``"lateral"`` or ``"longitudinal"`` (:mod:`flightid.axes`).
     state_names, input_names, state_units, input_units : tuple of str
     condition : FlightCondition
     trim : TrimPoint
@@ -82,6 +88,7 @@ class TruthModel:
     aircraft: str = "f16"
     airframe: str = "bare"
     jsbsim_version: str = ""
+    axis: str = "lateral"
     state_names: tuple[str, ...] = LATERAL_STATES
     input_names: tuple[str, ...] = LATERAL_INPUTS
     state_units: tuple[str, ...] = LATERAL_STATE_UNITS
@@ -97,9 +104,15 @@ class TruthModel:
         """``[A B]``, the paper's parameter matrix (n x (n+m))."""
         return np.hstack([self.A, self.B])
 
+    @property
+    def axis_spec(self) -> Axis:
+        """The :class:`~flightid.axes.Axis` the model is of."""
+        return axis_named(self.axis)
+
     def modes(self) -> dict[str, Mode]:
-        """Roll subsidence, spiral and Dutch roll of the continuous model (by name)."""
-        return lateral_modes(self.A_continuous)
+        """The continuous model's modes by name: roll subsidence, spiral and Dutch roll, or short
+        period and phugoid."""
+        return axis_modes(self.A_continuous, axis=self.axis)
 
     def to_statespace(self, continuous: bool = False):
         """The model as a ``control.StateSpace`` (discrete with ``dt`` unless ``continuous``)."""
@@ -126,6 +139,7 @@ class TruthModel:
             "A_continuous": self.A_continuous.tolist(),
             "B_continuous": self.B_continuous.tolist(),
             "dt": self.dt,
+            "axis": self.axis,
             "states": list(self.state_names),
             "inputs": list(self.input_names),
             "units": {"states": list(self.state_units), "inputs": list(self.input_units)},
@@ -193,13 +207,16 @@ class TruthModel:
         except TypeError as error:
             raise InputError(f"{source}: key 'trim' is not a trim point ({error})") from None
         aircraft = str(need("aircraft"))
+        try:
+            axis = axis_named(data.get("axis", "lateral")).name
+        except InputError as error:
+            raise InputError(f"{source}: key 'axis': {error}") from None
         if "input_limits_rad" in data:
             limits = np.array(matrix("input_limits_rad", (m,)))
             if np.any(limits <= 0):
                 raise InputError(f"{source}: key 'input_limits_rad' is {limits.tolist()}; expected travels > 0 (rad)")
         else:
-            spec = aircraft_spec(aircraft)
-            limits = (spec.aileron_limit_rad, spec.rudder_limit_rad)
+            limits = aircraft_spec(aircraft).limits_rad
         return cls(
             A=matrix("A", (n, n)),
             B=matrix("B", (n, m)),
@@ -212,6 +229,7 @@ class TruthModel:
             aircraft=aircraft,
             airframe=str(need("airframe")),
             jsbsim_version=str(data.get("jsbsim_version", "")),
+            axis=axis,
             state_names=tuple(states),
             input_names=tuple(inputs),
             state_units=tuple(units.get("states", ())),
@@ -239,11 +257,13 @@ def build_truth_model(
     aircraft: str = "f16",
     airframe: str = "bare",
     dt: float = DEFAULT_DT_S,
+    axis: str = "lateral",
 ) -> TruthModel:
-    """Trim the JSBSim aircraft at ``condition``, linearise, keep the lateral block, discretise.
+    """Trim the JSBSim aircraft at ``condition``, linearise, keep the ``axis`` block, discretise.
 
     The one truth-model factory: every command builds its model here. A model is a value (its
-    arrays are read-only), so each (condition, aircraft, airframe, dt) is built once per process.
+    arrays are read-only), so each (condition, aircraft, airframe, dt, axis) is built once per
+    process.
 
     Examples
     --------
@@ -254,13 +274,24 @@ def build_truth_model(
     """
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise InputError(f"sample time dt = {dt!r} s; expected a number > 0")
-    spec = aircraft_spec(aircraft, airframe)
-    fdm = load_aircraft(aircraft, airframe)
+    axis_spec = axis_named(axis)
+    spec = aircraft_spec(aircraft, airframe, axis)
+    fdm = load_aircraft(aircraft, airframe, axis=axis)
     point = trim(fdm, condition)
-    A_continuous, B_continuous = linearize_lateral(fdm, spec)
+    if axis == "longitudinal":
+        # JSBSim's linearisation gets the airspeed column wrong here (the bare F-16's dV/dt per
+        # m/s: +4.7 1/s, where the flown response and the central differences give -0.04), so the
+        # longitudinal model is the central differences and JSBSim's linearisation the check.
+        A_continuous, B_continuous = finite_difference_axis(fdm, spec)
+    else:
+        A_continuous, B_continuous = linearize_axis(fdm, spec, axis_spec)
     A, B = discretize(A_continuous, B_continuous, dt)
+    limits = spec.limits_rad
     return TruthModel(
         A=A, B=B, A_continuous=A_continuous, B_continuous=B_continuous, dt=float(dt),
-        condition=condition, trim=point, input_limits_rad=(spec.aileron_limit_rad, spec.rudder_limit_rad),
-        aircraft=aircraft, airframe=airframe, jsbsim_version=jsbsim.__version__,
+        condition=condition, trim=point, input_limits_rad=limits,
+        aircraft=aircraft, airframe=airframe, jsbsim_version=jsbsim.__version__, axis=axis,
+        state_names=axis_spec.states, input_names=axis_spec.inputs, state_units=axis_spec.state_units,
+        input_units=axis_spec.input_units,
     )
+

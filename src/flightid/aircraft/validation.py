@@ -17,7 +17,7 @@ class ValidationCase:
     Attributes
     ----------
     surface : str
-        ``"aileron"`` or ``"rudder"``.
+        The surface flown: ``"aileron"``, ``"rudder"`` or ``"elevator"``.
     amplitude_deg : float
     time_s : (N+1,) ndarray
     inputs : (N, 2) ndarray
@@ -25,7 +25,7 @@ class ValidationCase:
         linear model is given them, as the identifier is (a rudder step reaches its command only
         part way through the first sample).
     nonlinear, linear : (N+1, 4) ndarray
-        Lateral states (perturbations from trim) of JSBSim and of the truth model.
+        States (perturbations from trim) of JSBSim and of the truth model.
     nrmse : (4,) ndarray
         Per state, RMS of the difference over RMS of the nonlinear response.
     """
@@ -62,24 +62,29 @@ def simulate_linear(A: np.ndarray, B: np.ndarray, inputs: np.ndarray, x0: np.nda
 def validate_truth_model(
     truth: TruthModel,
     *,
-    amplitudes_deg: tuple[float, ...] = (1.0, 5.0, 15.0),
+    amplitudes_deg: tuple[float, ...] | None = None,
     duration_s: float = 10.0,
 ) -> list[ValidationCase]:
-    """Fly aileron and rudder doublets of each amplitude on JSBSim and on ``truth``.
+    """Fly doublets of each surface at each amplitude (deg; default the axis's
+    ``doublet_amplitudes``) on JSBSim and on ``truth``.
 
-    Each case starts from a fresh trim at the model's flight condition, with the longitudinal
-    hold on (the lateral model assumes the longitudinal motion stays at trim).
+    Each case starts from a fresh trim at the model's flight condition, with the other axis held
+    (the model assumes it stays at trim).
     """
+    axis = truth.axis_spec
+    if amplitudes_deg is None:
+        amplitudes_deg = axis.doublet_amplitudes
     cases = []
     for surface_index, surface in enumerate(truth.input_names):
         for amplitude in amplitudes_deg:
             inputs = np.zeros((int(round(duration_s / truth.dt)), len(truth.input_names)))
             inputs[:, surface_index] = doublet(amplitude_rad=np.radians(amplitude), dt=truth.dt, duration_s=duration_s)
-            flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe)
-            nonlinear, flown = [flight.lateral_state()], []
+            flight = JSBSimFlight(condition=truth.condition, aircraft=truth.aircraft, airframe=truth.airframe,
+                                  axis=truth.axis)
+            nonlinear, flown = [flight.model_state()], []
             for u in inputs:
                 flight.step(surfaces_rad=u, duration_s=truth.dt)
-                nonlinear.append(flight.lateral_state())
+                nonlinear.append(flight.model_state())
                 flown.append(flight.mean_deflection_rad)
             nonlinear, inputs = np.array(nonlinear), np.array(flown)
             linear = simulate_linear(truth.A, truth.B, inputs)

@@ -22,8 +22,8 @@ def run_aircraft(args: argparse.Namespace) -> int:
         print(f"  {row['aircraft']}: {row['stage']}" + (f" ({row['error']})" if "error" in row else ""),
               file=sys.stderr, flush=True)
 
-    rows = probe_all(names, fly=not args.no_flight, workers=workers(args), on_row=said)
-    table = markdown_table(rows)
+    rows = probe_all(names, fly=not args.no_flight, axis=args.axis, workers=workers(args), on_row=said)
+    table = markdown_table(rows, axis=args.axis)
     print(table, end="")
     if args.out:
         print(f"wrote {write_text_atomic(args.out, table)}")
@@ -40,7 +40,9 @@ def add_parsers(subparsers) -> None:
         "limit; the table says how far each one got and why it stopped.")
     aircraft.add_argument("--aircraft", nargs="+", metavar="NAME,...",
                           help="the models to try, comma-separated (default: every model of the wheel)")
-    aircraft.add_argument("--no-flight", action="store_true", help="stop after the central-difference check")
+    aircraft.add_argument("--axis", choices=("lateral", "longitudinal"), default="lateral",
+                          help="the axis tried (default lateral)")
+    aircraft.add_argument("--no-flight", action="store_true", help="stop after the linearisation check")
     aircraft.add_argument("--workers", type=int, default=2, help="models tried at once (default 2)")
     aircraft.add_argument("--out", type=Path, metavar="FILE", help="also write the table (Markdown) to FILE")
     aircraft.set_defaults(func=run_aircraft)

@@ -10,6 +10,7 @@ import argparse
 import math
 
 from flightid.aircraft.condition import FlightCondition
+from flightid.axes import axis_named
 from flightid.commands.options import (
     DEFAULTS,
     ProgressBar,
@@ -48,12 +49,14 @@ def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
     parameters, tracking, identification = summary["parameters"], summary["tracking"], summary["identification"]
     sensitive = set(parameters.get("sensitive", ()))
     condition = FlightCondition.from_dict(summary["condition"]).label
+    axis = axis_named(summary.get("axis", "lateral"))
     aircraft = f"{flight.aircraft} {flight.airframe} airframe at " if flight is not None else ""
+    on_axis = "" if axis.name == "lateral" else f", {axis.name} axis"
     lines = [
-        f"{summary['estimator']} on the {summary['plant']} plant, {aircraft}{condition}, "
+        f"{summary['estimator']} on the {summary['plant']} plant, {aircraft}{condition}{on_axis}, "
         f"{summary['duration_s']:.1f} s, "
         f"seed {summary['seed']}, noise {', '.join(f'{s:g}' for s in summary['noise_std_deg'])} "
-        f"(p, r deg/s; beta, phi deg), excitation {summary['excitation']['kind']}"
+        f"({axis.describe_states()}), excitation {summary['excitation']['kind']}"
         + ("" if summary["completed"] else f"  -- NOT COMPLETED: {summary['end_reason']}"),
         "",
     ]
@@ -75,25 +78,26 @@ def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
                   f"{100 * identification['worst_sensitive_relative_error_vs_trim'][-1]:.1f} %; median scale-aware "
                   f"error {identification['median_scaled_error'][-1]:.4f} (error x regressor RMS / RMS step of "
                   "its row)",
-                  f"  surfaces RMS {', '.join(f'{v:.2f}' for v in identification['surface_rms_deg'])} deg (aileron, "
-                  f"rudder), sideslip RMS {identification['sideslip_rms_deg']:.2f} deg",
+                  f"  surfaces RMS {axis.describe_values(identification['surface_rms_deg'])}, "
+                  f"{axis.range_state[1]} RMS {identification[axis.range_state[1] + '_rms_deg']:.2f} deg",
                   "  surfaces' own motion (variance the state does not explain: commanded, noise fed back): "
                   + ", ".join(f"{name} {100 * own:.1f} % ({100 * commanded:.1f}, {100 * fed_back:.1f} %)"
                               for name, own, commanded, fed_back in zip(
-                                  ("aileron", "rudder"), identification["input_independent_share"],
+                                  axis.inputs, identification["input_independent_share"],
                                   identification["input_commanded_share"], identification["input_fed_back_share"],
                                   strict=True))]
         if "prediction" in summary:
             lines += ["", *format_prediction(summary["prediction"]), ""]
     else:
         lines.append("  the run ended before the identifier absorbed a pair: nothing to score yet")
-    relative = tracking.get("roll_rate_relative_rms_error_after_15s")
+    relative = tracking.get("relative_rms_error_after_15s")
     counts = summary["counts"]
     degrees = 180.0 / math.pi
+    rate = {"p": "roll-rate", "q": "pitch-rate"}.get(tracking["state"], tracking["state"])
     lines += [
-        "  roll-rate tracking after 15 s: the run ended before 15 s" if tracking["roll_rate_model_rms"] is None else
-        f"  roll-rate tracking after 15 s: RMS error {degrees * tracking['roll_rate_rms_error_after_15s']:.3f} "
-        f"deg/s, model RMS {degrees * tracking['roll_rate_model_rms']:.3f} deg/s"
+        f"  {rate} tracking after 15 s: the run ended before 15 s" if tracking["model_rms"] is None else
+        f"  {rate} tracking after 15 s: RMS error {degrees * tracking['rms_error_after_15s']:.3f} "
+        f"deg/s, model RMS {degrees * tracking['model_rms']:.3f} deg/s"
         + (f", ratio {relative:.3f}" if relative is not None else ""),
         f"  saturated {100 * summary['saturation_fraction']:.1f}% of samples",
         f"  identifications {counts['identifications']}, adaptations {counts['adaptations']} "

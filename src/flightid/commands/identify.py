@@ -300,7 +300,7 @@ def setup(args, recording: Recording, run: RunFolder | None) -> Setup:
     if args.noise_std_deg is None and not run and n != len(DEFAULT_NOISE_STD_DEG):
         raise InputError(f"--noise-std-deg: the data have {n} states; give their {n} noise levels")
     noise_std = (np.radians(_floats(args.noise_std_deg, "noise-std-deg", n)) if args.noise_std_deg is not None
-                 else np.asarray(scenario.noise.model_std_si) if run else np.radians(DEFAULT_NOISE_STD_DEG))
+                 else np.asarray(scenario.noise_model_std_si) if run else np.radians(DEFAULT_NOISE_STD_DEG))
     truth = None
     if args.theta0_json:
         theta, known_from = read_theta0(args.theta0_json, n, m, dt=recording.dt), f"--theta0-json {args.theta0_json}"

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.axes import AXES
 from flightid.commands.options import (
     add_out_option,
     add_truth_model_options,
@@ -19,7 +20,6 @@ from flightid.commands.options import (
 from flightid.errors import InputError
 
 #: ``flightid validate``'s doublet amplitudes, deg, and excitation scales by default.
-DOUBLET_AMPLITUDES_DEG = (1.0, 5.0, 15.0)
 EXCITATION_SCALES = (0.0, 0.5, 1.0, 1.5)
 
 
@@ -46,7 +46,7 @@ def describe_truth_model(truth) -> str:
                       truth.state_names),
         format_matrix("discrete B", truth.B, truth.state_names, truth.input_names),
         "",
-        "lateral modes:",
+        f"{truth.axis} modes:",
     ]
     lines += ["  " + mode.describe() for mode in truth.modes().values()]
     return "\n".join(lines)
@@ -58,7 +58,9 @@ def run_linearize(args: argparse.Namespace) -> int:
     truth = truth_model_from_args(args)
     print(describe_truth_model(truth))
     difference_A, difference_B = finite_difference_check(truth)
-    print(f"\nchecked against central differences of the aircraft's own derivatives: largest relative "
+    other = ("central differences of the aircraft's own derivatives" if truth.axis == "lateral" else
+             "JSBSim's linearisation (the model is the central differences)")
+    print(f"\nchecked against {other}: largest relative "
           f"difference {difference_A:.1e} on A, {difference_B:.1e} on B (entries above {NEGLIGIBLE_FRACTION:g} "
           "of the largest)")
     if args.json:
@@ -99,7 +101,7 @@ def run_validate_model(args: argparse.Namespace) -> int:
 def validate_lists(args: argparse.Namespace) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(``--amplitudes-deg``, ``--excitation-scales``): comma-separated numbers (the older
     space-separated form read too), their defaults when not given; no scales for "none"."""
-    amplitudes = (DOUBLET_AMPLITUDES_DEG if args.amplitudes_deg is None
+    amplitudes = (AXES[args.axis].doublet_amplitudes if args.amplitudes_deg is None
                   else tuple(comma_separated_numbers(args.amplitudes_deg, "--amplitudes-deg")))
     if not amplitudes:
         raise InputError("--amplitudes-deg: no amplitude given; expected comma-separated degrees, e.g. 1,5,15")
@@ -118,6 +120,7 @@ def run_validate(args: argparse.Namespace) -> int:
     from flightid.aircraft.validation import validate_truth_model
     from flightid.evidence.plots import plot_validation
     from flightid.evidence.validity import reachable_against_trim, validity_table, write_validity_csv
+    from flightid.testbed.parts import flown_excitation
 
     amplitudes_deg, scales = validate_lists(args)
     truth = truth_model_from_args(args)
@@ -136,10 +139,10 @@ def run_validate(args: argparse.Namespace) -> int:
     truth.save(out / "truth_model.json")
     if scales:
         scenario = truth_model_scenario(args, duration_s=args.flight_duration)
-        amplitude = "/".join(f"{a:g}" for a in scenario.excitation.amplitude_deg)
+        peaks = scenario.axis.describe_values(flown_excitation(scenario, truth).amplitude_deg, digits=1)
         print(f"\nReachable model (noise-free fit of the flown trajectory) against the trim model: the default "
-              f"closed loop on JSBSim,\n{args.flight_duration:g} s, excitation ({scenario.excitation.kind}, "
-              f"{amplitude} deg aileron/rudder peaks) scaled; |reachable - trim| / |trim| of the sensitive "
+              f"closed loop on JSBSim,\n{args.flight_duration:g} s, excitation ({scenario.excitation.kind}, peaks "
+              f"{peaks}) scaled; |reachable - trim| / |trim| of the sensitive "
               "parameters:\n")
         points = reachable_against_trim(scenario, truth=truth, scales=scales)
         print(validity_table(points))
@@ -168,7 +171,8 @@ def add_parsers(subparsers) -> None:
     add_truth_model_options(validate)
     validate.add_argument("--amplitudes-deg", nargs="+", default=None, metavar="DEG,...",
                           help="doublet amplitudes, deg of surface deflection, comma-separated (default "
-                               f"{','.join(f'{a:g}' for a in DOUBLET_AMPLITUDES_DEG)})")
+                               f"{','.join(f'{a:g}' for a in AXES['lateral'].doublet_amplitudes)}; longitudinal "
+                               f"{','.join(f'{a:g}' for a in AXES['longitudinal'].doublet_amplitudes)})")
     validate.add_argument("--duration", type=float, default=10.0, metavar="SECONDS",
                           help="length of each case, s (default 10)")
     validate.add_argument("--excitation-scales", nargs="*", default=None, metavar="SCALE,...",

@@ -49,7 +49,8 @@ def add_flight_options(parser: argparse.ArgumentParser, *, config: bool = True,
     group.add_argument("--seed", type=int, help=f"measurement-noise seed (default {flight.seed})")
     group.add_argument("--noise-scale", type=float,
                        help="multiply the noise standard deviations "
-                            f"({', '.join(f'{s:g}' for s in DEFAULTS.noise.std)} deg/s, deg/s, deg, deg; default 1)")
+                            f"({', '.join(f'{s:g}' for s in DEFAULTS.noise.std)} deg/s, deg/s, deg, deg on the lateral "
+                            "axis; default 1)")
     group.add_argument("--excitation", choices=EXCITATION_KINDS,
                        help=f"designed input for identification (default {DEFAULTS.excitation.kind}; "
                             "none: the paper's inputs only)")
@@ -71,6 +72,7 @@ def add_aircraft_options(group, *, keep_scenario: bool) -> None:
     stands; without, it is the default scenario's.
     """
     from flightid.aircraft.jsbsim_model import AIRFRAMES  # (JSBSim itself: light)
+    from flightid.axes import AXES
 
     flight = DEFAULTS.flight
     # Not argparse's choices: an unknown aircraft is one line, the one the truth model's factory says.
@@ -81,6 +83,9 @@ def add_aircraft_options(group, *, keep_scenario: bool) -> None:
     group.add_argument("--airframe", choices=AIRFRAMES, default=None if keep_scenario else flight.airframe,
                        help="bare: the surfaces follow the commands; augmented: as shipped, with its stability loops "
                             f"(default {flight.airframe}); the truth model is the airframe's")
+    group.add_argument("--axis", choices=tuple(AXES), default=None if keep_scenario else flight.axis,
+                       help="lateral: p, r, beta, phi from aileron and rudder; longitudinal: V, alpha, q, theta from "
+                            f"the elevator, the other axis held at trim inside JSBSim (default {flight.axis})")
 
 
 def add_estimator_option(parser: argparse.ArgumentParser, *, default: Sequence[str], several: bool,
@@ -198,7 +203,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     flight = {key: value for key, value in (("plant", args.plant), ("duration_s", args.duration),
                                             ("seed", args.seed), ("mach", args.mach),
                                             ("altitude_m", args.altitude_m), ("aircraft", args.aircraft),
-                                            ("airframe", args.airframe)) if value is not None}
+                                            ("airframe", args.airframe), ("axis", args.axis)) if value is not None}
     sections: dict[str, dict] = {"flight": flight}
     if args.noise_scale is not None:
         sections["noise"] = {"scale": args.noise_scale}
@@ -261,14 +266,16 @@ def truth_model_from_args(args: argparse.Namespace):
 
     check_aircraft_option(args.aircraft)
     condition = condition_for(args.aircraft, mach=args.mach, altitude_m=args.altitude_m)
-    return build_truth_model(condition=condition, aircraft=args.aircraft, airframe=args.airframe, dt=args.dt)
+    return build_truth_model(condition=condition, aircraft=args.aircraft, airframe=args.airframe, dt=args.dt,
+                             axis=args.axis)
 
 
 def truth_model_scenario(args: argparse.Namespace, **flight) -> Scenario:
     """The default scenario at the truth-model options' condition, aircraft and sample time
     (``flight``: other keys of its [flight] table)."""
     return Scenario().replace(flight={"mach": args.mach, "altitude_m": args.altitude_m, "aircraft": args.aircraft,
-                                      "airframe": args.airframe, **flight}, timing={"dt_s": args.dt})
+                                      "airframe": args.airframe, "axis": args.axis, **flight},
+                              timing={"dt_s": args.dt})
 
 
 class ProgressBar:

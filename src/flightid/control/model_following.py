@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from flightid.arrays import as_array, frozen, read_only
+from flightid.axes import axis_named
 from flightid.compiled import all_finite, jit, plus, product, thin_svd
 from flightid.control.errors import ControlError
 from flightid.control.lqr import (
@@ -155,7 +156,8 @@ class ModelFollowingController:
         if state_weight is None:
             if n != DEFAULT_STATE_WEIGHT.shape[0]:
                 raise InputError(f"no default `state_weight` for {n} states: give one, shape ({n}, {n}).")
-            state_weight = DEFAULT_STATE_WEIGHT
+            state_weight = (DEFAULT_STATE_WEIGHT if reference.axis == "lateral" else
+                            np.diag(1.0 / np.square(axis_named(reference.axis).following_error_scale)))
         if input_weight is None:
             if input_limits_rad is None:
                 raise InputError("no default `input_weight` without `input_limits_rad`: give one of them.")

@@ -19,21 +19,21 @@ import scipy.linalg
 import scipy.signal
 
 from flightid.arrays import as_array, frozen
+from flightid.axes import LATERAL, axis_named
 from flightid.compiled import affine
 from flightid.control.errors import ControlError
 from flightid.control.lqr import bryson_input_weight, lqr_gain
 from flightid.errors import InputError
-from flightid.lateral_modes import classify_lateral_eigenvalues, lateral_modes
+from flightid.modes import axis_modes, classify_lateral_eigenvalues
 
 STATE_NAMES = ("p", "r", "beta", "phi")
-BANK = 3  # index of phi in the state
 
 FEEDBACK_KINDS = ("sampled", "coordinated", "continuous")
 
 #: State weight of the "coordinated" reference-model design on (p, r, beta, phi), in which sideslip
 #: and yaw rate cost most (a coordinated roll), roll rate and bank little (a brisk roll, a stable
 #: spiral). Its input weight is Bryson's rule on the aircraft's surface travel, diag(1 / limit^2).
-COORDINATED_STATE_WEIGHT = np.diag([1.0, 10.0, 100.0, 1.0])
+COORDINATED_STATE_WEIGHT = np.diag(LATERAL.coordinated_state_weight)
 
 # A row of B_continuous counts as zero below this fraction of max |B_continuous|.
 KINEMATIC_ROW_TOLERANCE = 1e-6
@@ -122,6 +122,8 @@ class ReferenceModel:
         ``"sampled"`` or ``"continuous"``: how F was designed (see :meth:`from_plant`).
     nominal_A, nominal_B : ndarray or None
         The ZOH-discretised nominal plant the model was built from.
+    axis : str
+        ``"lateral"`` or ``"longitudinal"``: the axis whose modes :meth:`modes` names.
     """
 
     A: np.ndarray
@@ -132,6 +134,7 @@ class ReferenceModel:
     feedback: str | None = None
     nominal_A: np.ndarray | None = None
     nominal_B: np.ndarray | None = None
+    axis: str = "lateral"
 
     def __post_init__(self):
         A = np.asarray(self.A, dtype=float)
@@ -158,7 +161,7 @@ class ReferenceModel:
     @classmethod
     def from_plant(
         cls, *, A_continuous, B_continuous, dt, input_limits_rad, handling_qualities=None,
-        feedback="coordinated"
+        feedback="coordinated", axis="lateral"
     ):
         """Reference model: the nominal plant with its lateral modes moved to targets.
 
@@ -210,6 +213,12 @@ class ReferenceModel:
             Mode targets; default ``HandlingQualities()``.
         feedback : {"sampled", "coordinated", "continuous"}
             How the mode-moving feedback is designed (above).
+        axis : {"lateral", "longitudinal"}
+            The plant's axis. On the longitudinal one (V, alpha, q, theta; elevator) the
+            coordinated design's state weight is that axis's (angle of attack and pitch rate cost
+            most: a damped short period; the airspeed enough to damp the phugoid;
+            ``LONGITUDINAL`` in :mod:`flightid.axes`), the pitch ``theta`` is the kinematic state, and the
+            placed designs, whose targets are lateral modes, are refused.
 
         Returns
         -------
@@ -230,14 +239,21 @@ class ReferenceModel:
             handling_qualities = HandlingQualities()
         if feedback not in FEEDBACK_KINDS:
             raise InputError(f"`feedback` is {feedback!r}. Expected one of {FEEDBACK_KINDS}.")
-        bank_row = np.max(np.abs(Bc[BANK]))
-        if bank_row > KINEMATIC_ROW_TOLERANCE * np.max(np.abs(Bc)):
+        plant_axis = axis_named(axis)
+        kinematic = plant_axis.kinematic_index
+        kinematic_row = np.max(np.abs(Bc[kinematic]))
+        if kinematic_row > KINEMATIC_ROW_TOLERANCE * np.max(np.abs(Bc)):
             raise InputError(
-                f"`B_continuous` row {BANK} (phi) is {Bc[BANK].tolist()}. Expected zeros: the bank "
-                "angle is kinematic, no surface drives it directly."
+                f"`B_continuous` row {kinematic} ({plant_axis.kinematic_state}) is {Bc[kinematic].tolist()}. "
+                "Expected zeros: the angle is kinematic, no input drives it directly."
             )
+        if plant_axis.name != "lateral" and feedback != "coordinated":
+            raise InputError(f"`feedback` {feedback!r} places the lateral modes; on the {plant_axis.name} axis "
+                             "the reference model is the coordinated design")
 
         frequency = handling_qualities.dutch_roll_frequency_rad_s
+        if plant_axis.name != "lateral":
+            frequency = 1.0         # (unused: no mode is placed)
         if frequency is None:
             try:
                 plant_dutch_roll = classify_lateral_eigenvalues(np.linalg.eigvals(Ac))["dutch_roll"]
@@ -257,7 +273,8 @@ class ReferenceModel:
                 F = scipy.signal.place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
                 Am = Ad - Bd @ F
             elif feedback == "coordinated":
-                F = lqr_gain(Ad, Bd, Q=COORDINATED_STATE_WEIGHT, R=bryson_input_weight(input_limits_rad, Bd.shape[1]))
+                F = lqr_gain(Ad, Bd, Q=np.diag(plant_axis.coordinated_state_weight),
+                             R=bryson_input_weight(input_limits_rad, Bd.shape[1]))
                 Am = Ad - Bd @ F
             else:
                 F = scipy.signal.place_poles(Ac, Bc, poles).gain_matrix
@@ -273,6 +290,7 @@ class ReferenceModel:
             feedback=feedback,
             nominal_A=Ad,
             nominal_B=Bd,
+            axis=plant_axis.name,
         )
 
     def step(self, x_model, u_model, *, check_inputs=True):
@@ -296,21 +314,22 @@ class ReferenceModel:
         return affine(self.A, x_model, self.B, u_model)
 
     def modes(self):
-        """The model's roll, spiral and Dutch-roll modes, with their level-1 verdicts.
+        """The model's modes, with their level-1 verdicts.
 
         Returns
         -------
-        dict of str to flightid.lateral_modes.Mode
-            Keys ``"roll"``, ``"spiral"``, ``"dutch_roll"``.
+        dict of str to flightid.modes.Mode
+            Keys ``"roll"``, ``"spiral"``, ``"dutch_roll"``; on the longitudinal axis
+            ``"short_period"`` and ``"phugoid"`` (a real pair: two, ``_fast`` and ``_slow``).
 
         Raises
         ------
         InputError
-            The model is not 4-state with two real modes and one oscillatory pair.
+            The model is not 4-state with its axis's modes.
         """
         if self.n_states != 4:
-            raise InputError(f"modes() needs the 4-state lateral model; this one has {self.n_states}.")
-        return lateral_modes(self.A, dt=self.dt)
+            raise InputError(f"modes() needs a 4-state model of one axis; this one has {self.n_states}.")
+        return axis_modes(self.A, axis=self.axis, dt=self.dt)
 
     def unreachable_residual(self):
         """Fraction of ``A - nominal_A`` outside the range of ``nominal_B``.

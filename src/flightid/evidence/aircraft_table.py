@@ -21,30 +21,31 @@ TIME_LIMIT_S = 180.0
 FLIGHT_DURATION_S = 60.0
 
 
-def probe(aircraft: str, *, fly: bool = True) -> dict:
-    """One model's row, in this process: each stage's figures, or the first stage that failed and why."""
+def probe(aircraft: str, *, fly: bool = True, axis: str = "lateral") -> dict:
+    """One model's row on ``axis``, in this process: each stage's figures, or the first stage that
+    failed and why."""
     from flightid.aircraft.catalogue import default_condition, engine_kind
     from flightid.aircraft.finite_difference import finite_difference_check
     from flightid.aircraft.jsbsim_model import aircraft_spec
     from flightid.aircraft.truth_model import build_truth_model
     from flightid.errors import FlightIdError
 
-    row: dict = {"aircraft": aircraft, "engine": engine_kind(aircraft)}
+    row: dict = {"aircraft": aircraft, "engine": engine_kind(aircraft), "axis": axis}
     stage = "surfaces"
     try:
-        spec = aircraft_spec(aircraft)
+        spec = aircraft_spec(aircraft, "bare", axis)
         condition = default_condition(aircraft)
         row["condition"] = condition.label
-        row["travel_deg"] = [round(math.degrees(v), 1) for v in (spec.aileron_limit_rad, spec.rudder_limit_rad)]
+        row["travel_deg"] = [round(math.degrees(v), 1) for v in spec.limits_rad]
         stage = "trim and linearisation"
-        truth = build_truth_model(condition=condition, aircraft=aircraft)
+        truth = build_truth_model(condition=condition, aircraft=aircraft, axis=axis)
         row["modes"] = {name: mode.describe() for name, mode in truth.modes().items()}
         row["true_airspeed_m_s"] = round(truth.trim.true_airspeed_m_s, 1)
         stage = "central-difference check"
         row["finite_difference"] = finite_difference_check(truth)
         if fly:
             stage = "flight"
-            row["flight"] = _fly(aircraft)
+            row["flight"] = _fly(aircraft, axis)
         row["stage"] = "done"
     except FlightIdError as error:
         row["stage"], row["error"] = stage, str(error)
@@ -53,15 +54,16 @@ def probe(aircraft: str, *, fly: bool = True) -> dict:
     return row
 
 
-def _fly(aircraft: str) -> dict:
+def _fly(aircraft: str, axis: str) -> dict:
     from flightid.evidence.evaluation import evaluation_of
     from flightid.evidence.predictions import predict
     from flightid.testbed.loop import run_scenario
     from flightid.testbed.scenario import Scenario
 
-    result = run_scenario(Scenario().replace(flight={"aircraft": aircraft, "duration_s": FLIGHT_DURATION_S}))
+    result = run_scenario(Scenario().replace(flight={"aircraft": aircraft, "axis": axis,
+                                                     "duration_s": FLIGHT_DURATION_S}))
     flight = {"completed": result.completed, "end_reason": result.end_reason,
-              "tracking": result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"]}
+              "tracking": result.summary()["tracking"]["relative_rms_error_after_15s"]}
     if result.completed and result.identified_any:
         scored = evaluation_of(result)
         flight["worst_sensitive_error"] = float(scored.worst_sensitive(scored.relative_error())[-1])
@@ -70,14 +72,17 @@ def _fly(aircraft: str) -> dict:
 
 
 def prediction_margins(prediction) -> dict[str, list[float]]:
-    """The final model's fit minus the trim model's, points, on p, r, beta, per validation group."""
+    """The final model's fit minus the trim model's, points, on the three states that are not
+    kinematic (p, r, beta; V, alpha, q), per validation group."""
     margin = prediction.margin()[-1]
     return {group: [round(float(v), 1) for v in margin[g, :3]] for g, group in enumerate(prediction.groups)}
 
 
-def probe_in_a_process(aircraft: str, *, fly: bool = True, time_limit_s: float = TIME_LIMIT_S) -> dict:
+def probe_in_a_process(aircraft: str, *, fly: bool = True, axis: str = "lateral",
+                       time_limit_s: float = TIME_LIMIT_S) -> dict:
     """:func:`probe` in a fresh Python process, stopped after ``time_limit_s``."""
-    command = [sys.executable, "-m", "flightid.evidence.aircraft_table", aircraft] + ([] if fly else ["--no-flight"])
+    command = ([sys.executable, "-m", "flightid.evidence.aircraft_table", aircraft, axis]
+               + ([] if fly else ["--no-flight"]))
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=time_limit_s)
     except subprocess.TimeoutExpired:
@@ -89,10 +94,10 @@ def probe_in_a_process(aircraft: str, *, fly: bool = True, time_limit_s: float =
     return json.loads(lines[-1])
 
 
-def probe_all(names, *, fly: bool = True, workers: int = 2, on_row=None) -> list[dict]:
-    """Every named model's row, ``workers`` at a time, in the order of ``names``."""
+def probe_all(names, *, fly: bool = True, axis: str = "lateral", workers: int = 2, on_row=None) -> list[dict]:
+    """Every named model's row on ``axis``, ``workers`` at a time, in the order of ``names``."""
     with ThreadPoolExecutor(max(1, workers)) as pool:
-        futures = [pool.submit(probe_in_a_process, name, fly=fly) for name in names]
+        futures = [pool.submit(probe_in_a_process, name, fly=fly, axis=axis) for name in names]
         rows = []
         for future in futures:
             rows.append(future.result())
@@ -105,11 +110,14 @@ def _points(values) -> str:
     return "/".join(f"{v:+.1f}" for v in values)
 
 
-def markdown_table(rows: list[dict]) -> str:
+def markdown_table(rows: list[dict], *, axis: str = "lateral") -> str:
     """The rows as the table of docs/aircraft.md."""
-    lines = ["| model | engines | default condition | trims and linearises | roll, spiral, Dutch roll | "
-             "truth model vs central differences (A, B) | flies 60 s: tracking, worst sensitive error | "
-             "fit minus trim, regime / other (p/r/beta) |",
+    modes, check, states = (("roll, spiral, Dutch roll", "truth model vs central differences", "p/r/beta")
+                            if axis == "lateral" else
+                            ("short period, phugoid", "truth model vs JSBSim's linearisation", "V/alpha/q"))
+    lines = [f"| model | engines | default condition | trims and linearises | {modes} | "
+             f"{check} (A, B) | flies 60 s: tracking, worst sensitive error | "
+             f"fit minus trim, regime / other ({states}) |",
              "|---|---|---|---|---|---|---|---|"]
     for row in rows:
         cells = [row["aircraft"], row.get("engine", ""), row.get("condition", "")]
@@ -142,4 +150,4 @@ def _short_mode(text: str) -> str:
 
 
 if __name__ == "__main__":
-    print(json.dumps(probe(sys.argv[1], fly="--no-flight" not in sys.argv)))
+    print(json.dumps(probe(sys.argv[1], axis=sys.argv[2], fly="--no-flight" not in sys.argv)))

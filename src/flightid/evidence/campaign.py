@@ -119,7 +119,7 @@ def run_task(task: Task, base: Scenario, ceilings: bool = False) -> dict:
     summary = result.summary()
     row = {**identity(task, scenario),
            "completed": int(summary["completed"]), "end_reason": summary["end_reason"],
-           "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
+           "tracking_ratio": summary["tracking"]["relative_rms_error_after_15s"],
            "saturation_fraction": summary["saturation_fraction"], "wall_time_s": summary["wall_time_s"]}
     final = result.final_parameters
     for name, value, true in zip(result.parameter_names, final, result.true_parameters, strict=True):

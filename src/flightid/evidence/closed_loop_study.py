@@ -28,7 +28,7 @@ from flightid.evidence.campaign import (
     finite_median,
     run_campaign,
 )
-from flightid.evidence.evaluation import CHECKPOINTS_S, OWN_MOTION_KEYS, WITHIN
+from flightid.evidence.evaluation import CHECKPOINTS_S, OWN_MOTION_PARTS, WITHIN, own_motion_keys
 from flightid.evidence.variants import CLOSED_LOOP_ESTIMATORS
 from flightid.identification.registry import resolve_method
 from flightid.testbed.scenario import EXCITATION_KINDS, PLANTS, Scenario
@@ -139,15 +139,26 @@ def reported_checkpoints(*cell_figures: dict) -> list[float]:
     return [t for t in CHECKPOINTS_S if any(not math.isnan(f[f"worst_error_at_{t:g}s"]) for f in cell_figures)]
 
 
+def _surfaces(rows: list[dict]) -> list[str]:
+    """The surfaces the rows' flights had (aileron, rudder; elevator), from their own-motion keys."""
+    suffix = f"_{OWN_MOTION_PARTS[0]}_share"
+    return [key.removesuffix(suffix) for key in rows[0] if key.endswith(suffix)]
+
+
+def _cost_keys(rows: list[dict]) -> list[str]:
+    """The RMS columns of the rows: each surface's, then the range state's (sideslip; alpha)."""
+    surfaces = [f"{surface}_rms_deg" for surface in _surfaces(rows)]
+    return surfaces + [key for key in rows[0] if key.endswith("_rms_deg") and key not in surfaces]
+
+
 def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
     sensitive = sensitive_names(rows)
     figures = {"runs": len(rows), "completed": int(np.nansum(column_values(rows, "completed"))),
                "tracking_ratio": _median(rows, "tracking_ratio"),
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
-               "aileron_rms_deg": _median(rows, "aileron_rms_deg"), "rudder_rms_deg": _median(rows, "rudder_rms_deg"),
-               "sideslip_rms_deg": _median(rows, "sideslip_rms_deg"),
-               **{key: _median(rows, key) for key in OWN_MOTION_KEYS}}
+               **{key: _median(rows, key) for key in _cost_keys(rows)},
+               **{key: _median(rows, key) for key in own_motion_keys(_surfaces(rows))}}
     for t in CHECKPOINTS_S:
         at = f"at_{t:g}s"
         figures[f"worst_error_{at}"] = _scored_median(rows, f"worst_sensitive_error_{at}")
@@ -217,25 +228,28 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
             f"{_signed_percent(*f['signed_error'][name])} / "
             f"{_percent(_median(rows, f'relative_bound_{name}_at_{last:g}s')).removesuffix(' %')}"
             for name in sensitive) + " |")
+    costs = _cost_keys(table.rows)
+    words = [key.removesuffix("_rms_deg") for key in costs]
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
-              "without excitation)", "", "| plant | excitation | estimator | aileron deg | rudder deg | sideslip deg | "
-              "extra aileron | extra rudder | extra sideslip |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+              "without excitation)", "", "| plant | excitation | estimator | "
+              + " | ".join(f"{word} deg" for word in words) + " | " + " | ".join(f"extra {word}" for word in words)
+              + " |", "|---|---|---|" + "---:|" * (2 * len(words))]
     for (plant, excitation, estimator), f in by_cell.items():
         quiet = by_cell.get((plant, "none", estimator))
-        costs = ("aileron_rms_deg", "rudder_rms_deg", "sideslip_rms_deg")
         extra = [f[k] - quiet[k] if quiet else math.nan for k in costs]
-        lines.append(f"| {plant} | {excitation} | {estimator} | {f['aileron_rms_deg']:.2f} | "
-                     f"{f['rudder_rms_deg']:.2f} | "
-                     f"{f['sideslip_rms_deg']:.2f} | " + " | ".join(f"{e:+.2f}" for e in extra) + " |")
+        lines.append(f"| {plant} | {excitation} | {estimator} | " + " | ".join(f"{f[k]:.2f}" for k in costs) + " | "
+                     + " | ".join(f"{e:+.2f}" for e in extra) + " |")
+    surfaces = _surfaces(table.rows)
     lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
               "does not explain; of it, what the pilot, the reference model and the excitation command, and what "
               "the measurement noise fed back through the state filter explains beyond them)", "",
-              "| plant | excitation | estimator | aileron own | commanded | noise fed back | rudder own | commanded | "
-              "noise fed back |", "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+              "| plant | excitation | estimator | "
+              + " | ".join(f"{surface} own | commanded | noise fed back" for surface in surfaces) + " |",
+              "|---|---|---|" + "---:|" * (3 * len(surfaces))]
     for (plant, excitation, estimator), f in by_cell.items():
         lines.append(f"| {plant} | {excitation} | {estimator} | "
-                     + " | ".join("-" if math.isnan(f[key]) else f"{100 * f[key]:.1f} %" for key in OWN_MOTION_KEYS)
-                     + " |")
+                     + " | ".join("-" if math.isnan(f[key]) else f"{100 * f[key]:.1f} %"
+                                  for key in own_motion_keys(surfaces)) + " |")
     for (plant, excitation, estimator), f in by_cell.items():
         if estimator != "mv":
             continue
@@ -327,7 +341,7 @@ def prediction_report(rows_by_cell: dict) -> list[str]:
              "is (regime: fresh realisations of the flight's excitation; other: the other waveforms; small: half the "
              f"amplitude), fit % per state ({states}). First line of each plant and excitation: the trim model's fit; "
              "then the median over the seeds of each estimator's model's fit minus the trim model's, points, ranked "
-             f"by the regime flown at the end (the mean over {ranked_states}: the bank integrates the roll rate's "
+             f"by the regime flown at the end (the mean over {ranked_states}: the attitude angle integrates its rate's "
              "error); last, the same margin of the best models of the training flights of the default estimator "
              f"({default}, or the first): the reachable (equation-error) model, and with --ceilings the output-error "
              "one (at the end only).", "",

@@ -80,8 +80,8 @@ def comparison_table(summaries: dict) -> str:
     row("median scale-aware error", [f"{s['identification']['median_scaled_error'][-1]:.4f}"
                                      for s in summaries.values()])
     row("roll-rate RMS error / model RMS (after 15 s)", [
-        "-" if s["tracking"].get("roll_rate_relative_rms_error_after_15s") is None
-        else f"{s['tracking']['roll_rate_relative_rms_error_after_15s']:.3f}" for s in summaries.values()])
+        "-" if s["tracking"].get("relative_rms_error_after_15s") is None
+        else f"{s['tracking']['relative_rms_error_after_15s']:.3f}" for s in summaries.values()])
     if all("prediction" in s for s in summaries.values()):
         row("validation fit at the end minus the trim model's, regime flown (points)", [
             "/".join(f"{i - t:+.1f}" for i, t in zip(s["prediction"]["fit_percent"]["identified"][-1][0],

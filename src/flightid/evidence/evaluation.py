@@ -45,10 +45,14 @@ CHECKPOINTS_S = (20.0, 60.0, 120.0, 300.0)
 #: The accuracy asked of a parameter: "within" when its relative error against the reachable model
 #: is below this, "identifiable" when its bound is.
 WITHIN = 0.1
-#: The surfaces' own motion in :meth:`Evaluation.row`, surface by surface: its own share, the
-#: commanded part and the noise fed back.
-OWN_MOTION_KEYS = tuple(f"{surface}_{part}_share" for surface in ("aileron", "rudder")
-                        for part in ("own", "commanded", "fed_back"))
+#: The parts of a surface's own motion in :meth:`Evaluation.row`: its own share, the commanded part
+#: and the noise fed back (keys ``aileron_own_share``, ...).
+OWN_MOTION_PARTS = ("own", "commanded", "fed_back")
+
+
+def own_motion_keys(surfaces) -> tuple[str, ...]:
+    """The row keys of each surface's own motion, surface by surface (:data:`OWN_MOTION_PARTS`)."""
+    return tuple(f"{surface}_{part}_share" for surface in surfaces for part in OWN_MOTION_PARTS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,7 +78,12 @@ class Evaluation:
         RMS of the row's state change over RMS of the regressor: the error that mispredicts a
         typical step entirely.
     surface_rms_deg, sideslip_rms_deg : ndarray (m,), float
-        RMS of the applied deflections and of the sideslip over the run.
+        RMS of the applied deflections and of the axis's range state (the
+        sideslip; the angle of attack: ``range_state`` of :class:`flightid.axes.Axis`) over the run, deg.
+    range_word : str
+        What the range state is called in reports ("sideslip", "alpha").
+    surfaces : tuple of str
+        The inputs' names, in order.
     input_independent_share, input_commanded_share, input_fed_back_share : ndarray (m,)
         Each input's own motion over the pairs (module docstring), fractions of its variance.
     """
@@ -94,6 +103,8 @@ class Evaluation:
     input_independent_share: np.ndarray
     input_commanded_share: np.ndarray
     input_fed_back_share: np.ndarray
+    range_word: str = "sideslip"
+    surfaces: tuple[str, ...] = ("aileron", "rudder")
 
     def relative_error(self, *, against: str = "reachable") -> np.ndarray:
         reference = self.reachable if against == "reachable" else self.trim
@@ -149,7 +160,7 @@ class Evaluation:
                 "worst_sensitive_relative_bound": self.worst_sensitive(self.relative_bound).tolist(),
                 "median_scaled_error": np.median(self.scaled_error, axis=1).tolist(),
                 "surface_rms_deg": self.surface_rms_deg.tolist(),
-                "sideslip_rms_deg": self.sideslip_rms_deg,
+                f"{self.range_word}_rms_deg": self.sideslip_rms_deg,
                 "input_independent_share": self.input_independent_share.tolist(),
                 "input_commanded_share": self.input_commanded_share.tolist(),
                 "input_fed_back_share": self.input_fed_back_share.tolist(),
@@ -185,11 +196,12 @@ class Evaluation:
                    median_scaled_error=float(figures["median_scaled_error"][-1]),
                    worst_sensitive_error=float(figures["worst_sensitive_error"][-1]),
                    worst_sensitive_bound=float(figures["worst_sensitive_bound"][-1]),
-                   aileron_rms_deg=float(self.surface_rms_deg[0]), rudder_rms_deg=float(self.surface_rms_deg[1]),
-                   sideslip_rms_deg=self.sideslip_rms_deg)
+                   **{f"{surface}_rms_deg": float(rms) for surface, rms in zip(self.surfaces, self.surface_rms_deg,
+                                                                               strict=True)},
+                   **{f"{self.range_word}_rms_deg": self.sideslip_rms_deg})
         shares = np.stack([self.input_independent_share, self.input_commanded_share, self.input_fed_back_share],
                           axis=1)                                 # (surfaces, parts): the keys' order
-        row.update(zip(OWN_MOTION_KEYS, shares.ravel().tolist(), strict=True))
+        row.update(zip(own_motion_keys(self.surfaces), shares.ravel().tolist(), strict=True))
         return row
 
 
@@ -261,6 +273,7 @@ def evaluate(result) -> Evaluation:
     """Score a :class:`~flightid.testbed.records.RunResult` (module docstring)."""
     structure: ParameterStructure = result.structure
     truth, columns = result.truth, result.columns
+    axis = truth.axis_spec
     flown = FlownPairs.of(result)
     x, phi, x_next = flown.x, flown.phi, flown.x_next
     n = structure.n_states
@@ -271,7 +284,7 @@ def evaluate(result) -> Evaluation:
                      else result.true_parameters for row in flown.rows])
     final = reachable[-1]
     theta = structure.theta_from(np.where(np.isfinite(final), final, trim[-1]))
-    noise_var = np.asarray(result.scenario.noise.model_std_si) ** 2
+    noise_var = np.asarray(result.scenario.noise_model_std_si) ** 2
     bound = np.full(reachable.shape, np.inf)
     for start in np.unique(flown.first):                   # the information of each aircraft's own pairs
         information = equation_error_information(structure, phi[start:], flown.ends[start:] - 1,
@@ -301,7 +314,8 @@ def evaluate(result) -> Evaluation:
         trim=trim, estimate=estimates[rows], estimator_std=stds[rows], reachable=reachable,
         bound_std=bound, filter_error_bound_std=filter_error, scale=scale,
         surface_rms_deg=np.degrees(np.sqrt(np.mean(applied**2, axis=0))),
-        sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index("beta")] ** 2)))),
+        sideslip_rms_deg=float(np.degrees(np.sqrt(np.mean(x[:, truth.state_names.index(axis.range_state[0])] ** 2)))),
+        range_word=axis.range_state[1], surfaces=truth.input_names,
         input_independent_share=own, input_commanded_share=commanded, input_fed_back_share=fed_back,
     )
 

@@ -63,7 +63,7 @@ def fault_metrics(result, faults: dict) -> dict:
     summary = result.summary()
     onset = _onset(faults)
     row = {"survived": summary["completed"], "end_reason": summary["end_reason"],
-           "tracking_ratio": summary["tracking"]["roll_rate_relative_rms_error_after_15s"],
+           "tracking_ratio": summary["tracking"]["relative_rms_error_after_15s"],
            "after_fault_ratio": math.nan, "recovery_s": math.nan, "b11_within_10pct_s": math.nan,
            **{k: summary["counts"][k] for k in ("missing_measurements", "rejected_measurements", "estimator_resets",
                                                 "change_detections", "divergence_warnings", "stuck_detections",

@@ -9,7 +9,14 @@ from pathlib import Path
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.evidence.evaluation import scored_summary
-from flightid.evidence.plots import plot_parameters, plot_prediction, plot_roll_rate, plot_surfaces, run_title
+from flightid.evidence.plots import (
+    plot_parameters,
+    plot_prediction,
+    plot_roll_rate,
+    plot_surfaces,
+    run_title,
+    tracking_figure_name,
+)
 from flightid.evidence.predictions import predict
 from flightid.evidence.validation_set import validation_set
 from flightid.testbed.loop import ClosedLoop
@@ -52,6 +59,6 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
                         title=run_title(results))
     if len(result.history):              # (a run stopped before its first sample has nothing to draw)
         plot_parameters(results, path=out / "parameters.png")
-        plot_roll_rate(results, path=out / "roll_rate.png")
+        plot_roll_rate(results, path=out / tracking_figure_name(scenario.axis))
         plot_surfaces(result, path=out / "surfaces.png")
     return result, summary

@@ -22,7 +22,7 @@ from flightid.testbed.sensitivity import sensitive_parameters
 LEGEND_FONTSIZE = 8
 
 
-def _new_figure(figsize: tuple[float, float]):
+def new_figure(figsize: tuple[float, float]):
     # matplotlib takes half a second to import; only the commands that draw need it. A Figure
     # made without pyplot needs no backend and is freed with its last reference.
     from matplotlib.figure import Figure
@@ -30,18 +30,18 @@ def _new_figure(figsize: tuple[float, float]):
     return Figure(figsize=figsize, layout="constrained")
 
 
-def _save(figure, path: Path) -> Path:
+def save_figure(figure, path: Path) -> Path:
     figure.savefig(path, dpi=110)
     return path
 
 
-def _legend_below(figure, handles, *, columns: int = 3) -> None:
+def legend_below(figure, handles, *, columns: int = 3) -> None:
     """One legend for the whole figure, below its panels."""
     figure.legend(handles=handles, loc="outside lower center", ncols=min(columns, len(handles)),
                   fontsize=LEGEND_FONTSIZE, frameon=False)
 
 
-def _legend_beside(axis) -> None:
+def legend_beside(axis) -> None:
     """The panel's own legend, outside it on the right (it hides no data)."""
     axis.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=LEGEND_FONTSIZE - 1, frameon=False)
 
@@ -78,7 +78,7 @@ def run_title(results: dict) -> str:
 
 def plot_validation(cases, *, state_names, path: Path) -> Path:
     """Nonlinear (solid) against linear (dashed) responses: one row per doublet, one column per state."""
-    figure = _new_figure((3.2 * len(state_names), 1.9 * len(cases) + 0.6))
+    figure = new_figure((3.2 * len(state_names), 1.9 * len(cases) + 0.6))
     axes = figure.subplots(len(cases), len(state_names), sharex=True, squeeze=False)
     for row, case in enumerate(cases):
         for column, name in enumerate(state_names):
@@ -90,9 +90,9 @@ def plot_validation(cases, *, state_names, path: Path) -> Path:
             axis.tick_params(labelsize=7)
     for axis in axes[-1]:
         axis.set_xlabel("time (s)", fontsize=8)
-    _legend_below(figure, axes[0, 0].get_legend_handles_labels()[0])
+    legend_below(figure, axes[0, 0].get_legend_handles_labels()[0])
     figure.suptitle("Truth model against the nonlinear aircraft (deg, deg/s)", fontsize=10)
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def robust_limits(series, *, keep, quantile: float = 0.05, margin: float = 0.25) -> tuple[float, float]:
@@ -144,7 +144,7 @@ def parameters_figure(results: dict, *, failed: Collection[str] = ()):
     band_alpha = 0.15 if len(results) < 3 else 0.07                  # overlapping bands stay see-through
     columns = 4
     rows = int(np.ceil(len(names) / columns))
-    figure = _new_figure((3.4 * columns, 2.3 * rows + 1.3))
+    figure = new_figure((3.4 * columns, 2.3 * rows + 1.3))
     axes = figure.subplots(rows, columns, sharex=True, squeeze=False)
     events = [(time_s, text) for time_s, text in first.events
               if text.startswith("fault:") or "change suspected" in text]
@@ -205,14 +205,14 @@ def parameters_figure(results: dict, *, failed: Collection[str] = ()):
         handles.append(Line2D([], [], color="r", ls="-.", lw=0.7, label="fault"))
     if any(not text.startswith("fault:") for _, text in events):
         handles.append(Line2D([], [], color="0.6", ls="-.", lw=0.7, label="change detected"))
-    _legend_below(figure, handles, columns=3)
+    legend_below(figure, handles, columns=3)
     _suptitle(figure, "Parameter estimates (entries of the discrete [A B], per sample)", results)
     return figure
 
 
 def plot_parameters(results: dict, *, path: Path, failed: Collection[str] = ()) -> Path:
     """Write :func:`parameters_figure` to ``path``."""
-    return _save(parameters_figure(results, failed=failed), path)
+    return save_figure(parameters_figure(results, failed=failed), path)
 
 
 def _draw_checkpoints(axis, times_s: np.ndarray, reachable: np.ndarray, bound: np.ndarray) -> None:
@@ -241,44 +241,58 @@ def _trim_model_over_time(result) -> tuple[np.ndarray, np.ndarray]:
     return np.array([start, change, change, end]), np.vstack([trimmed, trimmed, changed, changed])
 
 
+#: What the tracked and the kinematic state of each axis are called in the figures.
+TRACKING_WORDS = {"p": "roll rate", "phi": "bank", "q": "pitch rate", "theta": "pitch"}
+
+
+def tracking_figure_name(axis) -> str:
+    """The run folder's file of :func:`roll_rate_figure`: roll_rate.png, or pitch_rate.png."""
+    return TRACKING_WORDS[axis.tracked_state].replace(" ", "_") + ".png"
+
+
 def roll_rate_figure(results: dict):
     """Roll rate of the aircraft and of the reference model (the paper's fig. 3), the roll-rate
     error (aircraft minus reference model, shaded where tracking is scored: after
     :data:`~flightid.testbed.records.TRACKING_START_S`) and the bank angle; panels ``"roll_rate"``,
-    ``"roll_rate_error"`` and ``"bank"``."""
+    ``"roll_rate_error"`` and ``"bank"``. On the longitudinal axis the pitch rate and the pitch:
+    ``"pitch_rate"``, ``"pitch_rate_error"``, ``"pitch"``."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    figure = _new_figure((9.5, 7.8))
+    first = next(iter(results.values()))
+    axis_spec = first.scenario.axis
+    p, phi = axis_spec.tracked_state, axis_spec.kinematic_state
+    rate, bank = TRACKING_WORDS[p], TRACKING_WORDS[phi]
+    figure = new_figure((9.5, 7.8))
     rate_axis, error_axis, bank_axis = figure.subplots(3, 1, sharex=True)
-    for axis, gid, ylabel in ((rate_axis, "roll_rate", "roll rate p (deg/s)"), (bank_axis, "bank", "bank phi (deg)"),
-                              (error_axis, "roll_rate_error", "p - p_model (deg/s)")):
+    for axis, gid, ylabel in ((rate_axis, rate.replace(" ", "_"), f"{rate} {p} (deg/s)"),
+                              (bank_axis, bank, f"{bank} {phi} (deg)"),
+                              (error_axis, f"{rate.replace(' ', '_')}_error", f"{p} - {p}_model (deg/s)")):
         axis.set_gid(gid)
         axis.set_ylabel(ylabel, fontsize=9)
-    first = next(iter(results.values()))
     t = first.column("time_s")
-    rate_axis.plot(t, np.degrees(first.column("model_p")), "k", lw=1.2)
-    bank_axis.plot(t, np.degrees(first.column("model_phi")), "k", lw=1.2)
+    rate_axis.plot(t, np.degrees(first.column(f"model_{p}")), "k", lw=1.2)
+    bank_axis.plot(t, np.degrees(first.column(f"model_{phi}")), "k", lw=1.2)
     error_axis.axhline(0.0, color="k", lw=0.6)
     handles = [Line2D([], [], color="k", lw=1.2, label="reference model")]
     peak, peak_scored = 0.0, 0.0
     for colour, (label, result) in enumerate(results.items()):
         time_s, color = result.column("time_s"), f"C{colour}"
-        error = np.degrees(result.column("true_p") - result.column("model_p"))
-        rate_axis.plot(time_s, np.degrees(result.column("true_p")), lw=0.9, color=color)
+        error = np.degrees(result.column(f"true_{p}") - result.column(f"model_{p}"))
+        rate_axis.plot(time_s, np.degrees(result.column(f"true_{p}")), lw=0.9, color=color)
         error_axis.plot(time_s, error, lw=0.9, color=color)
-        bank_axis.plot(time_s, np.degrees(result.column("true_phi")), lw=0.9, color=color)
+        bank_axis.plot(time_s, np.degrees(result.column(f"true_{phi}")), lw=0.9, color=color)
         scored = time_s >= TRACKING_START_S
         text = f"aircraft ({label})"
         if scored.any():
             rms = float(np.sqrt(np.mean(error[scored] ** 2)))
-            model_rms = float(np.sqrt(np.mean(np.degrees(result.column("model_p")[scored]) ** 2)))
+            model_rms = float(np.sqrt(np.mean(np.degrees(result.column(f"model_{p}")[scored]) ** 2)))
             text += f": RMS error after {TRACKING_START_S:g} s {rms:.2f} deg/s" + (
                 f", {rms / model_rms:.3f} of the model's RMS" if model_rms > 0 else "")
             peak_scored = max(peak_scored, float(np.nanmax(np.abs(error[scored]))))
         peak = max(peak, float(np.nanmax(np.abs(error))) if len(error) else 0.0)
         handles.append(Line2D([], [], color=color, lw=0.9, label=text))
-    error_title = "roll-rate error: aircraft minus reference model"
+    error_title = f"{rate.replace(' ', '-')} error: aircraft minus reference model"
     if t[-1] > TRACKING_START_S:
         error_axis.axvspan(TRACKING_START_S, t[-1], color="0.88", lw=0, zorder=0, gid="tracking_scored")
         handles.append(Patch(color="0.88", label=f"tracking scored (after {TRACKING_START_S:g} s)"))
@@ -288,14 +302,14 @@ def roll_rate_figure(results: dict):
             error_title += " (y-range: the scored part)"
     error_axis.set_title(error_title, fontsize=9)
     bank_axis.set_xlabel("time (s)", fontsize=9)
-    _legend_below(figure, handles, columns=2)
+    legend_below(figure, handles, columns=2)
     _suptitle(figure, "Model following: aircraft against reference model", results)
     return figure
 
 
 def plot_roll_rate(results: dict, *, path: Path) -> Path:
     """Write :func:`roll_rate_figure` to ``path``."""
-    return _save(roll_rate_figure(results), path)
+    return save_figure(roll_rate_figure(results), path)
 
 
 def surfaces_figure(result):
@@ -311,7 +325,7 @@ def surfaces_figure(result):
     truth = result.truth
     at_reference = result.scenario.excitation.enters == "reference"
     deflection = result.scenario.estimator.input == "deflection"
-    figure = _new_figure((10.5, 8.8))
+    figure = new_figure((10.5, 8.8))
     reference_axis, *surface_axes, sideslip_axis = figure.subplots(2 + len(truth.input_names), 1, sharex=True)
     t = result.column("time_s")
     reference_axis.set_gid("reference_input")
@@ -341,90 +355,28 @@ def surfaces_figure(result):
             axis.axhline(sign * np.degrees(limit), color="r", ls="--", lw=0.7,
                          label=f"travel +-{np.degrees(limit):.1f} deg" if sign > 0 else None)
         axis.set_ylabel(f"{name} (deg)", fontsize=9)
-    sideslip_axis.set_gid("sideslip")
-    sideslip_axis.plot(t, np.degrees(result.column("true_beta")), lw=0.9, label="aircraft")
-    sideslip_axis.plot(t, np.degrees(result.column("model_beta")), "k", lw=0.9, label="reference model")
-    sideslip_axis.set_ylabel("sideslip beta (deg)", fontsize=9)
+    beta, word = result.scenario.axis.range_state
+    sideslip_axis.set_gid(word)
+    sideslip_axis.plot(t, np.degrees(result.column(f"true_{beta}")), lw=0.9, label="aircraft")
+    sideslip_axis.plot(t, np.degrees(result.column(f"model_{beta}")), "k", lw=0.9, label="reference model")
+    sideslip_axis.set_ylabel(f"{word} {beta} (deg)" if word != beta else f"{beta} (deg)", fontsize=9)
     sideslip_axis.set_xlabel("time (s)", fontsize=9)
     for axis in figure.axes:
-        _legend_beside(axis)
+        legend_beside(axis)
         axis.tick_params(labelsize=8)
-    _suptitle(figure, "Surfaces: the command and what the identifier was given; the sideslip", {"": result})
+    _suptitle(figure, f"Surfaces: the command and what the identifier was given; the {word}", {"": result})
     return figure
 
 
 def plot_surfaces(result, *, path: Path) -> Path:
     """Write :func:`surfaces_figure` to ``path``."""
-    return _save(surfaces_figure(result), path)
-
-
-def plot_mse_against_updates(result, *, path: Path) -> Path:
-    """Mean normalised squared error against the number of updates, log-log, with the 1/k line."""
-    scales = result.config.noise_scales
-    figure = _new_figure((5.8 * len(scales), 3.8))
-    axes = figure.subplots(1, len(scales), squeeze=False)
-    for axis, scale in zip(axes[0], scales, strict=True):
-        for variant in result.config.variants:
-            mse = result.squared_error[scale][variant].mean(axis=0)
-            k = np.arange(1, len(mse) + 1)
-            axis.loglog(k, mse, lw=1.0, label=f"{variant} (slope {result.mse_slope(scale, variant):+.2f})")
-        k = np.arange(1, max(len(v[0]) for v in result.squared_error[scale].values()) + 1)
-        axis.loglog(k, 10 * k[0] / k, "k:", lw=0.8, label="1/k")
-        axis.set_title(f"noise x{scale:g}", fontsize=9)
-        axis.set_xlabel("updates", fontsize=8)
-        axis.tick_params(labelsize=7)
-        _legend_beside(axis)                                    # the slopes differ by panel
-    axes[0, 0].set_ylabel("mean sum of ((q̂ - q) / q)²", fontsize=8)
-    figure.suptitle("Mean-square convergence (Theorem 1 predicts slope -1)", fontsize=10)
-    return _save(figure, path)
-
-
-def plot_bias_reduction(result, *, names, path: Path) -> Path:
-    """Mean ± std of the parameters ``names`` (the insensitive ones) at each horizon: MV with and
-    without bias reduction, WLS, BCLS."""
-    scale = 1.0 if 1.0 in result.config.noise_scales else result.config.noise_scales[0]
-    variants = [v for v in ("mv", "mv_nobr", "wls", "bcls") if v in result.config.variants]
-    names = [n for n in names if n in result.names]
-    figure = _new_figure((3.3 * len(names), 3.6))
-    axes = figure.subplots(1, len(names), squeeze=False)
-    horizons = np.asarray(result.config.horizons_s)
-    for axis, name in zip(axes[0], names, strict=True):
-        j = result.names.index(name)
-        for offset, variant in enumerate(variants):
-            q = result.q[scale][variant][:, :, j]
-            axis.errorbar(np.arange(len(horizons)) + 0.08 * (offset - 1), q.mean(axis=0), yerr=q.std(axis=0, ddof=1),
-                          fmt="o-", ms=3, lw=1, capsize=2, label=variant)
-        axis.axhline(result.true[j], color="k", ls="--", lw=0.8)
-        axis.set_xticks(np.arange(len(horizons)), [f"{h:g} s" for h in horizons])
-        axis.set_title(name, fontsize=9)
-        axis.tick_params(labelsize=7)
-    _legend_below(figure, axes[0, 0].get_legend_handles_labels()[0], columns=len(variants))
-    figure.suptitle("Bias reduction on the insensitive parameters "
-                    f"(mean ± std over runs, noise x{scale:g}; dashed: truth)",
-                    fontsize=10)
-    return _save(figure, path)
-
-
-def plot_rmse_against_noise(result, *, path: Path) -> Path:
-    """Mean over parameters of the normalised RMS error at the last horizon, against the noise scale."""
-    figure = _new_figure((6.8, 3.8))
-    axis = figure.subplots()
-    scales = np.asarray(result.config.noise_scales)
-    for variant in result.config.variants:
-        values = [np.mean(result.statistics(s, variant)["rmse"][-1] / np.abs(result.true)) for s in scales]
-        axis.plot(scales, 100 * np.asarray(values), "o-", label=variant)
-    axis.set_xlabel("noise scale (x default noise)")
-    axis.set_ylabel("mean RMS error, % of |true|")
-    axis.set_yscale("log")
-    axis.set_title(f"Accuracy against noise at {result.config.horizons_s[-1]:g} s", fontsize=10)
-    _legend_beside(axis)
-    return _save(figure, path)
+    return save_figure(surfaces_figure(result), path)
 
 
 def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
     """Per estimator: the median worst sensitive error against the reachable model over time, beside
     the median bound (dashed), and the tracking ratio of each run."""
-    figure = _new_figure((12, 4))
+    figure = new_figure((12, 4))
     error_axis, tracking_axis = figure.subplots(1, 2)
     estimators = sorted({r["estimator"] for r in rows})
     columns = [c for c in rows[0] if c.startswith("worst_sensitive_error_at_")]
@@ -444,11 +396,11 @@ def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
     error_axis.set_ylabel("worst of the 8 sensitive parameters (%)")
     error_axis.set_yscale("log")
     error_axis.set_title("median relative error against the reachable model (dotted: its bound)", fontsize=9)
-    _legend_beside(error_axis)
+    legend_beside(error_axis)
     tracking_axis.set_xticks(range(len(estimators)), estimators)
     tracking_axis.set_ylabel("roll-rate RMS error / model RMS after 15 s")
     tracking_axis.set_title("tracking, each run", fontsize=9)
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def plot_prediction(validation, models: dict, *, path: Path, title: str = "") -> Path:
@@ -464,7 +416,7 @@ def plot_prediction(validation, models: dict, *, path: Path, title: str = "") ->
                for group in validation.groups]
     names = validation.state_names
     n = len(names)
-    figure = _new_figure((3.6 * n, 2.4 * len(flights) + 1.0))
+    figure = new_figure((3.6 * n, 2.4 * len(flights) + 1.0))
     axes = figure.subplots(len(flights), n, sharex=True, squeeze=False)
     L = validation.segment_samples
     for row, flight in enumerate(flights):
@@ -490,8 +442,8 @@ def plot_prediction(validation, models: dict, *, path: Path, title: str = "") ->
     handles = [Line2D([], [], color="k", lw=1.2, label="flown")]
     handles += [Line2D([], [], color=f"C{colour}", lw=0.9, label=label) for colour, label in enumerate(models)]
     handles.append(Line2D([], [], color="0.8", lw=0.6, label="a segment restarts from the true state"))
-    _legend_below(figure, handles, columns=len(handles))
+    legend_below(figure, handles, columns=len(handles))
     figure.suptitle(f"Validation flights (deg, deg/s) and the models' predictions, simulated in {L} sample segments "
                     f"from the true state (fit %: the models in the legend's order)" + (f"\n{title}" if title else ""),
                     fontsize=9)
-    return _save(figure, path)
+    return save_figure(figure, path)

@@ -26,7 +26,7 @@ import numpy as np
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
 from flightid.evidence.parallel import process_pool
-from flightid.evidence.plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
+from flightid.evidence.study_plots import plot_bias_reduction, plot_mse_against_updates, plot_rmse_against_noise
 from flightid.evidence.variants import OPEN_LOOP_ESTIMATORS, OPEN_LOOP_REFUSED, open_loop_options
 from flightid.files import write_text_atomic
 from flightid.identification.information import bound_std, equation_error_information

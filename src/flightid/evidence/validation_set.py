@@ -33,7 +33,7 @@ from flightid.aircraft.truth_model import TruthModel
 from flightid.identification.prediction import one_step_nrmse, simulation_fit
 from flightid.testbed.faults import Faults
 from flightid.testbed.fixed_gains import fly_fixed_gains
-from flightid.testbed.parts import truth_for
+from flightid.testbed.parts import flown_excitation, truth_for
 from flightid.testbed.scenario import Excitation, Scenario
 
 GROUPS = ("regime", "other", "small")
@@ -157,7 +157,8 @@ def _validation_set(flight, timing, excitation, pilot, reference_model, input_fo
                                    estimator=dataclasses.replace(base.estimator, input=input_form))
     truth = truth_for(scenario)
     dt = timing.dt_s
-    flights = tuple(fly_manoeuvre(scenario, truth, m, aircraft=aircraft) for m in manoeuvres(excitation, dt=dt))
+    flights = tuple(fly_manoeuvre(scenario, truth, m, aircraft=aircraft)
+                    for m in manoeuvres(flown_excitation(scenario, truth), dt=dt))
     return ValidationSet(flights=flights, state_names=truth.state_names,
                          segment_samples=max(1, int(round(SEGMENT_S / dt))), dt=dt, aircraft=aircraft)
 

@@ -20,6 +20,7 @@ import numpy as np
 from flightid.aircraft.truth_model import TruthModel
 from flightid.evidence.evaluation import evaluation_of
 from flightid.testbed.loop import run_scenario
+from flightid.testbed.parts import flown_excitation
 from flightid.testbed.scenario import Scenario
 
 #: Multiples of the scenario's excitation amplitude flown by default (0: the pilot's wave alone).
@@ -73,7 +74,7 @@ def reachable_against_trim(scenario: Scenario, *, truth: TruthModel,
     """Fly ``scenario`` on JSBSim once per excitation ``scales`` multiple; see the module docstring."""
     points = []
     for scale in scales:
-        amplitude = tuple(scale * a for a in scenario.excitation.amplitude_deg)
+        amplitude = tuple(scale * a for a in flown_excitation(scenario, truth).amplitude_deg)
         flown = scenario.replace(flight={"plant": "jsbsim"}, excitation={"amplitude_deg": amplitude})
         result = run_scenario(flown, truth=truth)
         scored = evaluation_of(result)

@@ -23,11 +23,12 @@ class Experiment:
     """The excitation of one run (from the ``[excitation]`` table)."""
 
     def __init__(self, settings: Excitation, *, n_samples: int, dt: float, structure: ParameterStructure,
+                 peaks_si: np.ndarray,
                  noise_var: np.ndarray, sensitive: tuple[str, ...] = ()) -> None:
         self.settings = settings
         #: (N+1, m) the designed input at each sample, rad (zeroed from where it stops)
         self.signal = designed_input(settings.kind, times_s=np.arange(n_samples + 1) * dt,
-                                     peak_amplitudes=np.radians(settings.amplitude_deg), period_s=settings.period_s,
+                                     peak_amplitudes=peaks_si, period_s=settings.period_s,
                                      band_hz=tuple(settings.band_hz), sample_time_s=dt, start_s=settings.start_s,
                                      end_s=settings.end_s)
         self.at_reference = settings.enters == "reference"

@@ -47,7 +47,7 @@ import numpy as np
 
 from flightid.errors import InputError
 
-STATES = ("p", "r", "beta", "phi")
+STATES = ("p", "r", "beta", "phi", "V", "alpha", "q", "theta")
 NEVER = math.inf
 
 
@@ -69,6 +69,18 @@ class Faults:
     rudder_stuck_time_s: float = NEVER
     turbulence_severity: int = 0
     turbulence_wind_20ft_m_s: float = 15.0
+
+    def check_axis(self, where: str, *, state_names: tuple[str, ...], input_names: tuple[str, ...]) -> None:
+        """Refuse a sensor fault on a state, or an actuator fault on a surface, the flight's axis lacks."""
+        for key in ("dropout_state", "stuck_state"):
+            value = getattr(self, key)
+            if value not in ("", "all", *state_names):
+                raise InputError(f"{where}: faults.{key} = {value!r}; expected one of this flight's states: "
+                                 f"{', '.join(state_names)}")
+        for surface, time_s in (("aileron", self.aileron_loss_time_s), ("rudder", self.rudder_stuck_time_s)):
+            if math.isfinite(time_s) and surface not in input_names:
+                raise InputError(f"{where}: the {surface} fault needs a flight on the lateral axis; this one's "
+                                 f"inputs are {', '.join(input_names)}")
 
     def check(self, where: str) -> None:
         for key in ("dropout_state", "stuck_state"):
@@ -134,8 +146,11 @@ class Faults:
 class FaultInjector:
     """Applies :class:`Faults` sample by sample; its random draws come from the run's seed."""
 
-    def __init__(self, faults: Faults, *, n_samples: int, dt: float, noise_std: np.ndarray, seed: int) -> None:
+    def __init__(self, faults: Faults, *, n_samples: int, dt: float, noise_std: np.ndarray, seed: int,
+                 state_names: tuple[str, ...] = STATES[:4],
+                 input_names: tuple[str, ...] = ("aileron", "rudder")) -> None:
         self.faults, self.dt = faults, dt
+        faults.check_axis("faults", state_names=state_names, input_names=input_names)
         n = len(noise_std)
         rng = np.random.default_rng([seed, 7])          # independent of the measurement-noise stream
         self.spikes = np.zeros((n_samples + 1, n))
@@ -143,8 +158,8 @@ class FaultInjector:
             hit = rng.random((n_samples + 1, n)) < faults.outlier_rate
             sign = np.where(rng.random((n_samples + 1, n)) < 0.5, -1.0, 1.0)
             self.spikes = hit * sign * faults.outlier_size * np.asarray(noise_std)
-        self._dropped = _state_indices(faults.dropout_state)
-        self._stuck = _state_indices(faults.stuck_state)
+        self._dropped = _state_indices(faults.dropout_state, state_names)
+        self._stuck = _state_indices(faults.stuck_state, state_names)
         self._stuck_value = None
         self._spiking = faults.outlier_rate > 0
         self._actuator_faults = math.isfinite(faults.aileron_loss_time_s) or math.isfinite(faults.rudder_stuck_time_s)
@@ -206,7 +221,7 @@ class FaultInjector:
         return follows
 
 
-def _state_indices(name: str) -> list[int]:
+def _state_indices(name: str, state_names: tuple[str, ...]) -> list[int]:
     if not name:
         return []
-    return list(range(len(STATES))) if name == "all" else [STATES.index(name)]
+    return list(range(len(state_names))) if name == "all" else [state_names.index(name)]

@@ -45,7 +45,7 @@ def fly_fixed_gains(scenario: Scenario, truth: TruthModel, *, kind: str, amplitu
     at_reference = scenario.excitation.enters == "reference"
     pilot = pilot_for(scenario, n_samples=n_samples)
     form = scenario.estimator.input
-    x = plant.lateral_state()
+    x = plant.model_state()
     x_model = np.zeros_like(x)
     states, inputs = [x], []
     for k in range(n_samples):

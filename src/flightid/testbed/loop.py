@@ -111,7 +111,7 @@ class _Run:
     # ------------------------------------------------------------------ the sample loop
     def fly(self, progress) -> tuple[bool, str]:
         p, dt, n = self.parts, self.dt, self.n_samples
-        x = p.plant.lateral_state()
+        x = p.plant.model_state()
         x_model = np.zeros(x.shape[0])
         y = p.faults.measure(x + p.noise[0], 0)
         # x(0|0) is y(0) itself: all of eta(0) in it (gain I).
@@ -120,6 +120,8 @@ class _Run:
         gains = self._adapt(None)
         y_previous = u_previous = y_used = x_previous = cross_previous = None
         identify_every, adapt_every = p.identifier.ell, p.scenario.timing.adaptation_every
+        adapt_from = p.scenario.timing.adaptation_start_s
+        tracked = p.truth.state_names.index(p.scenario.axis.tracked_state)
         experiment = p.experiment
         k = 0
         try:
@@ -137,7 +139,7 @@ class _Run:
                         self._identify(k, y_previous, u_previous, y_used, cross_previous)
                         if experiment.watching and self.estimate.updates > updates:   # a pair absorbed
                             self._watch_experiment(k, x_previous, u_previous)
-                    if k % adapt_every == 0:
+                    if k % adapt_every == 0 and time_s >= adapt_from:
                         gains = self._adapt(gains, time_s)
                 excitation = experiment.signal[k]
                 u_model = p.pilot[k] + excitation if experiment.at_reference else p.pilot[k]
@@ -156,7 +158,7 @@ class _Run:
                                                out=self.history[k]))
                 self.counts.samples += 1
                 record = SampleRecord(k, time_s, row, saturated, identified, self.estimate.q,
-                                      float(x[0] - x_model[0]))
+                                      float(x[tracked] - x_model[tracked]))
                 for observer in self.observers:
                     observer.on_sample(record)
                 if progress is not None:

@@ -7,6 +7,7 @@ Each part is a strategy with one job; :mod:`flightid.testbed.loop` steps them.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -25,14 +26,14 @@ from flightid.testbed.faults import FaultInjector
 from flightid.testbed.monitor import Monitor
 from flightid.testbed.pilot import pilot_inputs
 from flightid.testbed.plants import JSBSimPlant, LinearPlant, Plant
-from flightid.testbed.scenario import Scenario
+from flightid.testbed.scenario import Excitation, Scenario
 
 
 def truth_for(scenario: Scenario) -> TruthModel:
     """The scenario's truth model, from the one factory (:func:`build_truth_model`)."""
     flight = scenario.flight
     return build_truth_model(condition=flight.condition, aircraft=flight.aircraft, airframe=flight.airframe,
-                             dt=scenario.timing.dt_s)
+                             dt=scenario.timing.dt_s, axis=flight.axis)
 
 
 def make_plant(scenario: Scenario, truth: TruthModel) -> Plant:
@@ -50,7 +51,7 @@ def measurement_noise(scenario: Scenario, *, n_states: int) -> np.ndarray:
     """
     n_samples = scenario.n_samples
     rng = np.random.default_rng(scenario.flight.seed)
-    return rng.standard_normal((n_samples + 1, n_states)) * np.asarray(scenario.noise.std_si)
+    return rng.standard_normal((n_samples + 1, n_states)) * np.asarray(scenario.noise_std_si)
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,7 +86,7 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
     n_states = truth.A.shape[0]
     structure = identified_structure(scenario, truth)
     check_memory(scenario, n_samples=n_samples, n_columns=len(history_columns(truth, structure.names)))
-    noise_std = np.asarray(scenario.noise.model_std_si)
+    noise_std = np.asarray(scenario.noise_model_std_si)
     true_parameters = structure.unknowns(truth.theta)
     identifier = identifier_for(scenario, truth, structure, noise_std=noise_std)
     reference = reference_model_for(scenario, truth)
@@ -102,12 +103,36 @@ def loop_parts(scenario: Scenario, *, truth: TruthModel | None = None, plant: Pl
         controller=controller_for(scenario, truth, reference),
         pilot=pilot_for(scenario, n_samples=n_samples),
         faults=FaultInjector(scenario.faults, n_samples=n_samples, dt=dt,
-                             noise_std=np.asarray(scenario.noise.std_si), seed=scenario.flight.seed),
+                             noise_std=np.asarray(scenario.noise_std_si), seed=scenario.flight.seed,
+                             state_names=truth.state_names, input_names=truth.input_names),
         monitor=Monitor(scenario.monitor, n_states=n_states, dt=dt, noise_std=noise_std,
                         state_names=truth.state_names, n_inputs=len(truth.input_names)),
         experiment=Experiment(scenario.excitation, n_samples=n_samples, dt=dt, structure=structure,
+                              peaks_si=np.radians(flown_excitation(scenario, truth).amplitude_deg),
                               noise_var=noise_std**2, sensitive=sensitive),
     )
+
+
+#: The load factor (g) a longitudinal excitation's peak is fitted to, where the scenario gives no peak.
+EXCITATION_LOAD_FACTOR_G = 1.0
+GRAVITY_M_S2 = 9.80665
+
+
+def flown_excitation(scenario: Scenario, truth: TruthModel) -> Excitation:
+    """The scenario's excitation with its peaks: the ``[excitation]`` table's, or, where it gives
+    none (a longitudinal flight's default), the elevator peak fitted to the aircraft: the one that,
+    held, would pull :data:`EXCITATION_LOAD_FACTOR_G` in a steady pull-up of the truth model's short
+    period, ``n = V q / g`` (the pitch rate from the alpha and q rows at rest), at most a third of
+    the elevator's travel. So one default asks 0.7 deg of the F-16 at Mach 0.9 and 6 deg of the 737
+    at Mach 0.7, each about the same manoeuvre."""
+    excitation = scenario.excitation
+    if excitation.amplitude_deg is not None:
+        return excitation
+    short_period = slice(1, 3)                         # alpha, q
+    pitch_rate = -np.linalg.solve(truth.A_continuous[short_period, short_period],
+                                  truth.B_continuous[short_period, 0])[1]
+    peak = EXCITATION_LOAD_FACTOR_G * GRAVITY_M_S2 / (truth.trim.true_airspeed_m_s * abs(pitch_rate))
+    return dataclasses.replace(excitation, amplitude_deg=(float(np.degrees(min(peak, truth.input_limits_rad[0] / 3))),))
 
 
 def identifier_for(scenario: Scenario, truth: TruthModel, structure: ParameterStructure, *,
@@ -196,7 +221,7 @@ def reference_model_for(scenario: Scenario, truth: TruthModel) -> ReferenceModel
     targets = scenario.reference_model
     return ReferenceModel.from_plant(
         A_continuous=truth.A_continuous, B_continuous=truth.B_continuous, dt=scenario.timing.dt_s,
-        input_limits_rad=truth.input_limits_rad, feedback=targets.design,
+        input_limits_rad=truth.input_limits_rad, feedback=targets.design, axis=truth.axis,
         handling_qualities=HandlingQualities(**targets.targets))
 
 
@@ -204,8 +229,7 @@ def pilot_for(scenario: Scenario, *, n_samples: int) -> np.ndarray:
     """The pilot's input at samples 0..n_samples (n_samples + 1, m), rad."""
     pilot = scenario.pilot
     return pilot_inputs(times_s=np.arange(n_samples + 1) * scenario.timing.dt_s,
-                        aileron_amplitude_rad=np.radians(pilot.aileron_amplitude_deg),
-                        rudder_amplitude_rad=np.radians(pilot.rudder_amplitude_deg), frequency_hz=pilot.frequency_hz)
+                        amplitudes_rad=np.radians(pilot.amplitudes(scenario.axis)), frequency_hz=pilot.frequency_hz)
 
 
 #: Each surface's effect on the identified state it mainly moves, whose sign the airframe fixes:
@@ -214,7 +238,7 @@ def pilot_for(scenario: Scenario, *, n_samples: int) -> np.ndarray:
 #: way into its stop and the aircraft departs (1 of 100 JSBSim runs at FC2 without excitation). ``[monitor]
 #: reversal_guard`` keeps the last good gains instead, which flies a different loop (measured in
 #: docs/findings.md, "Departures").
-SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta"}
+SIGN_DEFINITE_EFFECTS = {"aileron": "p", "rudder": "beta", "elevator": "q"}
 
 
 def effectiveness_signs(truth: TruthModel) -> np.ndarray:

@@ -16,15 +16,14 @@ def square_wave(time_s: float, *, amplitude: float, frequency_hz: float) -> floa
     return amplitude if math.cos(2.0 * math.pi * frequency_hz * time_s) >= 0.0 else -amplitude
 
 
-def pilot_inputs(*, times_s: np.ndarray, aileron_amplitude_rad: float, rudder_amplitude_rad: float,
-                 frequency_hz: float) -> np.ndarray:
-    """(N, 2) pilot commands (aileron, rudder) in rad: square waves, the rudder's at half the frequency.
+def pilot_inputs(*, times_s: np.ndarray, amplitudes_rad, frequency_hz: float) -> np.ndarray:
+    """(N, m) pilot commands in rad, one square wave per surface (aileron, rudder; elevator), each
+    at half the frequency of the one before.
 
     The paper excites the aileron only; a rudder input (zero by default) excites the
     rudder-column parameters too.
     """
     phase = 2.0 * np.pi * frequency_hz * np.asarray(times_s, dtype=float)
     # (as square_wave, for every sample at once)
-    aileron = np.where(np.cos(phase) >= 0.0, aileron_amplitude_rad, -aileron_amplitude_rad)
-    rudder = np.where(np.cos(phase / 2) >= 0.0, rudder_amplitude_rad, -rudder_amplitude_rad)
-    return np.column_stack([aileron, rudder])
+    return np.column_stack([np.where(np.cos(phase / 2**i) >= 0.0, amplitude, -amplitude)
+                            for i, amplitude in enumerate(amplitudes_rad)])

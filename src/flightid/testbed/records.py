@@ -38,8 +38,9 @@ class SampleRecord(NamedTuple):
         An identification happened at this sample (``parameters`` is new).
     parameters : ndarray (p,)
         The current estimate of the unknowns (read-only).
-    roll_rate_error : float
-        Aircraft roll rate minus the reference model's [rad/s].
+    tracking_error : float
+        The tracked rate (roll rate; pitch rate on the longitudinal axis) of the aircraft minus the
+        reference model's [rad/s].
     """
 
     k: int
@@ -48,7 +49,7 @@ class SampleRecord(NamedTuple):
     saturated: bool
     identified: bool
     parameters: np.ndarray
-    roll_rate_error: float
+    tracking_error: float
 
 
 class Event(NamedTuple):
@@ -155,8 +156,9 @@ class RunResult:
         final, true = self.final_parameters, self.true_parameters
         time_s = self.column("time_s")
         after = time_s >= TRACKING_START_S
-        model = self.column("model_p")
-        error_rms = _rms((self.column("true_p") - model)[after])
+        tracked = self.scenario.axis.tracked_state
+        model = self.column(f"model_{tracked}")
+        error_rms = _rms((self.column(f"true_{tracked}") - model)[after])
         model_rms = _rms(model[after])
         saturated = self.history[:, [self.columns.index(c) for c in self.columns if c.startswith("saturated_")]]
         return {
@@ -178,10 +180,12 @@ class RunResult:
             },
             "identification": {},
             "excitation": {"kind": self.scenario.excitation.kind, "enters": self.scenario.excitation.enters},
+            "axis": self.truth.axis,
             "tracking": {
-                "roll_rate_rms_error_after_15s": error_rms,
-                "roll_rate_model_rms": model_rms,
-                "roll_rate_relative_rms_error_after_15s": error_rms / model_rms if model_rms else None,
+                "state": tracked,
+                "rms_error_after_15s": error_rms,
+                "model_rms": model_rms,
+                "relative_rms_error_after_15s": error_rms / model_rms if model_rms else None,
             },
             "saturation_fraction": float(np.mean(saturated.any(axis=1))) if len(saturated) else 0.0,
             "counts": self.counts.as_dict(),

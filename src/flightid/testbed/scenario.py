@@ -10,6 +10,8 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
     seed = 0                  # the measurement noise's seed (and the random faults')
     aircraft = "f16"          # the JSBSim aircraft: a model of the jsbsim wheel (docs/aircraft.md)
     airframe = "bare"         # bare: the surfaces follow the commands; augmented: with its stability loops
+    axis = "lateral"          # lateral: p, r, beta, phi from aileron, rudder; longitudinal: V, alpha, q,
+                              # theta from the elevator (the keys below marked "by axis" follow it)
     # mach = 0.9              # trim Mach number; unset: the aircraft's own (FC2's 0.9 for the f16)
     # altitude_m = 3000.0     # trim altitude above sea level; unset: the aircraft's own (FC2's for the f16)
     heading_deg = 0.0         # true heading at trim
@@ -20,10 +22,12 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
     dt_s = 0.2                # sampling, state estimate and control
     identification_every = 2  # ell: one identification every 0.4 s
     adaptation_period_s = 1.0 # controller gains from the latest estimates
+    adaptation_start_s = 0.0  # the start model's gains until then (by axis: longitudinal 5.0)
 
     [estimator]               # the identifier, what it identifies and where it starts
     method = "ekf"            # ekf, mv, wls, sa, bcls, iv, decoupled, a variant, an entry point or module:Class
     rows = ["p", "beta"]      # the states whose rows of [A B] are identified; the others are the start model's
+                              # (by axis: longitudinal ["alpha", "q"])
     start = "trim"            # the model the estimates start from: "trim" or a truth-model JSON file
     initial_fraction = 0.5    # every unknown starts at 50 % of its start-model value
     prior_relative_std = 0.0  # 0: an uninformed start; else each unknown's prior standard deviation as a
@@ -37,17 +41,21 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
 
     [noise]                   # the sensors' measurement noise, white and Gaussian
     std = [2.0, 1.0, 0.5, 1.0]  # one standard deviation of p, r, beta, phi [deg/s, deg/s, deg, deg]
+                              # (by axis: longitudinal [0.3, 0.2, 0.5, 0.3] of V, alpha, q, theta
+                              # [m/s, deg, deg/s, deg])
     scale = 1.0               # multiplies std (0: noise-free)
 
     [pilot]                   # the pilot's square waves into the reference model (the paper's inputs)
     aileron_amplitude_deg = 5.0 # the aileron square wave's amplitude
     frequency_hz = 0.4        # the square waves' frequency
     rudder_amplitude_deg = 0.0  # the rudder square wave's amplitude (the paper excites the aileron only)
+    # elevator_amplitude_deg = 0.5  # a longitudinal flight's elevator square wave (unset: 0.5)
 
     [excitation]              # designed input for identification (flightid.identification.excitation)
     kind = "multisine"        # none (the paper's inputs only), multisine, doublet, 3211
     enters = "reference"      # reference: through the reference model's input; surface: added to the command
-    amplitude_deg = [3.0, 15.0]  # peaks, aileron and rudder
+    amplitude_deg = [3.0, 15.0]  # peaks, aileron and rudder (by axis: longitudinal, unset: the elevator's
+                              # peak that pulls about 1 g in a steady pull-up, from the aircraft's model)
     band_hz = [0.1, 1.2]      # multisine harmonics within this band
     period_s = 20.0           # the multisine's window (its base frequency is 1 / period_s)
     start_s = 0.0             # the excitation starts then
@@ -82,8 +90,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,16 +97,19 @@ import tomli_w
 
 from flightid.aircraft.catalogue import condition_for
 from flightid.aircraft.condition import EDWARDS_AFB_LATITUDE_DEG, EDWARDS_AFB_LONGITUDE_DEG, FlightCondition
+from flightid.axes import AXES, Axis, axis_named
 from flightid.control.base import DEFAULT_LAW, resolve_law
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
 from flightid.identification.excitation import KINDS as DESIGNED_INPUTS
 from flightid.identification.registry import resolve_method
 from flightid.testbed.faults import Faults
+from flightid.testbed.tables import section_from_table
+from flightid.testbed.telemetry_settings import Telemetry
 
 PLANTS = ("jsbsim", "linear")
 #: Measurement noise, 1 sigma, of p, r [deg/s], beta, phi [deg] (docs/method.md section 10).
-DEFAULT_NOISE_STD_DEG = (2.0, 1.0, 0.5, 1.0)
+DEFAULT_NOISE_STD_DEG = AXES["lateral"].noise_std
 
 
 @dataclass(frozen=True)
@@ -110,6 +119,7 @@ class Flight:
     seed: int = 0
     aircraft: str = "f16"
     airframe: str = "bare"
+    axis: str = "lateral"
     mach: float | None = None
     altitude_m: float | None = None
     heading_deg: float = 0.0
@@ -122,6 +132,8 @@ class Flight:
         _positive(self.duration_s, f"{where}: flight.duration_s")
         if self.seed < 0:
             raise InputError(f"{where}: flight.seed = {self.seed}; expected an integer >= 0")
+        if self.axis not in AXES:
+            raise InputError(f"{where}: flight.axis = {self.axis!r}; expected one of: {', '.join(AXES)}")
 
     @property
     def condition(self) -> FlightCondition:
@@ -134,8 +146,13 @@ class Timing:
     dt_s: float = 0.2
     identification_every: int = 2
     adaptation_period_s: float = 1.0
+    adaptation_start_s: float | None = None
 
     def check(self, where: str) -> None:
+        if self.adaptation_start_s is not None and not (math.isfinite(self.adaptation_start_s)
+                                                        and self.adaptation_start_s >= 0):
+            raise InputError(f"{where}: timing.adaptation_start_s = {self.adaptation_start_s}; expected a number "
+                             ">= 0 (s)")
         _positive(self.dt_s, f"{where}: timing.dt_s")
         _positive(self.adaptation_period_s, f"{where}: timing.adaptation_period_s")
         if self.identification_every < 1:
@@ -168,7 +185,7 @@ class Estimator:
     """
 
     method: str = "ekf"
-    rows: tuple[str, ...] = ("p", "beta")
+    rows: tuple[str, ...] | None = None
     start: str = "trim"
     initial_fraction: float = 0.5
     prior_relative_std: float = 0.0
@@ -187,7 +204,7 @@ class Estimator:
         if not (math.isfinite(self.prior_relative_std) and self.prior_relative_std >= 0):
             raise InputError(f"{where}: estimator.prior_relative_std = {self.prior_relative_std}; expected a "
                              "number >= 0 (0: an uninformed start)")
-        if not self.rows or len(set(self.rows)) != len(self.rows):
+        if self.rows is not None and (not self.rows or len(set(self.rows)) != len(self.rows)):
             raise InputError(f"{where}: estimator.rows = {list(self.rows)}; expected the names of one or more "
                              "different states")
         if not self.start:
@@ -212,27 +229,15 @@ class Controller:
 
 @dataclass(frozen=True)
 class Noise:
-    std: tuple[float, ...] = DEFAULT_NOISE_STD_DEG
+    std: tuple[float, ...] | None = None
     scale: float = 1.0
 
     def check(self, where: str) -> None:
-        if len(self.std) != 4 or any(not (math.isfinite(s) and s >= 0) for s in self.std):
-            raise InputError(f"{where}: noise.std = {list(self.std)}; expected 4 numbers >= 0 "
-                             "(p, r deg/s; beta, phi deg)")
+        if self.std is not None and (len(self.std) != 4 or any(not (math.isfinite(s) and s >= 0) for s in self.std)):
+            raise InputError(f"{where}: noise.std = {list(self.std)}; expected 4 numbers >= 0, one per state "
+                             "(p, r deg/s; beta, phi deg on the lateral axis)")
         if not (math.isfinite(self.scale) and self.scale >= 0):
             raise InputError(f"{where}: noise.scale = {self.scale}; expected a number >= 0")
-
-    @property
-    def std_si(self) -> list[float]:
-        """Noise standard deviations in rad/s and rad, scale applied."""
-        return [math.radians(s) * self.scale for s in self.std]
-
-    @property
-    def model_std_si(self) -> list[float]:
-        """:attr:`std_si` as the filters and bounds assume it: at least 1e-6 (rad/s, rad), since they
-        need a positive noise level even for a noise-free run (at 1e-9 their covariances, then
-        1e14 times smaller than at the start, lost definiteness in rounding)."""
-        return [max(s, 1e-6) for s in self.std_si]
 
 
 @dataclass(frozen=True)
@@ -240,6 +245,13 @@ class Pilot:
     aileron_amplitude_deg: float = 5.0
     frequency_hz: float = 0.4
     rudder_amplitude_deg: float = 0.0
+    elevator_amplitude_deg: float | None = None
+
+    def amplitudes(self, axis: Axis) -> tuple[float, ...]:
+        """The square waves' amplitudes on ``axis``'s surfaces, deg (the elevator's unset: the axis's)."""
+        if axis.name == "lateral":
+            return (self.aileron_amplitude_deg, self.rudder_amplitude_deg)
+        return (axis.pilot_amplitudes[0] if self.elevator_amplitude_deg is None else self.elevator_amplitude_deg,)
 
     def check(self, where: str) -> None:
         _positive(self.frequency_hz, f"{where}: pilot.frequency_hz")
@@ -255,7 +267,7 @@ class Excitation:
 
     kind: str = "multisine"
     enters: str = "reference"
-    amplitude_deg: tuple[float, ...] = (3.0, 15.0)
+    amplitude_deg: tuple[float, ...] | None = None
     band_hz: tuple[float, ...] = (0.1, 1.2)
     period_s: float = 20.0
     start_s: float = 0.0
@@ -270,9 +282,9 @@ class Excitation:
         if self.enters not in EXCITATION_ENTRIES:
             raise InputError(f"{where}: excitation.enters = {self.enters!r}; expected one of: "
                              f"{', '.join(EXCITATION_ENTRIES)}")
-        if len(self.amplitude_deg) != 2 or any(not (math.isfinite(a) and a >= 0) for a in self.amplitude_deg):
-            raise InputError(f"{where}: excitation.amplitude_deg = {list(self.amplitude_deg)}; expected 2 numbers "
-                             ">= 0 (aileron, rudder, deg)")
+        if self.amplitude_deg is not None and any(not (math.isfinite(a) and a >= 0) for a in self.amplitude_deg):
+            raise InputError(f"{where}: excitation.amplitude_deg = {list(self.amplitude_deg)}; expected numbers "
+                             ">= 0, deg")
         low, high = (self.band_hz + (math.nan, math.nan))[:2]
         if len(self.band_hz) != 2 or not 0 < low < high:
             raise InputError(f"{where}: excitation.band_hz = {list(self.band_hz)}; expected [low, high] with "
@@ -316,23 +328,6 @@ class ReferenceModelTargets:
                              f"{' or '.join(map(repr, PLACED_DESIGNS))}")
         for key, value in self.targets.items():
             _positive(value, f"{where}: reference_model.{key}")
-
-
-@dataclass(frozen=True)
-class Telemetry:
-    mavlink: str = ""
-    tlog: str = ""
-    realtime: float = 0.0
-    system_id: int = 1
-    component_id: int = 1
-
-    def check(self, where: str) -> None:
-        if not (math.isfinite(self.realtime) and self.realtime >= 0):
-            raise InputError(f"{where}: telemetry.realtime = {self.realtime}; expected a number >= 0 "
-                             "(0 = as fast as possible)")
-        for key in ("system_id", "component_id"):
-            if not 1 <= getattr(self, key) <= 255:
-                raise InputError(f"{where}: telemetry.{key} = {getattr(self, key)}; expected 1 to 255")
 
 
 @dataclass(frozen=True)
@@ -388,6 +383,35 @@ class Scenario:
 
     def __post_init__(self) -> None:
         self.check("scenario")
+        axis = self.axis
+        for name, key, default in _axis_defaults(axis):
+            section = getattr(self, name)
+            if getattr(section, key) is None:
+                object.__setattr__(self, name, dataclasses.replace(section, **{key: default}))
+        self.faults.check_axis("scenario", state_names=axis.states, input_names=axis.inputs)
+        for name, key, values in (("noise", "std", self.noise.std), ("excitation", "amplitude_deg",
+                                                                     self.excitation.amplitude_deg)):
+            wanted = axis.states if name == "noise" else axis.inputs
+            if values is not None and len(values) != len(wanted):
+                raise InputError(f"scenario: {name}.{key} = {list(values)}; expected {len(wanted)} numbers, one per "
+                                 f"{'state' if name == 'noise' else 'surface'} of the {axis.name} axis "
+                                 f"({', '.join(wanted)})")
+    @property
+    def axis(self) -> Axis:
+        """The :class:`~flightid.axes.Axis` the flight is on."""
+        return axis_named(self.flight.axis)
+
+    @property
+    def noise_std_si(self) -> list[float]:
+        """Noise standard deviations in SI units (rad/s, rad, m/s), scale applied."""
+        return [s * factor * self.noise.scale for s, factor in zip(self.noise.std, self.axis.state_to_si, strict=True)]
+
+    @property
+    def noise_model_std_si(self) -> list[float]:
+        """:attr:`noise_std_si` as the filters and bounds assume it: at least 1e-6 (rad/s, rad), since
+        they need a positive noise level even for a noise-free run (at 1e-9 their covariances, then
+        1e14 times smaller than at the start, lost definiteness in rounding)."""
+        return [max(s, 1e-6) for s in self.noise_std_si]
 
     def check(self, where: str) -> None:
         for name in _SECTIONS:
@@ -399,9 +423,17 @@ class Scenario:
         return int(round(self.flight.duration_s / self.timing.dt_s))
 
     def replace(self, **sections: dict) -> Scenario:
-        """A copy with some keys changed: ``scenario.replace(flight={"duration_s": 10})``."""
-        changed = {name: dataclasses.replace(getattr(self, name), **values)
-                   for name, values in sections.items() if values}
+        """A copy with some keys changed: ``scenario.replace(flight={"duration_s": 10})``.
+
+        A change of ``flight.axis`` takes the new axis's defaults for the keys that held the old
+        one's (rows, noise, excitation peaks) and are not given."""
+        sections = {name: dict(values) for name, values in sections.items() if values}
+        new_axis = sections.get("flight", {}).get("axis", self.flight.axis)
+        if new_axis != self.flight.axis:
+            for name, key, default in _axis_defaults(self.axis):
+                if key not in sections.get(name, {}) and getattr(getattr(self, name), key) == default:
+                    sections.setdefault(name, {})[key] = None
+        changed = {name: dataclasses.replace(getattr(self, name), **values) for name, values in sections.items()}
         return dataclasses.replace(self, **changed)
 
     def to_dict(self) -> dict:
@@ -450,47 +482,13 @@ class Scenario:
         return cls.from_dict(data, source=str(path))
 
 
-def section_from_table(kind, table: dict, where: str):
-    hints = typing.get_type_hints(kind)
-    values = {}
-    for key, value in table.items():
-        if key not in hints:
-            names = ", ".join(f.name for f in dataclasses.fields(kind))
-            raise InputError(f"{where}.{key}: unknown key; expected one of: {names}")
-        values[key] = _coerce(value, hints[key], f"{where}.{key}")
-    return kind(**values)
-
-
-def _coerce(value, hint, where: str):
-    origin = typing.get_origin(hint)
-    if origin is types.UnionType:                      # float | None: the value is a float
-        hint = next(arg for arg in typing.get_args(hint) if arg is not type(None))
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise InputError(f"{where} = {value!r}; expected true or false")
-        return value
-    if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f"{where} = {value!r}; expected a number")
-        return float(value)
-    if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"{where} = {value!r}; expected an integer")
-        return value
-    if hint is str:
-        if not isinstance(value, str):
-            raise InputError(f"{where} = {value!r}; expected a string")
-        return value
-    if hint is dict:
-        if not isinstance(value, dict):
-            raise InputError(f"{where} = {value!r}; expected a table")
-        return dict(value)
-    if origin is tuple:
-        item = typing.get_args(hint)[0]
-        if not isinstance(value, list):
-            raise InputError(f"{where} = {value!r}; expected a list of {'names' if item is str else 'numbers'}")
-        return tuple(_coerce(v, item, where) for v in value)
-    raise TypeError(hint)  # pragma: no cover - a field type this reader does not know
+def _axis_defaults(axis: Axis) -> tuple[tuple[str, str, tuple], ...]:
+    """(section, key, default) of the keys a flight's axis decides where they are left unset: its
+    identified rows, its sensors' noise, its excitation's peaks and when its adaptation starts
+    (:mod:`flightid.axes`)."""
+    return (("estimator", "rows", axis.identified_rows), ("noise", "std", axis.noise_std),
+            ("excitation", "amplitude_deg", axis.excitation_peaks),
+            ("timing", "adaptation_start_s", axis.adaptation_start_s))
 
 
 def _positive(value: float, where: str) -> None:

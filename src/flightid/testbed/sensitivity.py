@@ -21,7 +21,7 @@ import numpy as np
 from flightid.identification.information import bound_std, equation_error_information
 from flightid.testbed.faults import Faults
 from flightid.testbed.fixed_gains import fly_fixed_gains
-from flightid.testbed.parts import identified_structure, truth_for
+from flightid.testbed.parts import flown_excitation, identified_structure, truth_for
 from flightid.testbed.scenario import Excitation, Scenario
 
 #: A parameter is sensitive when its relative bound is at most this many times the median.
@@ -58,12 +58,13 @@ def _sensitive(flight, timing, rows, input_form, noise, pilot, reference_model) 
     truth = truth_for(scenario)
     structure = identified_structure(scenario, truth)
     excitation = scenario.excitation
-    flown = fly_fixed_gains(scenario, truth, kind=excitation.kind, amplitude_deg=excitation.amplitude_deg,
+    flown = fly_fixed_gains(scenario, truth, kind=excitation.kind,
+                            amplitude_deg=flown_excitation(scenario, truth).amplitude_deg,
                             period_s=excitation.period_s, band_hz=tuple(excitation.band_hz),
                             duration_s=REFERENCE_FLIGHT_S, aircraft=Faults())
     starts = np.arange(0, len(flown.u), timing.identification_every)
     phi = np.hstack([flown.x[starts], flown.u[starts]])
-    information = equation_error_information(structure, phi, starts, noise_var=np.asarray(noise.model_std_si) ** 2,
-                                             A=truth.A)[-1]
+    noise_var = np.asarray(scenario.noise_model_std_si) ** 2
+    information = equation_error_information(structure, phi, starts, noise_var=noise_var, A=truth.A)[-1]
     relative = bound_std(information) / np.abs(structure.unknowns(truth.theta))
     return tuple(name for name, kept in zip(structure.names, determined(relative), strict=True) if kept)

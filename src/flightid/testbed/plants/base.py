@@ -11,7 +11,8 @@ from flightid.aircraft.flight import AircraftState
 
 
 class Plant(ABC):
-    """A lateral plant sampled every ``dt``: true state (p, r, beta, phi) as perturbations from trim.
+    """A plant of one axis sampled every ``dt``: the true state of its model ((p, r, beta, phi) or
+    (V, alpha, q, theta)) as perturbations from trim.
 
     Attributes
     ----------
@@ -29,13 +30,13 @@ class Plant(ABC):
     deflection: np.ndarray
 
     @abstractmethod
-    def lateral_state(self) -> np.ndarray:
-        """True (p, r, beta, phi), rad/s and rad, perturbation from trim."""
+    def model_state(self) -> np.ndarray:
+        """The true state of the axis's model, SI units, perturbation from trim."""
 
     @abstractmethod
     def step(self, *, surfaces_rad: np.ndarray,
              on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
-        """Hold the surfaces for one sample; return the new lateral state.
+        """Hold the inputs for one sample; return the new state.
 
         ``on_substep`` receives the full aircraft state at the plant's own finer rate
         (telemetry); the plant computes those states only when it is given.

@@ -21,9 +21,10 @@ SUBSTEPS = 24
 class LinearPlant(Plant):
     """``x(k+1) = A x(k) + B u(k)`` (paper eq. 1), the truth model exactly.
 
-    The longitudinal motion stays at trim. For telemetry the plant also flies a track: heading
-    integrates ``psi' = (r cos(phi)) / cos(theta)`` at the trim airspeed from the condition's
-    start point, the lateral state between samples coming from the continuous model.
+    The other axis stays at trim. For telemetry the plant also flies a track from the condition's
+    start point, the state between samples coming from the continuous model: on the lateral axis
+    the heading integrates ``psi' = (r cos(phi)) / cos(theta)`` at the trim airspeed; on the
+    longitudinal the altitude integrates ``h' = V sin(theta - alpha)`` on the trim heading.
     """
 
     def __init__(self, *, truth: TruthModel) -> None:
@@ -33,13 +34,15 @@ class LinearPlant(Plant):
         self.time_s = 0.0
         condition = truth.condition
         self._heading = math.radians(condition.heading_deg)
+        self._longitudinal = truth.axis == "longitudinal"
+        self._altitude_m = condition.altitude_m
         self._north_m = 0.0
         self._east_m = 0.0
         self._A, self._B = truth.A, truth.B
         self._A_sub, self._B_sub = discretize(truth.A_continuous, truth.B_continuous, truth.dt / SUBSTEPS)
         self.deflection = np.zeros(truth.B.shape[1])
 
-    def lateral_state(self) -> np.ndarray:
+    def model_state(self) -> np.ndarray:
         return self.x.copy()
 
     def step(self, *, surfaces_rad, on_substep: Callable[[AircraftState], None] | None = None) -> np.ndarray:
@@ -58,14 +61,20 @@ class LinearPlant(Plant):
                 self.x = x
                 on_substep(self.state())
         if not np.all(np.isfinite(self.x)):
-            self.end_reason = f"non-finite lateral state at t = {self.time_s:.1f} s"
+            self.end_reason = f"non-finite {self.truth.axis} state at t = {self.time_s:.1f} s"
         return self.x.copy()
 
     def _advance_track(self, x: np.ndarray, dt: float) -> None:
         trim = self.truth.trim
-        bank = trim.phi_rad + x[3]
-        self._heading += x[1] * math.cos(bank) / math.cos(trim.theta_rad) * dt
         speed = trim.true_airspeed_m_s
+        if self._longitudinal:
+            speed += x[0]
+            climb = math.sin(trim.theta_rad + x[3] - trim.alpha_rad - x[1])
+            self._altitude_m += speed * climb * dt
+            speed *= math.sqrt(max(0.0, 1.0 - climb * climb))
+        else:
+            bank = trim.phi_rad + x[3]
+            self._heading += x[1] * math.cos(bank) / math.cos(trim.theta_rad) * dt
         self._north_m += speed * math.cos(self._heading) * dt
         self._east_m += speed * math.sin(self._heading) * dt
 
@@ -76,6 +85,20 @@ class LinearPlant(Plant):
         longitude = condition.longitude_deg + math.degrees(
             self._east_m / (EARTH_RADIUS_M * math.cos(math.radians(condition.latitude_deg))))
         speed = trim.true_airspeed_m_s
+        if self._longitudinal:
+            airspeed = speed + x[0]
+            path = trim.theta_rad + x[3] - trim.alpha_rad - x[1]
+            ground, climb = airspeed * math.cos(path), airspeed * math.sin(path)
+            return AircraftState(
+                time_s=self.time_s, latitude_deg=latitude, longitude_deg=longitude, altitude_m=self._altitude_m,
+                roll_rad=trim.phi_rad, pitch_rad=trim.theta_rad + x[3], yaw_rad=self._heading,
+                roll_rate_rad_s=0.0, pitch_rate_rad_s=x[2], yaw_rate_rad_s=0.0, sideslip_rad=trim.beta_rad,
+                alpha_rad=trim.alpha_rad + x[1], mach=trim.mach * airspeed / speed, airspeed_m_s=airspeed,
+                groundspeed_m_s=ground, climb_rate_m_s=climb, throttle=trim.throttle + float(self.deflection[1]),
+                velocity_north_m_s=ground * math.cos(self._heading), velocity_east_m_s=ground * math.sin(self._heading),
+                velocity_down_m_s=-climb, aileron_rad=0.0, rudder_rad=0.0,
+                elevator_rad=trim.elevator_rad + float(self.deflection[0]),
+            )
         return AircraftState(
             time_s=self.time_s, latitude_deg=latitude, longitude_deg=longitude, altitude_m=condition.altitude_m,
             roll_rad=trim.phi_rad + x[3], pitch_rad=trim.theta_rad, yaw_rad=self._heading,

@@ -62,7 +62,7 @@ class TelemetryObserver:
         link.send_state(initial_state)
         flight, condition = scenario.flight, scenario.flight.condition     # (one STATUSTEXT: 50 characters)
         link.send_event(0.0, f"{flight.aircraft} {flight.airframe}, Mach {condition.mach:g}, "
-                             f"{condition.altitude_m:g} m, lateral, {scenario.estimator.method}", severity="info")
+                             f"{condition.altitude_m:g} m, {flight.axis}, {scenario.estimator.method}", severity="info")
         return cls(link, parameter_names=parameter_names)
 
     def on_substep(self, state: AircraftState) -> None:
@@ -74,7 +74,7 @@ class TelemetryObserver:
         self.time_s = record.time_s
         if record.identified:
             self.link.send_parameters(
-                record.time_s, self.parameter_names, record.parameters, tracking_error=record.roll_rate_error
+                record.time_s, self.parameter_names, record.parameters, tracking_error=record.tracking_error
             )
         if record.saturated and not self._saturation_reported:
             self._saturation_reported = True

@@ -1,9 +1,9 @@
-"""The lateral modes of a model and their MIL-F-8785C level-1 verdicts (lateral_modes.py)."""
+"""The lateral modes of a model and their MIL-F-8785C level-1 verdicts (modes.py)."""
 
 import numpy as np
 import pytest
 
-from flightid.lateral_modes import Mode, classify_lateral_eigenvalues
+from flightid.modes import Mode, classify_lateral_eigenvalues
 
 
 def test_the_f16s_modes_are_named_and_judged():
