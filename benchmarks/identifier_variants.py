@@ -75,7 +75,7 @@ def fly(job):
     reachable = prediction.margin("reachable")[-1][:, :3]
     return label, {"margin": margin, "reachable": reachable,
                    "worst": scored.worst_sensitive(scored.relative_error())[-1],
-                   "tracking": result.summary()["tracking"]["roll_rate_relative_rms_error_after_15s"]}
+                   "tracking": result.summary()["tracking"]["relative_rms_error_after_15s"]}
 
 
 def points(values) -> str:
