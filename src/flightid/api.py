@@ -268,11 +268,12 @@ def validate(model, *, scenario: Scenario | None = None, label: str | None = Non
 def linearize(*, mach: float | None = None, altitude_m: float | None = None, aircraft: str = "f16",
               airframe: str = "bare", dt: float = DEFAULT_DT_S, heading_deg: float = 0.0,
               latitude_deg: float = EDWARDS_AFB_LATITUDE_DEG,
-              longitude_deg: float = EDWARDS_AFB_LONGITUDE_DEG) -> TruthModel:
+              longitude_deg: float = EDWARDS_AFB_LONGITUDE_DEG, axis: str = "lateral") -> TruthModel:
     """The truth model at a flight condition, as ``flightid linearize`` builds it.
 
-    Trims the JSBSim aircraft wings-level, linearises it, keeps the lateral block (p, r, beta,
-    phi; aileron, rudder) and discretises it by zero-order hold
+    Trims the JSBSim aircraft wings-level, linearises it, keeps the block of ``axis`` (lateral: p,
+    r, beta, phi; aileron, rudder; longitudinal: V, alpha, q, theta; elevator) and discretises it
+    by zero-order hold
     (:func:`~flightid.aircraft.truth_model.build_truth_model`; built once per process).
 
     Parameters
@@ -290,6 +291,8 @@ def linearize(*, mach: float | None = None, altitude_m: float | None = None, air
         Sample time of the discrete model, s.
     heading_deg, latitude_deg, longitude_deg : float
         True heading at trim and the start point, degrees.
+    axis : str
+        ``"lateral"`` or ``"longitudinal"``.
 
     Returns
     -------
@@ -298,7 +301,7 @@ def linearize(*, mach: float | None = None, altitude_m: float | None = None, air
     """
     condition = condition_for(aircraft, mach=mach, altitude_m=altitude_m, heading_deg=heading_deg,
                               latitude_deg=latitude_deg, longitude_deg=longitude_deg)
-    return build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, dt=dt)
+    return build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, dt=dt, axis=axis)
 
 
 def _run_label(scenario: Scenario) -> str:

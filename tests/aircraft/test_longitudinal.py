@@ -103,3 +103,18 @@ def test_a_lateral_fault_on_a_longitudinal_flight_is_one_line(tmp_path, capsys):
                  "--fault", "aileron_effectiveness=0.5,aileron_loss_time_s=2", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs a flight on the lateral axis" in err, err
+
+
+def test_linearize_and_validate_take_the_longitudinal_axis(tmp_path, capsys):
+    assert main(["linearize", "--aircraft", "c172p", "--axis", "longitudinal"]) == 0
+    printed = capsys.readouterr().out
+    assert "longitudinal modes:" in printed and "short period" in printed and "phugoid" in printed
+    assert "checked against JSBSim's linearisation" in printed
+    out = tmp_path / "validate"
+    assert main(["validate", "--aircraft", "c172p", "--axis", "longitudinal", "--excitation-scales", "none",
+                 "--duration", "6", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    rows = [line.split() for line in printed.splitlines() if line.strip().startswith("elevator")]
+    assert [row[1] for row in rows] == ["0.5°", "2°", "5°"]
+    assert all(float(row[3]) < 0.1 and float(row[4]) < 0.1 for row in rows)     # alpha and q within 10 %
+    assert json.loads((out / "truth_model.json").read_text())["axis"] == "longitudinal"

@@ -24,6 +24,8 @@ from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
 from flightid.aircraft.truth_model import build_truth_model
 from flightid.axes import LATERAL, axis_named
 
+GRAVITY_M_S2 = 9.80665
+
 
 @dataclass(frozen=True)
 class LongitudinalHold:
@@ -55,16 +57,27 @@ class LongitudinalHold:
 
 @dataclass(frozen=True)
 class LateralHold:
-    """The wings-level hold of a longitudinal flight: aileron and rudder on the lateral state.
+    """What holds the rest of the aircraft in a longitudinal flight: wings level on aileron and
+    rudder, and the airspeed's mean on the throttle.
 
-    The gain is the linear-quadratic regulator of the aircraft's own lateral truth model at the
-    flight's condition, with state weight ``diag(state_weight)`` on (p, r, beta, phi) and input
-    weight Bryson's rule on the surface travel, so that the aileron and rudder sign conventions,
-    which differ between models, come from the model and not from a table. Run inside JSBSim every
-    ``every_steps`` frames (:func:`flightid.aircraft.systems.lateral_hold_system`).
+    The wings-level gain is the linear-quadratic regulator of the aircraft's own lateral truth
+    model at the flight's condition, with state weight ``diag(state_weight)`` on (p, r, beta, phi)
+    and input weight Bryson's rule on the surface travel, so that the aileron and rudder sign
+    conventions, which differ between models, come from the model and not from a table
+    (:func:`flightid.aircraft.systems.lateral_hold_system`).
+
+    The energy hold is a slow proportional and integral loop on every engine's throttle, on the
+    error of the energy height, altitude plus airspeed as the height it is worth
+    (:func:`flightid.aircraft.systems.speed_hold_system`): ``k_speed`` of throttle per m/s of airspeed
+    error (``k_speed g / V`` per m), ``k_speed_integral`` per m/s held a second. Without it the
+    drag of the manoeuvres, which the trim throttle does not replace, is paid in altitude: the bare
+    F-16 sank 5.5 m/s and left the 500 m envelope at 90 s, the 737 at 235 s. Both run inside
+    JSBSim every ``every_steps`` frames.
     """
 
     state_weight: tuple[float, float, float, float] = (1.0, 1.0, 10.0, 10.0)
+    k_speed: float = 0.01
+    k_speed_integral: float = 0.002
     every_steps: int = 4
 
     def gain(self, *, condition: FlightCondition, aircraft: str, airframe: str) -> np.ndarray:
@@ -115,9 +128,9 @@ class JSBSimFlight:
     aircraft : str
         JSBSim model name ("f16").
     airframe : {"bare", "augmented"}
-    hold : LongitudinalHold or LateralHold or None
+    hold : LongitudinalHold or LateralHold or None or "default"
         The hold of the other axis: altitude and Mach for a lateral flight, wings level for a
-        longitudinal one (default: the axis's, with its default gains); ``None`` leaves the other
+        longitudinal one ("default": the axis's, with its default gains); ``None`` leaves the other
         axis's inputs at trim.
     axis : {"lateral", "longitudinal"}
         The axis flown: its inputs are commanded, its state is read (:mod:`flightid.axes`).
@@ -166,6 +179,7 @@ class JSBSimFlight:
             self._engage_hold(hold)
         elif isinstance(hold, LateralHold):
             self._engage_lateral_hold(hold.gain(condition=condition, aircraft=aircraft, airframe=airframe))
+            self._engage_speed_hold(hold)
 
     @property
     def time_s(self) -> float:
@@ -232,6 +246,17 @@ class JSBSimFlight:
             for j in range(len(LATERAL.states)):
                 fdm[f"{base}/k-{i}-{j}"] = gain[i, j] / min(scales)
         fdm[f"{base}/engaged"] = 1.0
+
+    def _engage_speed_hold(self, hold: LateralHold) -> None:
+        fdm = self.fdm
+        base = "flightid/speed-hold"
+        speed = self._trim_state[0]
+        height_per_speed = speed / GRAVITY_M_S2
+        for name, value in (("altitude-m", self.condition.altitude_m), ("airspeed-m-s", speed),
+                            ("height-per-speed-s", height_per_speed), ("throttle-trim-norm", self.trim.throttle),
+                            ("k-energy", hold.k_speed / height_per_speed),
+                            ("k-integral", hold.k_speed_integral / height_per_speed), ("engaged", 1.0)):
+            fdm[f"{base}/{name}"] = value
 
     def state(self) -> AircraftState:
         """The full aircraft state now."""

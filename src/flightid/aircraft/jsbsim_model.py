@@ -27,7 +27,7 @@ from pathlib import Path
 import jsbsim
 
 from flightid.aircraft.catalogue import check_aircraft_name
-from flightid.aircraft.systems import HOLD_SYSTEM, lateral_hold_system, surface_sums_channel
+from flightid.aircraft.systems import HOLD_SYSTEM, lateral_hold_system, speed_hold_system, surface_sums_channel
 from flightid.axes import METRES_PER_FOOT, axis_named
 from flightid.errors import InputError
 
@@ -219,6 +219,12 @@ def aircraft_spec(aircraft: str = "f16", airframe: str = "bare", axis: str = "la
                         surface_positions=positions, command_scales_rad=scales)
 
 
+def engine_count(aircraft: str) -> int:
+    """How many engines the aircraft file declares (at least one)."""
+    propulsion = ET.parse(_aircraft_file(aircraft)).getroot().find("propulsion")
+    return max(1, len(propulsion.findall("engine")) if propulsion is not None else 0)
+
+
 def _check_travel(aircraft: str, surface: str, scale: tuple[float, float]) -> None:
     low, high = scale
     if not (low > 0 and high > 0):
@@ -318,6 +324,8 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int, axis: st
     tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
     if axis == "longitudinal":
         tree.getroot().append(ET.fromstring(lateral_hold_system(execrate=hold_every_steps, commands=lateral.commands)))
+        tree.getroot().append(ET.fromstring(speed_hold_system(execrate=hold_every_steps,
+                                                              engines=engine_count(aircraft))))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")
     return str(root)
 

@@ -6,7 +6,7 @@ between; a flight sets their gains and references as properties and engages them
 
 from __future__ import annotations
 
-from flightid.axes import LATERAL
+from flightid.axes import LATERAL, METRES_PER_FOOT
 
 #: The altitude and Mach hold of :class:`flightid.aircraft.flight.LongitudinalHold`, as a JSBSim
 #: system: a channel run every ``execrate`` frames while ``flightid/hold/engaged`` is 1, so that
@@ -105,6 +105,39 @@ def lateral_hold_system(*, execrate: int, commands: tuple[str, ...]) -> str:
     properties = "".join(f'<property value="0">{name}</property>' for name in names)
     return (f'<system name="flightid-lateral-hold">{properties}<channel name="flightid-lateral-hold" '
             f'execute="{base}/engaged" execrate="{execrate}">{"".join(functions)}</channel></system>')
+
+
+def speed_hold_system(*, execrate: int, engines: int) -> str:
+    """The energy hold of a longitudinal flight, as a JSBSim system: while
+    ``flightid/speed-hold/engaged`` is 1, every ``execrate`` frames, every engine's throttle is its
+    trim value plus a proportional and integral term on the error of the energy height (m), the
+    altitude's error plus the airspeed's as the height it is worth at trim::
+
+        throttle = trim + k_E e_E + k_Ei int e_E,   e_E = (h_trim - h) + (V_trim / g) (V_trim - V)
+
+    Slow by design (:class:`flightid.aircraft.flight.LateralHold`): it replaces the energy the
+    manoeuvres' drag takes, which the elevator would otherwise take from the altitude, and leaves
+    the fast motion to the model."""
+    base = "flightid/speed-hold"
+    names = ["engaged", "altitude-m", "airspeed-m-s", "height-per-speed-s", "throttle-trim-norm", "k-energy",
+             "k-integral"]
+    properties = "".join(f'<property value="0">{base}/{name}</property>' for name in names)
+    outputs = "".join(f"<output>fcs/throttle-cmd-norm[{i}]</output>" for i in range(engines))
+    return (f'<system name="flightid-speed-hold">{properties}'
+            f'<channel name="flightid-speed-hold" execute="{base}/engaged" execrate="{execrate}">'
+            f'<fcs_function name="{base}/error-m"><function><sum>'
+            f"<difference><property>{base}/altitude-m</property><property>position/h-sl-meters</property></difference>"
+            f"<product><property>{base}/height-per-speed-s</property><difference>"
+            f"<property>{base}/airspeed-m-s</property>"
+            f"<product><value>{METRES_PER_FOOT!r}</value><property>velocities/vt-fps</property></product>"
+            f"</difference></product></sum></function></fcs_function>"
+            f'<integrator name="{base}/error-integral"><input>{base}/error-m</input><c1>1</c1></integrator>'
+            f'<fcs_function name="{base}/throttle-cmd-norm"><function><sum>'
+            f"<property>{base}/throttle-trim-norm</property>"
+            f"<product><property>{base}/k-energy</property><property>{base}/error-m</property></product>"
+            f"<product><property>{base}/k-integral</property><property>{base}/error-integral</property></product>"
+            f"</sum></function><clipto><min>0</min><max>1</max></clipto>{outputs}</fcs_function>"
+            "</channel></system>")
 
 
 #: The running sum of each surface's deflection over JSBSim frames, one property per surface: a

@@ -424,10 +424,12 @@ def across_aircraft_report(studies: dict) -> str:
     excited JSBSim cell's completed runs, its sensitive parameters within 10 % of the reachable model
     at the end, the worst sensitive bound at 60 s, tracking, and the validation fit at the end
     against the trim model's (regime flown and other waveforms)."""
-    lines = ["# Closed-loop study across aircraft", "",
+    axis = next(iter(studies.values()))[0].axis if studies else None
+    scored = "/".join(state for state in axis.states if state != axis.kinematic_state) if axis else ""
+    lines = ["# Closed-loop study across aircraft" + (f", {axis.name} axis" if axis else ""), "",
              "Each aircraft at its default condition, the default scenario, JSBSim, with the designed excitation; "
              "medians over the seeds. Sensitive parameters: those each aircraft's flights determine. Fit: the "
-             "identified model's validation fit at the end minus the trim model's, points, p/r/beta.", "",
+             f"identified model's validation fit at the end minus the trim model's, points, {scored}.", "",
              "| aircraft | condition | estimator | runs (completed) | sensitive | all within 10 % at the end | "
              "worst bound at 60 s | tracking | fit, regime | fit, other |",
              "|---|---|---|---:|---|---:|---:|---:|---:|---:|"]
