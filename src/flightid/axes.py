@@ -29,7 +29,7 @@ from flightid.errors import InputError
 
 METRES_PER_FOOT = 0.3048
 
-#: Display unit -> factor to SI (rad, rad/s, m/s, fraction).
+#: Display unit -> factor to SI (rad, rad/s, m/s).
 _TO_SI = {"deg": math.pi / 180.0, "deg/s": math.pi / 180.0, "m/s": 1.0}
 
 
@@ -52,7 +52,7 @@ class Axis:
         The state whose following of the reference model a run's tracking ratio measures.
     range_state : tuple of (str, str)
         The state whose size says how far a flight strayed from the linear model's range, and the
-        word a report gives it (sideslip; angle of attack).
+        word a report gives it ("sideslip"; "alpha").
     identified_rows : tuple of str
         The rows of [A B] identified by default.
     noise_std : tuple of float

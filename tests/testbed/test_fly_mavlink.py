@@ -121,3 +121,27 @@ def test_a_tlog_alone_opens_no_socket(tmp_path, monkeypatch):
     types = {message.get_type() for message in iter(log.recv_match, None)}
     log.close()
     assert {"HEARTBEAT", "ATTITUDE", "NAMED_VALUE_FLOAT"} <= types
+
+
+def test_a_longitudinal_flight_streams_its_pitch_and_names_its_axis(tmp_path, monkeypatch):
+    monkeypatch.setenv("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    tlog, out = tmp_path / "flight.tlog", tmp_path / "run"
+    assert main(["fly", "--aircraft", "737", "--axis", "longitudinal", "--duration", "8", "--tlog", str(tlog),
+                 "--out", str(out)]) == 0
+    log = mavutil.mavlink_connection(str(tlog))
+    messages = [m for m in iter(log.recv_match, None) if m.get_type() != "BAD_DATA"]
+    log.close()
+    first_text = next(m.text for m in messages if m.get_type() == "STATUSTEXT")
+    assert "737" in first_text and "longitudinal" in first_text
+    assert {"a22", "a33", "b31", "track_err"} <= {m.name for m in messages if m.get_type() == "NAMED_VALUE_FLOAT"}
+    # ATTITUDE pitch at a sample time is the history's true pitch with the trim pitch added back.
+    history = np.genfromtxt(out / "history.csv", delimiter=",", names=True)
+    by_ms = {m.time_boot_ms: m.pitch for m in messages if m.get_type() == "ATTITUDE"}
+    pitches = [(by_ms[int(round(t * 1000))], theta) for t, theta in zip(history["time_s"], history["true_theta"],
+                                                                        strict=True) if int(round(t * 1000)) in by_ms]
+    assert len(pitches) >= 30
+    offsets = np.array([pitch - theta for pitch, theta in pitches])
+    assert np.ptp(offsets) < np.radians(0.05)                  # one constant: the trim pitch
+    assert np.ptp([theta for _, theta in pitches]) > np.radians(0.5)   # and the pitch moved
