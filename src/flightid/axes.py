@@ -192,6 +192,9 @@ LONGITUDINAL = Axis(
 
 AXES = {axis.name: axis for axis in (LATERAL, LONGITUDINAL)}
 
+#: What the tracked and the kinematic state of each axis are called in reports and figures.
+STATE_WORDS = {"p": "roll rate", "phi": "bank", "q": "pitch rate", "theta": "pitch"}
+
 
 def axis_named(name: str) -> Axis:
     """The axis called ``name``, or one error line naming the choices."""

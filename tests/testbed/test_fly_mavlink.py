@@ -145,3 +145,21 @@ def test_a_longitudinal_flight_streams_its_pitch_and_names_its_axis(tmp_path, mo
     offsets = np.array([pitch - theta for pitch, theta in pitches])
     assert np.ptp(offsets) < np.radians(0.05)                  # one constant: the trim pitch
     assert np.ptp([theta for _, theta in pitches]) > np.radians(0.5)   # and the pitch moved
+
+
+def test_the_linear_plant_flies_a_longitudinal_track_for_the_ground_station(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    tlog, out = tmp_path / "flight.tlog", tmp_path / "run"
+    assert main(["fly", "--aircraft", "c172p", "--axis", "longitudinal", "--plant", "linear", "--duration", "6",
+                 "--tlog", str(tlog), "--out", str(out)]) == 0
+    assert "pitch_rate.png" in capsys.readouterr().out and (out / "pitch_rate.png").is_file()
+    log = mavutil.mavlink_connection(str(tlog))
+    messages = [m for m in iter(log.recv_match, None) if m.get_type() in ("ATTITUDE", "VFR_HUD")]
+    log.close()
+    huds = [m for m in messages if m.get_type() == "VFR_HUD"]
+    # The track climbs and sinks with the pitch, and its airspeed moves with V: not held at trim.
+    assert max(m.climb for m in huds) > 0.5 and min(m.climb for m in huds) < -0.5
+    assert np.ptp([m.alt for m in huds]) > 1.0 and np.ptp([m.airspeed for m in huds]) > 0.1
+    assert np.ptp([m.pitch for m in messages if m.get_type() == "ATTITUDE"]) > np.radians(1.0)

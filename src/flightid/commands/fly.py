@@ -10,7 +10,7 @@ import argparse
 import math
 
 from flightid.aircraft.condition import FlightCondition
-from flightid.axes import axis_named
+from flightid.axes import STATE_WORDS, axis_named
 from flightid.commands.options import (
     DEFAULTS,
     ProgressBar,
@@ -93,7 +93,7 @@ def format_summary(summary: dict, *, flight: Flight | None = None) -> str:
     relative = tracking.get("relative_rms_error_after_15s")
     counts = summary["counts"]
     degrees = 180.0 / math.pi
-    rate = {"p": "roll-rate", "q": "pitch-rate"}.get(tracking["state"], tracking["state"])
+    rate = STATE_WORDS.get(tracking["state"], tracking["state"]).replace(" ", "-")
     lines += [
         f"  {rate} tracking after 15 s: the run ended before 15 s" if tracking["model_rms"] is None else
         f"  {rate} tracking after 15 s: RMS error {degrees * tracking['rms_error_after_15s']:.3f} "
@@ -156,8 +156,8 @@ def run_fly(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(format_summary(summary, flight=scenario.flight))
-    figures = [name for name in ("parameters.png", "prediction.png", "roll_rate.png", "surfaces.png")
-               if (out / name).exists()]
+    figures = [name for name in ("parameters.png", "prediction.png", "roll_rate.png", "pitch_rate.png",
+                                 "surfaces.png") if (out / name).exists()]
     print(f"\nwrote {out}/: config.toml, history.csv (columns: docs/run_folder.md), summary.json"
           + "".join(f", {name}" for name in figures))
     return 0
@@ -181,8 +181,8 @@ def run_compare(args: argparse.Namespace) -> int:
         for bar in bars:
             bar.close()
     print(table)
-    print(f"\nwrote {out}/: comparison.md, summary.json, parameters.png, roll_rate.png and one run folder "
-          "per estimator")
+    figures = ", ".join(name for name in ("parameters.png", "roll_rate.png", "pitch_rate.png") if (out / name).exists())
+    print(f"\nwrote {out}/: comparison.md, summary.json, {figures} and one run folder per estimator")
     return 0
 
 

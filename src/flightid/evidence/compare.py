@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.axes import STATE_WORDS
 from flightid.evidence.flights import fly_once
-from flightid.evidence.plots import plot_parameters, plot_roll_rate
+from flightid.evidence.plots import plot_parameters, plot_roll_rate, tracking_figure_name
 from flightid.files import write_text_atomic
 from flightid.testbed import interruption
 from flightid.testbed.parts import measurement_noise, truth_for
@@ -42,7 +43,7 @@ def compare_estimators(scenario: Scenario, *, methods: list[str], out: Path, pro
     labelled = {legend_label(method, summaries[method]): result for method, result in results.items()}
     failed = [label for label, method in zip(labelled, results, strict=True) if run_verdict(summaries[method]) != "yes"]
     plot_parameters(labelled, path=out / "parameters.png", failed=failed)
-    plot_roll_rate(labelled, path=out / "roll_rate.png")
+    plot_roll_rate(labelled, path=out / tracking_figure_name(scenario.axis))
     return table
 
 
@@ -79,7 +80,9 @@ def comparison_table(summaries: dict) -> str:
         f"({100 * s['identification']['worst_sensitive_relative_bound'][-1]:.1f} %)" for s in summaries.values()])
     row("median scale-aware error", [f"{s['identification']['median_scaled_error'][-1]:.4f}"
                                      for s in summaries.values()])
-    row("roll-rate RMS error / model RMS (after 15 s)", [
+    tracked = next(iter(summaries.values()))["tracking"]["state"] if summaries else "p"
+    rate = STATE_WORDS.get(tracked, tracked).replace(" ", "-")
+    row(f"{rate} RMS error / model RMS (after 15 s)", [
         "-" if s["tracking"].get("relative_rms_error_after_15s") is None
         else f"{s['tracking']['relative_rms_error_after_15s']:.3f}" for s in summaries.values()])
     if all("prediction" in s for s in summaries.values()):

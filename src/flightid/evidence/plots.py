@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flightid.axes import STATE_WORDS
 from flightid.evidence.evaluation import evaluation_of
 from flightid.testbed.records import TRACKING_START_S
 from flightid.testbed.sensitivity import sensitive_parameters
@@ -241,13 +242,9 @@ def _trim_model_over_time(result) -> tuple[np.ndarray, np.ndarray]:
     return np.array([start, change, change, end]), np.vstack([trimmed, trimmed, changed, changed])
 
 
-#: What the tracked and the kinematic state of each axis are called in the figures.
-TRACKING_WORDS = {"p": "roll rate", "phi": "bank", "q": "pitch rate", "theta": "pitch"}
-
-
 def tracking_figure_name(axis) -> str:
     """The run folder's file of :func:`roll_rate_figure`: roll_rate.png, or pitch_rate.png."""
-    return TRACKING_WORDS[axis.tracked_state].replace(" ", "_") + ".png"
+    return STATE_WORDS[axis.tracked_state].replace(" ", "_") + ".png"
 
 
 def roll_rate_figure(results: dict):
@@ -262,7 +259,7 @@ def roll_rate_figure(results: dict):
     first = next(iter(results.values()))
     axis_spec = first.scenario.axis
     p, phi = axis_spec.tracked_state, axis_spec.kinematic_state
-    rate, bank = TRACKING_WORDS[p], TRACKING_WORDS[phi]
+    rate, bank = STATE_WORDS[p], STATE_WORDS[phi]
     figure = new_figure((9.5, 7.8))
     rate_axis, error_axis, bank_axis = figure.subplots(3, 1, sharex=True)
     for axis, gid, ylabel in ((rate_axis, rate.replace(" ", "_"), f"{rate} {p} (deg/s)"),

@@ -94,7 +94,7 @@ class LinearPlant(Plant):
                 roll_rad=trim.phi_rad, pitch_rad=trim.theta_rad + x[3], yaw_rad=self._heading,
                 roll_rate_rad_s=0.0, pitch_rate_rad_s=x[2], yaw_rate_rad_s=0.0, sideslip_rad=trim.beta_rad,
                 alpha_rad=trim.alpha_rad + x[1], mach=trim.mach * airspeed / speed, airspeed_m_s=airspeed,
-                groundspeed_m_s=ground, climb_rate_m_s=climb, throttle=trim.throttle + float(self.deflection[1]),
+                groundspeed_m_s=ground, climb_rate_m_s=climb, throttle=trim.throttle,
                 velocity_north_m_s=ground * math.cos(self._heading), velocity_east_m_s=ground * math.sin(self._heading),
                 velocity_down_m_s=-climb, aileron_rad=0.0, rudder_rad=0.0,
                 elevator_rad=trim.elevator_rad + float(self.deflection[0]),
