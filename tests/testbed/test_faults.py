@@ -195,3 +195,16 @@ def test_fault_table_command(tmp_path, capsys):
     assert detections(next(row for row in rows if "rudder stuck" in row)) == ("0", "1")
     assert all(detections(row)[1] == "0" for row in rows if "rudder stuck" not in row)
     assert len(fault_cases("linear")) == len(FAULT_CASES) - 1            # no JSBSim turbulence there
+
+
+def test_the_longitudinal_fault_table_faults_its_own_states_and_no_lateral_surface(tmp_path):
+    from flightid.axes import LONGITUDINAL
+
+    cases = fault_cases("linear", axis="longitudinal")
+    states = {faults.get(key) for _, faults in cases for key in ("dropout_state", "stuck_state")} - {None}
+    assert states <= {*LONGITUDINAL.states, "all"} and {"q", "alpha"} <= states
+    assert not any("aileron" in key or "rudder" in key for _, faults in cases for key in faults)
+    assert main(["faults", "--axis", "longitudinal", "--aircraft", "c172p", "--plant", "linear", "--duration", "40",
+                 "--estimator", "ekf", "--out", str(tmp_path)]) == 0
+    rows = [line for line in (tmp_path / "faults.md").read_text().splitlines()[2:] if line.startswith("| ")]
+    assert len(rows) == len(cases) and all("| linear | ekf | yes |" in row for row in rows)

@@ -31,6 +31,16 @@ FAULT_CASES = [
     ("rudder stuck at 5 deg at 30 s", {"rudder_stuck_deg": 5.0, "rudder_stuck_time_s": 30.0}),
     ("moderate turbulence", {"turbulence_severity": 4}),
 ]
+#: The cases of a longitudinal flight: the same sensor and air faults on its own states (the
+#: aileron and rudder faults have no surface to act on there).
+LONGITUDINAL_FAULT_CASES = [
+    ("no fault", {}),
+    ("q sensor dropout 30-35 s", {"dropout_state": "q", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
+    ("all sensors dropout 30-32 s", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
+    ("outliers 2 %, 10 sigma", {"outlier_rate": 0.02}),
+    ("alpha sensor stuck 30-40 s", {"stuck_state": "alpha", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
+    ("moderate turbulence", {"turbulence_severity": 4}),
+]
 #: Cases that need the nonlinear aircraft (JSBSim's turbulence model).
 JSBSIM_ONLY = ("moderate turbulence",)
 WINDOW_S = 5.0
@@ -53,8 +63,9 @@ def _windowed_ratio(result, start: float, end: float) -> float:
     window = (t >= start) & (t < end)
     if not window.any():
         return math.nan
-    model = result.column("model_p")[window]
-    error = result.column("true_p")[window] - model
+    tracked = result.scenario.axis.tracked_state
+    model = result.column(f"model_{tracked}")[window]
+    error = result.column(f"true_{tracked}")[window] - model
     return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(model**2)), 1e-12))
 
 
@@ -89,9 +100,11 @@ def fault_metrics(result, faults: dict) -> dict:
     return row
 
 
-def fault_cases(plant: str) -> list[tuple[str, dict]]:
-    """The cases of :data:`FAULT_CASES` that ``plant`` can fly."""
-    return [(label, faults) for label, faults in FAULT_CASES if plant == "jsbsim" or label not in JSBSIM_ONLY]
+def fault_cases(plant: str, *, axis: str = "lateral") -> list[tuple[str, dict]]:
+    """The cases of :data:`FAULT_CASES` (:data:`LONGITUDINAL_FAULT_CASES` on that axis) that ``plant``
+    can fly."""
+    cases = LONGITUDINAL_FAULT_CASES if axis == "longitudinal" else FAULT_CASES
+    return [(label, faults) for label, faults in cases if plant == "jsbsim" or label not in JSBSIM_ONLY]
 
 
 def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, workers: int = 1, dask: str | None = None,
@@ -101,7 +114,8 @@ def run_fault_table(base: Scenario, *, methods=FAULT_TABLE_METHODS, workers: int
     faults go on top of the base scenario's own ``[faults]`` (none by default; ``--fault`` sets a
     background fault for the whole table). The runs are flown in ``workers`` processes or on a
     Dask cluster (:func:`flightid.evidence.parallel.completed`); ``progress(done, total)`` after each."""
-    cells = [(label, faults, method) for label, faults in fault_cases(base.flight.plant) for method in methods]
+    cells = [(label, faults, method) for label, faults in fault_cases(base.flight.plant, axis=base.flight.axis)
+             for method in methods]
     rows = []
     for row in completed(_fault_run, cells, workers=workers, dask=dask, base=base, truth=truth_for(base)):
         rows.append(row)
