@@ -20,29 +20,31 @@ from flightid.testbed.loop import run_scenario
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
 
+
+def _sensor_cases(dropped: str, stuck: str) -> list[tuple[str, dict]]:
+    """No fault, then the sensor faults: ``dropped`` drops out, all drop out, outliers, ``stuck`` sticks."""
+    return [
+        ("no fault", {}),
+        (f"{dropped} sensor dropout 30-35 s",
+         {"dropout_state": dropped, "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
+        ("all sensors dropout 30-32 s", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
+        ("outliers 2 %, 10 sigma", {"outlier_rate": 0.02}),
+        (f"{stuck} sensor stuck 30-40 s", {"stuck_state": stuck, "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
+    ]
+
+
+TURBULENCE = ("moderate turbulence", {"turbulence_severity": 4})
 #: (label, [faults] keys). Onsets at 30 s so each run has a fault-free stretch to compare with.
-FAULT_CASES = [
-    ("no fault", {}),
-    ("p sensor dropout 30-35 s", {"dropout_state": "p", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
-    ("all sensors dropout 30-32 s", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
-    ("outliers 2 %, 10 sigma", {"outlier_rate": 0.02}),
-    ("r sensor stuck 30-40 s", {"stuck_state": "r", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
+FAULT_CASES = _sensor_cases("p", "r") + [
     ("aileron effectiveness 50 % at 30 s", {"aileron_effectiveness": 0.5, "aileron_loss_time_s": 30.0}),
     ("rudder stuck at 5 deg at 30 s", {"rudder_stuck_deg": 5.0, "rudder_stuck_time_s": 30.0}),
-    ("moderate turbulence", {"turbulence_severity": 4}),
+    TURBULENCE,
 ]
 #: The cases of a longitudinal flight: the same sensor and air faults on its own states (the
 #: aileron and rudder faults have no surface to act on there).
-LONGITUDINAL_FAULT_CASES = [
-    ("no fault", {}),
-    ("q sensor dropout 30-35 s", {"dropout_state": "q", "dropout_start_s": 30.0, "dropout_end_s": 35.0}),
-    ("all sensors dropout 30-32 s", {"dropout_state": "all", "dropout_start_s": 30.0, "dropout_end_s": 32.0}),
-    ("outliers 2 %, 10 sigma", {"outlier_rate": 0.02}),
-    ("alpha sensor stuck 30-40 s", {"stuck_state": "alpha", "stuck_start_s": 30.0, "stuck_end_s": 40.0}),
-    ("moderate turbulence", {"turbulence_severity": 4}),
-]
+LONGITUDINAL_FAULT_CASES = _sensor_cases("q", "alpha") + [TURBULENCE]
 #: Cases that need the nonlinear aircraft (JSBSim's turbulence model).
-JSBSIM_ONLY = ("moderate turbulence",)
+JSBSIM_ONLY = (TURBULENCE[0],)
 WINDOW_S = 5.0
 
 
