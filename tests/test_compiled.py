@@ -8,7 +8,7 @@ from flightid.aircraft import build_truth_model
 from flightid.control.lqr import DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, bryson_input_weight, doubling_gain
 from flightid.control.model_following import DEFAULT_STATE_WEIGHT, _control_law, _design_kernel
 from flightid.control.reference import ReferenceModel
-from flightid.identification.state_filter import _filter_step
+from flightid.identification.state_filter import _filter_arrays
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="without numba the kernels are Python already")
 
@@ -36,16 +36,19 @@ def test_design_and_control_law_kernels_as_python():
     assert_same(*design)
     _, _, F_x, F_u, K = design[0]
     rng = np.random.default_rng(0)
-    assert_same(*both(_control_law, F_x, F_u, K, rng.normal(size=4), rng.normal(size=4), rng.normal(size=2),
-                      rng.normal(size=2),
-                      np.array([0.1, 0.2])))
+    arguments = (F_x, F_u, K, rng.normal(size=4), rng.normal(size=4), rng.normal(size=2), rng.normal(size=2),
+                 np.array([0.1, 0.2]))
+    compiled_law, python_law = (np.empty((4, 2)), np.empty(2, dtype=bool)), (np.empty((4, 2)), np.empty(2, dtype=bool))
+    _control_law(*arguments, *compiled_law)
+    _control_law.py_func(*arguments, *python_law)
+    assert_same(compiled_law, python_law)
 
 
 def test_filter_and_dense_helpers_as_python():
     rng = np.random.default_rng(1)
     A, B, P = 0.3 * rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), np.eye(4)
     for gate in (np.inf, 0.0):                       # accepted, then rejected
-        assert_same(*both(_filter_step, rng.normal(size=4), P, A, B, rng.normal(size=2), rng.normal(size=4),
+        assert_same(*both(_filter_arrays, rng.normal(size=4), P, A, B, rng.normal(size=2), rng.normal(size=4),
                           0.01 * np.eye(4), 0.1 * np.eye(4), gate))
     a = rng.normal(size=(5, 3))
     assert_same(*both(compiled.thin_svd, a))

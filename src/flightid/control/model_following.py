@@ -290,19 +290,23 @@ class ModelFollowingController:
             u_model = as_array(u_model, name="u_model", shape=(m,), finite=True)
             if excitation is not None:
                 excitation = as_array(excitation, name="excitation", shape=(m,), finite=True)
-        law = _control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model,
-                           u_model, self._no_excitation if excitation is None else excitation, self._limits)
-        u_1, u_2, u, clipped, saturated = map(read_only, law)
-        return ControlCommand(u=clipped, u_unsaturated=u, saturated=saturated, u_feedforward=u_1, u_feedback=u_2)
+        m = self._limits.shape[0]
+        law, saturated = np.empty((4, m)), np.empty(m, dtype=bool)
+        _control_law(gains.feedforward_state, gains.feedforward_input, gains.feedback, x_plant, x_model, u_model,
+                     self._no_excitation if excitation is None else excitation, self._limits, law, saturated)
+        u_1, u_2, u, clipped = read_only(law)
+        return ControlCommand(u=clipped, u_unsaturated=u, saturated=read_only(saturated), u_feedforward=u_1,
+                              u_feedback=u_2)
 
 
 @jit
-def _control_law(F_x, F_u, K, x_p, x_m, u_m, excitation, limits):
-    """(u_1, u_2, u_1 + u_2 + excitation, that clipped to +-limits, which were clipped) of the law
-    (module docstring), as loops: it runs every sample, where small BLAS calls cost more than the sums."""
+def _control_law(F_x, F_u, K, x_p, x_m, u_m, excitation, limits, law, saturated):
+    """The law (module docstring) into ``law`` (4, m), its rows u_1, u_2, u_1 + u_2 + excitation
+    and that clipped to +-limits, and ``saturated`` (m,), which were clipped: as loops, since it
+    runs every sample, where small BLAS calls cost more than the sums. (It fills arrays the caller
+    made: each array a compiled call returns costs more to hand back than this whole law.)"""
     m, n = K.shape
-    u_1, u_2, u, clipped = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-    saturated = np.empty(m, dtype=np.bool_)
+    u_1, u_2, u, clipped = law[0], law[1], law[2], law[3]
     for i in range(m):
         feedforward = 0.0                                     # u_1 = F_x x_m + F_u u_m
         feedback = 0.0                                        # u_2 = K (x_m - x_p)
@@ -316,7 +320,6 @@ def _control_law(F_x, F_u, K, x_p, x_m, u_m, excitation, limits):
         # (Written so that a NaN stays NaN, as np.clip keeps it: the run must not hide it.)
         clipped[i] = math.copysign(limits[i], u[i]) if abs(u[i]) > limits[i] else u[i]
         saturated[i] = clipped[i] != u[i]
-    return u_1, u_2, u, clipped, saturated
 
 
 #: Outcomes of :func:`_design_kernel`.

@@ -164,10 +164,14 @@ class ExtendedKalman(RecursiveEstimator):
             x, Pj, y_last, P_q = self._no_state, self._no_joint, self._no_state, estimate.P
         Q_x = st.get("Q_x", self._fixed_state_process_var)
         low, high = self.process_noise_bounds
-        ok, x_new, q_new, Pj_new, P_q_new, nu, nis, Q_x_new, Q_x_mean = _ekf_step(
+        n, p = s.n_states, s.n_unknowns
+        x_new, q_new, Pj_new, P_q_new = np.empty(n), np.empty(p), np.empty((n + p, n + p)), np.empty((p, p))
+        nu, Q_x_new, Q_x_mean = np.empty(n), np.empty(n), np.empty(n)
+        ok, nis = _ekf_step(
             pair.phi, pair.y_next, carried, y_last, x, Pj, estimate.q, estimate.P, P_q, estimate.P is not P_q,
             s.theta_known, s.rows, s.cols, self.noise_var, Q_x, self._parameter_process_noise,
-            self.process_noise_window, st.get("Q_x_mean", Q_x), low, high)
+            self.process_noise_window, st.get("Q_x_mean", Q_x), low, high,
+            x_new, q_new, Pj_new, P_q_new, nu, Q_x_new, Q_x_mean)
         if not ok:
             # S is not finite or not positive definite, or its inverse not finite: the numpy path
             # decides with LAPACK's factorisation, and raises InnovationCovarianceError with the
@@ -241,9 +245,11 @@ class ExtendedKalman(RecursiveEstimator):
 
 @jit
 def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, P_q_previous, widen, theta_known,
-              rows, cols, noise_var, state_process_var, parameter_process_noise, window, process_mean, low, high):
+              rows, cols, noise_var, state_process_var, parameter_process_noise, window, process_mean, low, high,
+              x_out, q_out, Pj_out, Pq_out, nu, Q_x_out, mean_out):
     """One update of :meth:`ExtendedKalman._step_numpy` as loops, the process noise's adaptation
-    (:meth:`ExtendedKalman._adapted`) included: ``(ok, x+, q+, P_joint+, P_q+, nu, nis, Q_x+, mean+)``.
+    (:meth:`ExtendedKalman._adapted`) included: ``(ok, nis)``, the rest written into the caller's
+    arrays (a compiled call hands back each array it returns at a cost of about 1.5 us).
 
     Parameters
     ----------
@@ -270,15 +276,18 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
         The adaptation's window (0: Q_x is fixed), the running mean it carries and its bounds
         (multiples of noise_var).
 
+    x_out, q_out, Pj_out, Pq_out, nu, Q_x_out, mean_out : ndarray (n,), (p,), (n+p, n+p), (p, p), (n,), (n,), (n,)
+        Written: the state and parameter estimates, the joint covariance and its parameter block
+        (a copy), the innovation y(k+1) - xh-, and the next update's Q_x with its running mean
+        (Q_x itself when the window is 0).
+
     Returns
     -------
     ok : bool
         False when S is not finite, not positive definite or its inverse not finite (then nothing
         else is set, and the caller lets the numpy path decide).
-    x_plus, q_plus, P_joint_plus, P_q_plus, nu, nis, Q_x_plus, mean_plus
-        The state and parameter estimates, the joint covariance and its parameter block (a copy),
-        the innovation y(k+1) - xh-, nu^T S^-1 nu, and the next update's Q_x with its running
-        mean (Q_x itself when the window is 0).
+    nis : float
+        nu^T S^-1 nu.
     """
     n, width, p = y_next.shape[0], phi.shape[0], q.shape[0]
     N = n + p
@@ -367,19 +376,18 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
         for l in range(n):
             S[i, l] = P_pred[i, l]
         S[i, i] += noise_var[i]
-    x_out, q_out, Pj_out, Pq_out, nu = np.empty(n), np.empty(p), np.empty((N, N)), np.empty((p, p)), np.empty(n)
     finite = True
     for i in range(n):
         for l in range(n):
             finite = finite and np.isfinite(S[i, l])
     if not (finite and cholesky_inverse(S, n, L, Linv, S_inv)):
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu, nu
+        return False, 0.0
     total = 0.0
     for i in range(n):
         for l in range(n):
             total += S_inv[i, l]
     if not np.isfinite(total):                                       # as spd_inverse's check
-        return False, x_out, q_out, Pj_out, Pq_out, nu, 0.0, nu, nu
+        return False, 0.0
     # K = P- H^T S^-1 = P-[:, :n] S^-1 (N, n)
     K = np.empty((N, n))
     for a in range(N):
@@ -426,9 +434,10 @@ def _ekf_step(phi, y_next, carried, y_last, x_previous, P_joint_previous, q, P, 
     for a in range(p):
         for b in range(p):
             Pq_out[a, b] = Pj_out[n + a, n + b]
-    Q_x_out, mean_out = state_process_var.copy(), process_mean.copy()
+    Q_x_out[:] = state_process_var
+    mean_out[:] = process_mean
     if window > 0:                                                   # ExtendedKalman._adapted
         for i in range(n):
             mean_out[i] = process_mean[i] + (nu[i] * nu[i] - S[i, i] + state_process_var[i] - process_mean[i]) / window
             Q_x_out[i] = min(max(mean_out[i], low * noise_var[i]), high * noise_var[i])
-    return True, x_out, q_out, Pj_out, Pq_out, nu, nis, Q_x_out, mean_out
+    return True, nis

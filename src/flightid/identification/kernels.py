@@ -40,11 +40,12 @@ __all__ = ["AVAILABLE", "fixed_arguments", "mv_step", "mv_step_soa", "soa_layout
 
 @jit
 def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, bias_reduction,
-             use_cross, prior):
-    """(ok, nis, q+, P+, nu) of one MV update; ok False: S or R_omega not SPD. (Scratch arrays are
-    made here: that is cheaper than handing a workspace tuple through numba's dispatcher.)"""
+             use_cross, prior, q_out, P_out, nu_out):
+    """(ok, nis) of one MV update, q+, P+ and nu written into the caller's q_out (p,), P_out (p, p)
+    and nu_out (n,); ok False: S or R_omega not SPD. (Scratch arrays are made here, results go to
+    arrays the caller made: a compiled call hands back each array it returns at a cost of about
+    1.5 us, more than the caller's np.empty and far more than making scratch inside.)"""
     p = q.shape[0]
-    q_out, P_out, nu_out = np.empty(p), np.empty((p, p)), np.empty(n)
     M, c, U, K, KR, TC = np.empty((p, p)), np.empty(p), np.empty((p, n)), np.empty((p, n)), np.empty((p, n)), \
         np.empty((p, n))
     A, Rw, S, L, Linv, S_inv = (np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
@@ -93,7 +94,7 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
         for i in range(n):
             S[rows[k], i] += c[k] * U[k, i]
     if not _cholesky_inverse(S, n, L, Linv, S_inv):
-        return False, 0.0, q_out, P_out, nu_out
+        return False, 0.0
     # K = M C^T S^-1 (p, n)
     for a in range(p):
         for i in range(n):
@@ -153,7 +154,7 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
         # (21), exact form: q+ += P+ g with g from W A, W = R_omega^-1
         W, WA, g = np.empty((n, n)), np.empty((n, n)), np.empty(p)
         if not _cholesky_inverse(Rw, n, L, Linv, W):
-            return False, nis, q_out, P_out, nu_out
+            return False, nis
         for i in range(n):
             for j in range(n):
                 total = 0.0
@@ -172,7 +173,7 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
             for b in range(p):
                 total += P_out[a, b] * g[b]
             q_out[a] += total
-    return True, nis, q_out, P_out, nu_out
+    return True, nis
 
 
 def fixed_arguments(config):
@@ -191,10 +192,11 @@ def mv_step(q, P, phi, y_next, cross, fixed, T=None):
     when the config's ``second_moment`` is "prior"."""
     theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, closed_loop = fixed
     use_cross = closed_loop and cross is not None
-    ok, nis, q_out, P_out, nu = _mv_step(q, P, phi, y_next, cross if use_cross else _NO_CROSS,
-                                         _NO_T if T is None else T,
-                                         theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects,
-                                         use_cross, T is not None)
+    p = q.shape[0]
+    q_out, P_out, nu = np.empty(p), np.empty((p, p)), np.empty(n)
+    ok, nis = _mv_step(q, P, phi, y_next, cross if use_cross else _NO_CROSS, _NO_T if T is None else T,
+                       theta_known, rows, cols, n, noise_var, coupling, Q, use_Q, corrects, use_cross, T is not None,
+                       q_out, P_out, nu)
     return (q_out, P_out, nu, nis) if ok else None
 
 

@@ -107,8 +107,9 @@ class StateFilter:
             u_previous = as_array(u_previous, "u_previous", (B.shape[1],), finite=True)
             y = as_array(y, "y", (n,))
             A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
-        outcome, x, P, K = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
-                                        math.inf if gate is None else float(gate))
+        x, P, K = np.empty(n), np.empty((n, n)), np.empty((n, n))
+        outcome = _filter_step(state.x, state.P, A, B, u_previous, y, self.Q, self.R,
+                               math.inf if gate is None else float(gate), x, P, K)
         updates, skipped, rejected, partial = state.updates, state.skipped, state.rejected, state.partial
         if outcome == UPDATED:
             return StateEstimate(x, P, updates + 1, skipped, rejected, K, partial)
@@ -128,7 +129,19 @@ UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE, PARTIAL = 0, 1, 2, 3, 4
 
 
 @jit
-def _filter_step(x, P, A, B, u, y, Q, R, gate):
+def _filter_step(x, P, A, B, u, y, Q, R, gate, x_out, P_out, K_out):
+    """The outcome of one step of eq. (24), its x, P and Ks written into the caller's x_out,
+    P_out and K_out (a compiled call hands back each array it returns at a cost of about 1.5 us:
+    more than this whole step's arithmetic)."""
+    outcome, x_new, P_new, K = _filter_arrays(x, P, A, B, u, y, Q, R, gate)
+    x_out[:] = x_new
+    P_out[:, :] = P_new
+    K_out[:, :] = K
+    return outcome
+
+
+@jit
+def _filter_arrays(x, P, A, B, u, y, Q, R, gate):
     """(outcome, x, P, Ks) of one step of eq. (24), compiled when numba is available (Ks zero
     when the step only predicted).
 

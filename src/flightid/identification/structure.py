@@ -197,13 +197,29 @@ def theta_from(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
     return theta
 
 
-@jit
 def theta_blocks(theta_known, rows, cols, q, n_states):
-    """(theta, A, B) for one q (p,), as fresh contiguous arrays in one compiled call."""
-    theta = theta_known.copy()
+    """(theta, A, B) for one q (p,), as fresh contiguous arrays filled in one compiled call."""
+    n, width = theta_known.shape
+    theta, A, B = np.empty((n, width)), np.empty((n, n_states)), np.empty((n, width - n_states))
+    _fill_theta_blocks(theta_known, rows, cols, q, theta, A, B)
+    return theta, A, B
+
+
+@jit
+def _fill_theta_blocks(theta_known, rows, cols, q, theta, A, B):
+    """theta = theta_known with q in its unknown entries, A and B its two blocks (into the
+    caller's arrays: handing back new ones from a compiled call costs more than filling them)."""
+    n, n_states = A.shape
+    for i in range(n):
+        for j in range(theta.shape[1]):
+            theta[i, j] = theta_known[i, j]
     for k in range(q.shape[0]):
         theta[rows[k], cols[k]] = q[k]
-    return theta, np.ascontiguousarray(theta[:, :n_states]), np.ascontiguousarray(theta[:, n_states:])
+    for i in range(n):
+        for j in range(n_states):
+            A[i, j] = theta[i, j]
+        for j in range(B.shape[1]):
+            B[i, j] = theta[i, n_states + j]
 
 
 def state_matrix(structure: ParameterStructure, q: np.ndarray) -> np.ndarray:
