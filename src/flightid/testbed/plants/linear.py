@@ -10,6 +10,7 @@ import numpy as np
 from flightid.aircraft.flight import AircraftState
 from flightid.aircraft.linearize import discretize
 from flightid.aircraft.truth_model import TruthModel
+from flightid.compiled import affine
 from flightid.testbed.plants.base import Plant
 
 EARTH_RADIUS_M = 6_371_000.0
@@ -50,7 +51,7 @@ class LinearPlant(Plant):
         self.deflection = u
         if on_substep is None:
             self._advance_track(self.x, self.dt)
-            self.x = self._A @ self.x + self._B @ u
+            self.x = affine(self._A, self.x, self._B, u)
             self.time_s += self.dt
         else:
             x = self.x
