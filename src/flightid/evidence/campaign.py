@@ -1,10 +1,13 @@
 """Campaigns: closed-loop runs over seeds x a grid of conditions x estimators, at scale.
 
 Each task is one closed-loop run (:func:`flightid.testbed.loop.run_scenario`) of the base
-scenario with one seed, one grid point and one estimator. Tasks run in a local process pool or on
-a Dask cluster; each finished task is appended to ``results.csv`` (flushed) as it completes, so an
-interrupted campaign loses nothing and ``resume`` runs only the tasks that are missing. The
-table is the same whichever way it ran: every task is seeded by its own seed.
+scenario with one seed, one grid point and one estimator. On the linear plant the tasks of one
+grid point and estimator are flown in batches stepped together
+(:func:`flightid.testbed.batched_loop.run_batch`, each run the single loop's for its seed).
+Tasks and batches run in a local process pool or on a Dask cluster; each finished task is
+appended to ``results.csv`` (flushed) as it completes, so an interrupted campaign loses nothing
+and ``resume`` runs only the tasks that are missing. The table is the same whichever way it ran:
+every task is seeded by its own seed.
 
 Every row says which scenario it ran: plant, flight condition, noise scale, excitation, estimator
 and its options, seed, and a fingerprint of the whole scenario. Resuming into a folder whose
@@ -29,7 +32,7 @@ from flightid.evidence.evaluation import evaluation_of
 from flightid.evidence.parallel import completed
 from flightid.evidence.predictions import predict
 from flightid.identification.registry import expanded_variant
-from flightid.testbed.loop import run_scenario
+from flightid.testbed.batched_loop import run_batch, why_not_batched
 from flightid.testbed.parts import truth_for
 from flightid.testbed.scenario import Scenario
 
@@ -111,11 +114,44 @@ def identity(task: Task, scenario: Scenario) -> dict:
             "fingerprint": fingerprint(scenario)}
 
 
-def run_task(task: Task, base: Scenario, ceilings: bool = False) -> dict:
-    """Fly one task; its row of the results table (``ceilings``: with the training flight's best
-    output-error model's validation fit, a least-squares fit per run)."""
-    scenario = task.scenario(base)
-    result = run_scenario(scenario, truth=truth_for(scenario))
+#: Runs of a batch stepped together (:func:`task_batches`): enough that a sample's Python cost is
+#: shared by many, few enough that a campaign's progress and Ctrl-C come often.
+BATCH_RUNS = 100
+#: The history a batch may hold (bytes); longer flights go in smaller batches.
+BATCH_HISTORY_BYTES = 2**28
+
+
+def task_batches(base: Scenario, tasks: list[Task]) -> list[list[Task]]:
+    """The tasks in the groups they are flown in: up to :data:`BATCH_RUNS` seeds of one grid
+    point and estimator where :func:`~flightid.testbed.batched_loop.why_not_batched` allows, else
+    one task each."""
+    groups: dict[tuple, list[Task]] = {}
+    for task in tasks:
+        groups.setdefault((task.estimator, task.point), []).append(task)
+    batches = []
+    for group in groups.values():
+        scenario = group[0].scenario(base)
+        if len(group) == 1 or why_not_batched(scenario) is not None:
+            batches += [[task] for task in group]
+            continue
+        row_bytes = 8 * (scenario.n_samples + 1) * 64
+        size = max(1, min(BATCH_RUNS, BATCH_HISTORY_BYTES // row_bytes))
+        batches += [group[i:i + size] for i in range(0, len(group), size)]
+    return batches
+
+
+def run_tasks(tasks: list[Task], base: Scenario, ceilings: bool = False) -> list[dict]:
+    """Fly the tasks (one grid point and estimator, stepped together where they can be); their
+    rows of the results table (``ceilings``: with the training flight's best output-error model's
+    validation fit, a least-squares fit per run)."""
+    scenarios = [task.scenario(base) for task in tasks]
+    results = run_batch(scenarios, truth=truth_for(scenarios[0]))
+    return [task_row(task, scenario, result, ceilings=ceilings)
+            for task, scenario, result in zip(tasks, scenarios, results, strict=True)]
+
+
+def task_row(task: Task, scenario: Scenario, result, *, ceilings: bool = False) -> dict:
+    """The results-table row of a flown task."""
     summary = result.summary()
     row = {**identity(task, scenario),
            "completed": int(summary["completed"]), "end_reason": summary["end_reason"],
@@ -211,8 +247,10 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
     if progress:
         progress(len(tasks) - len(todo), len(tasks))
     try:
-        for row in completed(run_task, todo, workers=workers, dask=dask, base=base, ceilings=ceilings):
-            table.append(row)
+        for rows in completed(run_tasks, task_batches(base, todo), workers=workers, dask=dask, base=base,
+                              ceilings=ceilings):
+            for row in rows:
+                table.append(row)
             if progress:
                 progress(len(table.rows), len(tasks))
     finally:
