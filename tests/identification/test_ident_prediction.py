@@ -43,6 +43,18 @@ def test_segments_match_the_plain_loop(theta_true, flight):
                                    loop_segments(A, B, x, u, length), rtol=1e-12, atol=1e-15)
 
 
+def test_scores_are_the_rms_definitions_over_the_plain_loop(theta_true, flight):
+    x, u = flight
+    A, B = 0.9 * theta_true[:, :4], 1.1 * theta_true[:, 4:]
+    for length in (1, 7, L, 1000):
+        x_hat = loop_segments(A, B, x, u, length)
+        fit = 100.0 * (1.0 - np.sqrt(np.mean((x[1:] - x_hat[1:]) ** 2, axis=0)) / np.sqrt(np.mean(x[1:] ** 2, axis=0)))
+        np.testing.assert_allclose(simulation_fit(A, B, x, u, segment_samples=length), fit, rtol=1e-12)
+    one_step = x[1:] - (x[:-1] @ A.T + u @ B.T)
+    nrmse = np.sqrt(np.mean(one_step**2, axis=0)) / np.sqrt(np.mean((x[1:] - x[:-1]) ** 2, axis=0))
+    np.testing.assert_allclose(one_step_nrmse(A, B, x, u), nrmse, rtol=1e-12)
+
+
 def test_the_true_model_fits_perfectly(theta_true, flight):
     x, u = flight
     A, B = theta_true[:, :4], theta_true[:, 4:]

@@ -28,9 +28,8 @@ import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
 from flightid.errors import InputError
-from flightid.evidence.evaluation import CHECKPOINTS_S, FlownPairs
+from flightid.evidence.evaluation import CHECKPOINTS_S, FlownPairs, evaluation_of
 from flightid.evidence.validation_set import SEGMENT_S, ValidationSet, validation_set
-from flightid.identification.information import reachable_fit
 from flightid.identification.prediction import equation_error_model, output_error_model
 from flightid.identification.structure import ParameterStructure
 from flightid.testbed.parts import identified_structure, truth_for
@@ -116,17 +115,19 @@ def predict(result, *, ceilings: bool = True) -> Prediction:
             for row, t in zip(flown.rows, flown.times_s, strict=True)}
     groups = sets[flown.rows[-1] >= flown.change_row].groups
     estimates = result.history[:, [result.columns.index(name) for name in structure.names]]
-    phi, x_next = flown.phi, flown.x_next
-    fit = {model: [] for model in CHECKPOINT_MODELS}
-    nrmse = {model: [] for model in CHECKPOINT_MODELS}
-    for row, a, b in zip(flown.rows, flown.first, flown.last, strict=True):
-        chosen = sets[row >= flown.change_row]
-        reachable = _reachable(structure, phi[a:b], x_next[a:b], fallback=truth.theta)
+    models = {after: [] for after in sets}          # (model, checkpoint, [A B]) to score on each set
+    for checkpoint, (row, q) in enumerate(zip(flown.rows, evaluation_of(result).reachable, strict=True)):
+        reachable = structure.theta_from(np.where(np.isfinite(q), q, structure.unknowns(truth.theta)))
         for model, theta in (("identified", structure.theta_from(estimates[row])), ("trim", truth.theta),
                              ("reachable", reachable)):
-            scored = _scored(chosen, theta, groups)
-            fit[model].append(scored["fit"])
-            nrmse[model].append(scored["nrmse"])
+            models[row >= flown.change_row].append((model, checkpoint, theta))
+    fit = {model: [None] * len(flown.rows) for model in CHECKPOINT_MODELS}
+    nrmse = {model: [None] * len(flown.rows) for model in CHECKPOINT_MODELS}
+    for after, scored_here in models.items():
+        scored = _scored(sets[after], np.array([theta for *_, theta in scored_here]), groups)
+        for i, (model, checkpoint, _) in enumerate(scored_here):
+            fit[model][checkpoint] = scored["fit"][i]
+            nrmse[model][checkpoint] = scored["nrmse"][i]
     final_set = sets[flown.rows[-1] >= flown.change_row]
     at_end = {}
     changed = scenario.faults.aircraft_at(math.inf).changed_model(truth.theta, n_states=structure.n_states)
@@ -200,19 +201,13 @@ def truth_model_to_validate(model: TruthModel, *, plant: str | None, label: str)
     return label, model.theta, scenario, identified_structure(scenario, model), None
 
 
-def _reachable(structure: ParameterStructure, phi: np.ndarray, x_next: np.ndarray, *,
-               fallback: np.ndarray) -> np.ndarray:
-    """[A B] of the reachable model of these pairs; ``fallback``'s values where they do not determine it."""
-    q = reachable_fit(structure, phi, x_next) if len(phi) else np.full(structure.n_unknowns, np.nan)
-    return structure.theta_from(np.where(np.isfinite(q), q, structure.unknowns(fallback)))
-
-
 def _scored(validation: ValidationSet, theta: np.ndarray, groups: tuple[str, ...]) -> dict:
-    """The set's scores of theta over ``groups`` (NaN for a group the set has no flight of)."""
+    """The set's scores of theta [A B] (or a stack of them) over ``groups`` (NaN for a group the set
+    has no flight of)."""
     scored = validation.score(theta)
     rows = {g: i for i, g in enumerate(validation.groups)}
-    n = len(validation.state_names)
-    return {key: np.array([values[rows[g]] if g in rows else np.full(n, np.nan) for g in groups])
+    missing = np.full((*np.shape(theta)[:-2], len(validation.state_names)), np.nan)
+    return {key: np.stack([values[..., rows[g], :] if g in rows else missing for g in groups], axis=-2)
             for key, values in scored.items()}
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightid.aircraft.truth_model import TruthModel
-from flightid.identification.prediction import one_step_nrmse, simulation_fit
+from flightid.identification.prediction import Trajectories
 from flightid.testbed.faults import Faults
 from flightid.testbed.fixed_gains import fly_fixed_gains
 from flightid.testbed.parts import flown_excitation, truth_for
@@ -129,16 +129,26 @@ class ValidationSet:
 
     def score(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """``{"fit": (groups, n), "nrmse": (groups, n)}``: the simulation fit % and the one-step NRMSE of
-        the model [A B] (n, n+m), each the mean over the group's flights (groups in :attr:`groups`)."""
-        n = len(self.state_names)
-        A, B = theta[:, :n], theta[:, n:]
-        fit, nrmse = [], []
-        for group in self.groups:
-            flights = self.trajectories(group)
-            fit.append(np.mean([simulation_fit(A, B, x, u, segment_samples=self.segment_samples) for x, u in flights],
-                               axis=0))
-            nrmse.append(np.mean([one_step_nrmse(A, B, x, u) for x, u in flights], axis=0))
-        return {"fit": np.array(fit), "nrmse": np.array(nrmse)}
+        the model [A B] (n, n+m), each the mean over the group's flights (groups in :attr:`groups`);
+        for a stack of models (M, n, n+m), arrays (M, groups, n)."""
+        thetas = np.asarray(theta, dtype=float)
+        if not self.groups:
+            empty = np.empty((*thetas.shape[:-2], 0, len(self.state_names)))
+            return {"fit": empty, "nrmse": empty}
+        fit, nrmse = self._packed.scores(thetas.reshape(-1, *thetas.shape[-2:]), segment_samples=self.segment_samples)
+        scored = {"fit": np.stack([fit[:, rows].mean(axis=1) for rows in self._group_rows], axis=1),
+                  "nrmse": np.stack([nrmse[:, rows].mean(axis=1) for rows in self._group_rows], axis=1)}
+        return scored if thetas.ndim == 3 else {key: values[0] for key, values in scored.items()}
+
+    @functools.cached_property
+    def _packed(self) -> Trajectories:
+        return Trajectories.of([flight for group in self.groups for flight in self.trajectories(group)])
+
+    @functools.cached_property
+    def _group_rows(self) -> list[slice]:
+        """Where each group's flights are in :attr:`_packed`."""
+        counts = [len(self.trajectories(group)) for group in self.groups]
+        return [slice(end - count, end) for count, end in zip(counts, np.cumsum(counts), strict=True)]
 
 
 def validation_set(scenario: Scenario, *, aircraft: Faults | None = None) -> ValidationSet:

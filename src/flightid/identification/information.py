@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from flightid.compiled import jit, solve_in_place
 from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
 
 __all__ = ["bound_std", "equation_error_information", "filter_error_information", "reachable_fit"]
@@ -53,8 +54,11 @@ def reachable_fit(structure: ParameterStructure, phi: np.ndarray, x_next: np.nda
     for row in structure.rows_with_unknowns.tolist():
         mine = np.flatnonzero(structure.rows == row)
         regressors = phi[:, structure.cols[mine]]                         # (N, unknowns of the row)
-        if len(regressors) >= len(mine) and np.linalg.matrix_rank(regressors) == len(mine):
-            q[mine] = np.linalg.lstsq(regressors, z[:, row], rcond=None)[0]
+        if len(regressors) >= len(mine):
+            # lstsq's rank has matrix_rank's default tolerance (s > eps max(N, p) s_max).
+            fitted, _, rank, _ = np.linalg.lstsq(regressors, z[:, row], rcond=None)
+            if rank == len(mine):
+                q[mine] = fitted
     return q
 
 
@@ -76,20 +80,45 @@ def equation_error_information(structure: ParameterStructure, phi: np.ndarray, p
     C = regressor(structure, phi)                                        # (N, n, p)
     R = np.diag(noise_var)
     S0, S1 = R + A @ R @ A.T, -R @ A.T
-    p = structure.n_unknowns
-    information = np.zeros((len(C), p, p))
-    total = np.zeros((p, p))
-    D = C_tilde = None
-    for j in range(len(C)):
-        if j and pair_starts[j] == pair_starts[j - 1] + 1:
-            L = S1.T @ np.linalg.inv(D)
-            D = S0 - L @ S1
-            C_tilde = C[j] - L @ C_tilde
-        else:
-            D, C_tilde = S0, C[j]
-        total = total + C_tilde.T @ np.linalg.solve(D, C_tilde)
-        information[j] = total
+    information = np.empty((len(C), structure.n_unknowns, structure.n_unknowns))
+    if not _equation_error_recursion(np.ascontiguousarray(C, dtype=float), np.asarray(pair_starts, dtype=np.int64),
+                                     S0, np.ascontiguousarray(S1), information):
+        raise np.linalg.LinAlgError("equation_error_information: singular equation-error covariance")
     return information
+
+
+@jit
+def _equation_error_recursion(C, pair_starts, S0, S1, information):
+    """The block LDL^T recursion of the module docstring, pair by pair (as numpy calls on 4 x 8
+    blocks it was most of a campaign run's scoring); False when a D_j is singular."""
+    N, n, p = C.shape
+    D, C_tilde, total = S0.copy(), np.empty((n, p)), np.zeros((p, p))
+    for j in range(N):
+        if j and pair_starts[j] == pair_starts[j - 1] + 1:
+            L_T = S1.copy()                                   # L^T = D^-T S1
+            if not solve_in_place(D.T.copy(), L_T):
+                return False
+            next_C = C[j].copy()
+            for a in range(n):
+                for b in range(n):
+                    D[a, b] = S0[a, b]
+                    for c in range(n):
+                        D[a, b] -= L_T[c, a] * S1[c, b]
+                for b in range(p):
+                    for c in range(n):
+                        next_C[a, b] -= L_T[c, a] * C_tilde[c, b]
+            C_tilde = next_C
+        else:
+            D[:], C_tilde[:] = S0, C[j]
+        weighted = C_tilde.copy()                             # D^-1 C~
+        if not solve_in_place(D.copy(), weighted):
+            return False
+        for a in range(p):
+            for b in range(p):
+                for c in range(n):
+                    total[a, b] += C_tilde[c, a] * weighted[c, b]
+        information[j] = total
+    return True
 
 
 def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np.ndarray, x: np.ndarray,
@@ -110,12 +139,33 @@ def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np
     K = P @ S_inv
     closed = A @ (np.eye(n) - K)
     C = regressor(structure, np.hstack([x[:-1], u]))                     # (N, n, p)
-    s = np.zeros((n, structure.n_unknowns))
     information = np.zeros((structure.n_unknowns,) * 2)
-    for C_k in C:
-        s = closed @ s + C_k
-        information += s.T @ S_inv @ s
+    _filter_error_recursion(np.ascontiguousarray(C, dtype=float), closed, S_inv, information)
     return information
+
+
+@jit
+def _filter_error_recursion(C, closed, S_inv, information):
+    """information += s^T S^-1 s along s(k+1) = closed s(k) + C(k), sample by sample."""
+    N, n, p = C.shape
+    s, weighted = np.zeros((n, p)), np.empty((n, p))
+    for k in range(N):
+        s_next = C[k].copy()
+        for a in range(n):
+            for b in range(p):
+                for c in range(n):
+                    s_next[a, b] += closed[a, c] * s[c, b]
+        s = s_next
+        for a in range(n):
+            for b in range(p):
+                total = 0.0
+                for c in range(n):
+                    total += S_inv[a, c] * s[c, b]
+                weighted[a, b] = total
+        for a in range(p):
+            for b in range(p):
+                for c in range(n):
+                    information[a, b] += s[c, a] * weighted[c, b]
 
 
 def bound_std(information: np.ndarray) -> np.ndarray:

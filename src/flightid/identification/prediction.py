@@ -28,6 +28,7 @@ models.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
@@ -37,7 +38,8 @@ from flightid.errors import InputError
 from flightid.identification.information import reachable_fit
 from flightid.identification.structure import ParameterStructure, regressor
 
-__all__ = ["equation_error_model", "one_step_nrmse", "output_error_model", "simulate_segments", "simulation_fit"]
+__all__ = ["equation_error_model", "one_step_nrmse", "output_error_model", "prediction_scores", "simulate_segments",
+           "simulation_fit", "Trajectories"]
 
 #: A trajectory: true states (N+1, n) and the inputs (N, m) between them.
 Trajectory = tuple[np.ndarray, np.ndarray]
@@ -48,12 +50,17 @@ def simulate_segments(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray
     """x_hat (N+1, n): the model simulated on ``u``, restarted from the true state every
     ``segment_samples``: x_hat(k) for k in (sL, (s+1)L] is segment s's prediction from x(sL)
     (x_hat(0) = x(0)); every segment at once."""
-    if not (x.shape == (u.shape[0] + 1, A.shape[0]) and u.shape[1:] == (B.shape[1],)):
-        raise InputError(f"simulate_segments: x {x.shape} and u {u.shape} are inconsistent; expected "
-                         f"({u.shape[0] + 1}, {A.shape[0]}) and (N, {B.shape[1]})")
+    simulate_segments_check(A, B, x, u)
     return _restarted_simulation(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(B, dtype=float),
                                  np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float),
                                  int(segment_samples))
+
+
+def simulate_segments_check(A, B, x, u) -> None:
+    """Raise InputError unless x is (N+1, n) and u (N, m) for the model A (n, n), B (n, m)."""
+    if not (x.shape == (u.shape[0] + 1, A.shape[0]) and u.shape[1:] == (B.shape[1],)):
+        raise InputError(f"simulate_segments: x {x.shape} and u {u.shape} are inconsistent; expected "
+                         f"({u.shape[0] + 1}, {A.shape[0]}) and (N, {B.shape[1]})")
 
 
 @jit
@@ -99,31 +106,96 @@ def _segments(A, B, x, u, L, *, structure):
     return out, sens
 
 
-def _predicted(x: np.ndarray, segment_samples: int) -> np.ndarray:
-    """The samples a segment simulation predicts: every one but the first (segment s starts from the
-    true x(sL) and predicts x(sL+1) .. x((s+1)L), the last of them the next segment's start)."""
-    keep = np.ones(len(x), dtype=bool)
-    keep[0] = False
-    return keep
-
-
 def simulation_fit(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray, *,
                    segment_samples: int) -> np.ndarray:
     """Per-state fit % of the segment simulation (module docstring); NaN for a state that never moves."""
-    x_hat = simulate_segments(A, B, x, u, segment_samples=segment_samples)
-    keep = _predicted(x, segment_samples)
-    scale = np.sqrt(np.mean(x[keep] ** 2, axis=0))
-    error = np.sqrt(np.mean((x[keep] - x_hat[keep]) ** 2, axis=0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(scale > 0, 100.0 * (1.0 - error / scale), np.nan)
+    return prediction_scores(A, B, x, u, segment_samples=segment_samples)[0]
 
 
 def one_step_nrmse(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Per-state RMS one-step prediction error over the RMS state change (module docstring)."""
-    error = x[1:] - (x[:-1] @ A.T + u @ B.T)
-    step = np.sqrt(np.mean((x[1:] - x[:-1]) ** 2, axis=0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(step > 0, np.sqrt(np.mean(error**2, axis=0)) / step, np.nan)
+    return prediction_scores(A, B, x, u, segment_samples=1)[1]
+
+
+def prediction_scores(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray, *,
+                      segment_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`simulation_fit`, :func:`one_step_nrmse`) of one trajectory, in one pass over it."""
+    simulate_segments_check(A, B, x, u)
+    fit, nrmse = Trajectories.of([(x, u)]).scores(np.hstack([A, B])[None], segment_samples=segment_samples)
+    return fit[0, 0], nrmse[0, 0]
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectories:
+    """Trajectories end to end, so that many models are scored on all of them in one compiled pass.
+
+    Attributes
+    ----------
+    x : ndarray (sum of N_f + 1, n)
+        The true states of each trajectory f in turn.
+    u : ndarray (sum of N_f, m)
+        Their inputs.
+    x_starts, u_starts : ndarray of int (F + 1,)
+        Where trajectory f begins in ``x`` and ``u`` (the last entries: the totals).
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    x_starts: np.ndarray
+    u_starts: np.ndarray
+
+    @classmethod
+    def of(cls, trajectories: Sequence[Trajectory]) -> Trajectories:
+        lengths = np.array([len(u) for _, u in trajectories], dtype=np.int64)
+        return cls(x=np.ascontiguousarray(np.vstack([x for x, _ in trajectories]), dtype=float),
+                   u=np.ascontiguousarray(np.vstack([u for _, u in trajectories]), dtype=float),
+                   x_starts=np.concatenate([[0], np.cumsum(lengths + 1)]),
+                   u_starts=np.concatenate([[0], np.cumsum(lengths)]))
+
+    def scores(self, thetas: np.ndarray, *, segment_samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """Simulation fit % and one-step NRMSE (M, F, n) of each model [A B] of ``thetas`` (M, n, n+m)
+        on each trajectory (module docstring); NaN for a state that never moves."""
+        thetas = np.ascontiguousarray(thetas, dtype=float)
+        shape = (len(thetas), len(self.x_starts) - 1, self.x.shape[1])
+        fit, nrmse = np.empty(shape), np.empty(shape)
+        _scores(thetas, self.x, self.u, self.x_starts, self.u_starts, int(segment_samples), fit, nrmse)
+        return fit, nrmse
+
+
+@jit
+def _scores(thetas, x, u, x_starts, u_starts, L, fit, nrmse):
+    """The sums behind both scores, sample by sample (scoring a campaign run's checkpoints takes
+    some forty trajectories; as numpy means over them it was most of the run's cost)."""
+    n, m = x.shape[1], u.shape[1]
+    state, simulated, one_step, change = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    x_hat, x_next = np.empty(n), np.empty(n)
+    for t in range(thetas.shape[0]):
+        theta = thetas[t]
+        for f in range(len(x_starts) - 1):
+            x0, u0, N = x_starts[f], u_starts[f], u_starts[f + 1] - u_starts[f]
+            state[:], simulated[:], one_step[:], change[:] = 0.0, 0.0, 0.0, 0.0
+            for k in range(N):
+                if k % L == 0:                                  # a segment restarts from the true state
+                    x_hat[:] = x[x0 + k]
+                for i in range(n):
+                    total, from_true = 0.0, 0.0
+                    for j in range(n):
+                        total += theta[i, j] * x_hat[j]
+                        from_true += theta[i, j] * x[x0 + k, j]
+                    for j in range(m):
+                        total += theta[i, n + j] * u[u0 + k, j]
+                        from_true += theta[i, n + j] * u[u0 + k, j]
+                    x_next[i] = total
+                    actual = x[x0 + k + 1, i]
+                    state[i] += actual**2
+                    simulated[i] += (actual - total) ** 2
+                    one_step[i] += (actual - from_true) ** 2
+                    change[i] += (actual - x[x0 + k, i]) ** 2
+                x_hat[:] = x_next
+            for i in range(n):
+                fit[t, f, i] = 100.0 * (1.0 - np.sqrt(simulated[i] / N) / np.sqrt(state[i] / N)) \
+                    if state[i] > 0 else np.nan
+                nrmse[t, f, i] = np.sqrt(one_step[i] / N) / np.sqrt(change[i] / N) if change[i] > 0 else np.nan
 
 
 def equation_error_model(structure: ParameterStructure, trajectories: Sequence[Trajectory], *,
@@ -146,18 +218,16 @@ def output_error_model(structure: ParameterStructure, trajectories: Sequence[Tra
     ``start`` (default: :func:`equation_error_model`), with the sensitivities as Jacobian."""
     start = equation_error_model(structure, trajectories) if start is None else np.asarray(start, dtype=float)
     n = structure.n_states
-    kept = [_predicted(x, segment_samples) for x, _ in trajectories]
-    scale = np.sqrt(np.mean(np.vstack([x[keep] for (x, _), keep in zip(trajectories, kept, strict=True)]) ** 2,
-                            axis=0))
+    scale = np.sqrt(np.mean(np.vstack([x[1:] for x, _ in trajectories]) ** 2, axis=0))   # the predicted samples
     scale = np.where(scale > 0, scale, 1.0)
 
     def residuals_and_jacobian(q):
         theta = structure.theta_from(q)
         residuals, jacobians = [], []
-        for (x, u), keep in zip(trajectories, kept, strict=True):
+        for x, u in trajectories:
             x_hat, sensitivity = _segments(theta[:, :n], theta[:, n:], x, u, segment_samples, structure=structure)
-            residuals.append(((x_hat - x)[keep] / scale).ravel())
-            jacobians.append((sensitivity[keep] / scale[:, None]).reshape(-1, structure.n_unknowns))
+            residuals.append(((x_hat - x)[1:] / scale).ravel())
+            jacobians.append((sensitivity[1:] / scale[:, None]).reshape(-1, structure.n_unknowns))
         return np.concatenate(residuals), np.vstack(jacobians)
 
     cache = {}
