@@ -60,11 +60,12 @@ def test_doubling_with_one_input_leaves_its_arguments_alone():
     # solve_in_place overwrites its right-hand side: with one input B^T is contiguous already and
     # was once overwritten in place on the Python path (found in review).
     import control
-    from flightid.control.lqr import _doubling, lqr_gain
+    from flightid.compiled import riccati_doubling
+    from flightid.control.lqr import lqr_gain
 
     A, B, Q, R = np.array([[1.1, 0.2], [0.0, 0.9]]), np.array([[1.0], [0.5]]), np.eye(2), np.array([[2.0]])
     K_expected, X_expected, _ = (np.asarray(v) for v in control.dlqr(A, B, Q, R))
-    for riccati in (_doubling, _doubling.py_func):
+    for riccati in (riccati_doubling, riccati_doubling.py_func):
         B_before = B.copy()
         converged, X = riccati(A, B, Q, R, DOUBLING_TOLERANCE, DOUBLING_MAX_ITERATIONS)
         assert converged and np.array_equal(B, B_before)

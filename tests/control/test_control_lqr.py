@@ -60,7 +60,7 @@ def test_bad_weights_and_shapes(lateral_discrete):
 
 
 def test_doubling_solves_the_riccati_equation_of_random_systems():
-    from flightid.control.lqr import solve_dare_doubling
+    from flightid.compiled import solve_dare_doubling
 
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -73,7 +73,7 @@ def test_doubling_solves_the_riccati_equation_of_random_systems():
 
 
 def test_doubling_reports_non_convergence_instead_of_a_wrong_answer():
-    from flightid.control.lqr import solve_dare_doubling
+    from flightid.compiled import solve_dare_doubling
 
     # Unstable and unreachable by B: no stabilising solution exists.
     assert solve_dare_doubling(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1)) is None

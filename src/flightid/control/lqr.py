@@ -1,11 +1,18 @@
 """Discrete linear-quadratic regulator gain (the feedback u2 of docs/method.md section 8)."""
 
-import math
-
 import numpy as np
 
 from flightid.arrays import as_array
-from flightid.compiled import is_positive_definite, jit, plus, product, solve_in_place
+from flightid.compiled import (
+    DOUBLING_MAX_ITERATIONS,
+    DOUBLING_TOLERANCE,
+    is_positive_definite,
+    jit,
+    plus,
+    product,
+    riccati_doubling,
+    solve_in_place,
+)
 from flightid.control.errors import ControlError
 from flightid.errors import InputError
 
@@ -133,113 +140,11 @@ def fallback_gain(A, B, Q, R):
     return K
 
 
-#: Relative convergence tolerance and iteration limit of the doubling algorithm.
-DOUBLING_TOLERANCE = 1e-13
-DOUBLING_MAX_ITERATIONS = 64
-
-
-def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterations=DOUBLING_MAX_ITERATIONS):
-    """Stabilising solution X of the discrete algebraic Riccati equation, or None.
-
-    ``X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q``, by the structure-preserving doubling
-    algorithm (Chu, Fan & Lin 2005), which converges quadratically for a stabilisable and
-    detectable pair::
-
-        W_k     = I + G_k H_k
-        A_{k+1} = A_k W_k^-1 A_k
-        G_{k+1} = G_k + A_k W_k^-1 G_k A_k^T
-        H_{k+1} = H_k + A_k^T H_k W_k^-1 A_k          with A_0 = A, G_0 = B R^-1 B^T, H_0 = Q
-
-    and H_k -> X. Returns None when it has not converged to ``tolerance`` (relative) within
-    ``max_iterations`` doublings or a W_k is singular, so that the caller can fall back.
-    Compiled with numba when it is available (:mod:`flightid.compiled`), an order of magnitude
-    faster than the same iteration as numpy calls for the lateral 4 x 2 problem.
-    """
-    arrays = (np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R))
-    with np.errstate(over="ignore", invalid="ignore"):
-        converged, X = _doubling(*arrays, tolerance, max_iterations)
-    return X if converged else None
-
-
-@jit
-def _doubling(A, B, Q, R, tolerance, max_iterations):
-    """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`.
-
-    Written as loops on preallocated n x n buffers with an in-place elimination
-    (:func:`flightid.compiled.solve_in_place`): for the lateral 4 x 4 problem the cost of array
-    expressions is their allocation and dispatch, not arithmetic, and numba compiles them
-    slowly (seconds on the first run).
-    """
-    n = A.shape[0]
-    R_inv_Bt = B.T.copy()                       # (a copy: solve_in_place overwrites it)
-    if not solve_in_place(R.copy(), R_inv_Bt):
-        return False, Q.copy()
-    A_k, G_k, H_k = A.copy(), product(B, R_inv_Bt), Q.copy()       # G_0 = B R^-1 B^T
-    W, solved = np.empty((n, n)), np.empty((n, 2 * n))
-    H_W_A, W_G_At, H_next, row = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n)
-    for _ in range(max_iterations):
-        for i in range(n):                                 # W = I + G H,  [W^-1 A, W^-1 G]
-            for j in range(n):
-                total = 1.0 if i == j else 0.0
-                for l in range(n):
-                    total += G_k[i, l] * H_k[l, j]
-                W[i, j] = total
-                solved[i, j] = A_k[i, j]
-                solved[i, n + j] = G_k[i, j]
-        if not solve_in_place(W, solved):
-            return False, H_k
-        for i in range(n):                                 # H W^-1 A,  W^-1 G A^T
-            for j in range(n):
-                h = 0.0
-                g = 0.0
-                for l in range(n):
-                    h += H_k[i, l] * solved[l, j]
-                    g += solved[i, n + l] * A_k[j, l]
-                H_W_A[i, j] = h
-                W_G_At[i, j] = g
-        change, largest, finite = 0.0, 1.0, True
-        for i in range(n):                                 # H+ = H + A^T H W^-1 A
-            for j in range(n):
-                total = H_k[i, j]
-                for l in range(n):
-                    total += A_k[l, i] * H_W_A[l, j]
-                H_next[i, j] = total
-        for i in range(n):                                 # G+ = G + A W^-1 G A^T
-            for j in range(n):
-                total = G_k[i, j]
-                for l in range(n):
-                    total += A_k[i, l] * W_G_At[l, j]
-                G_k[i, j] = total                          # (reads G_k[i, j] only: in place)
-                finite = finite and math.isfinite(total)
-        for i in range(n):                                 # A+ = A W^-1 A, row by row in place
-            row[:] = 0.0
-            for j in range(n):
-                for l in range(n):
-                    row[j] += A_k[i, l] * solved[l, j]
-            for j in range(n):
-                A_k[i, j] = row[j]
-                finite = finite and math.isfinite(row[j])
-        for i in range(n):
-            for j in range(n):
-                value = 0.5 * (H_next[i, j] + H_next[j, i])
-                finite = finite and math.isfinite(value)
-                change = max(change, abs(H_next[i, j] - H_k[i, j]))
-                largest = max(largest, abs(H_next[i, j]))
-        if not finite:
-            return False, H_k
-        for i in range(n):
-            for j in range(n):
-                H_k[i, j] = 0.5 * (H_next[i, j] + H_next[j, i])
-        if change <= tolerance * largest:
-            return True, H_k
-    return False, H_k
-
-
 @jit
 def doubling_gain(A, B, Q, R, tolerance, max_iterations):
     """(solved, K): ``K = (R + B^T X B)^-1 B^T X A`` from the doubling solution X, and solved
     only when ``A - B K`` passes :func:`is_schur_stable`; one compiled call without LAPACK."""
-    converged, X = _doubling(A, B, Q, R, tolerance, max_iterations)
+    converged, X = riccati_doubling(A, B, Q, R, tolerance, max_iterations)
     if not converged:
         return False, np.zeros((B.shape[1], A.shape[0]))
     BtX = product(B.T, X)

@@ -6,6 +6,10 @@
    stepping alone, the same number of 120 Hz steps: with the default scenario's identifier and
    with MV, so that the two loops are measured in the same run.
 3. How the cost grows with the number of unknowns (12, 24, 48, 96) and with the number of runs.
+4. Where a closed-loop sample's time goes, stage by stage, on JSBSim and on the linear plant.
+5. Linear-plant campaigns: the batched loop (many seeds stepped together) against the per-run
+   loop, in run-samples per second, alone and with each run's scoring as a campaign task does it.
+6. Where a batched run-sample's time goes, and what scoring its run adds.
 
 The machines are shared and noisy: each figure is the median of several repeats; the closed
 loop's ratio is the median of 15 rounds' ratios, each round running every workload in turn.
@@ -247,6 +251,100 @@ def stage_table(*, duration_s: float = 60.0, repeats: int = 5) -> dict[str, list
     return tables
 
 
+def _linear_campaign(runs: int, duration_s: float) -> tuple[Scenario, list]:
+    """The default scenario on the linear plant with MV, and the tasks of a campaign of ``runs`` seeds."""
+    from flightid.evidence.campaign import campaign_tasks
+
+    base = Scenario().replace(flight={"plant": "linear", "duration_s": duration_s}, estimator={"method": "mv"})
+    return base, campaign_tasks(runs=runs, grid={}, estimators=["mv"])
+
+
+def batched_table(*, runs: int = 100, single_runs: int = 10, duration_s: float = 60.0,
+                  rounds: int = 5) -> list[tuple]:
+    """Linear-plant campaigns: rows (what, run-samples per second, ratio to the per-run loop) for the
+    loop alone, per-run (``single_runs`` seeds one after another) and batched (``runs`` seeds
+    stepped together), then for a campaign's tasks (the loop and the scoring of each run: its
+    evaluation, validation fit and results row) flown either way. Medians of ``rounds``
+    interleaved rounds; each ratio is the median of the rounds' ratios."""
+    from flightid.evidence.campaign import run_tasks, task_row
+    from flightid.testbed.batched_loop import run_batch
+    from flightid.testbed.loop import run_scenario
+
+    base, tasks = _linear_campaign(runs, duration_s)
+    scenarios = [task.scenario(base) for task in tasks]
+    truth = truth_for(base)
+    samples = scenarios[0].n_samples + 1
+    single, batched, single_tasks, batched_tasks = interleaved_times([
+        lambda: [run_scenario(scenario, truth=truth) for scenario in scenarios[:single_runs]],
+        lambda: run_batch(scenarios, truth=truth),
+        lambda: [task_row(task, scenario, run_scenario(scenario, truth=truth))
+                 for task, scenario in zip(tasks[:single_runs], scenarios, strict=False)],
+        lambda: run_tasks(tasks, base)], rounds=rounds)
+
+    def rate(times, flown):
+        return flown * samples / statistics.median(times)
+
+    def ratio(times, baseline):
+        return statistics.median((runs / t) / (single_runs / s) for s, t in zip(baseline, times, strict=True))
+
+    return [("loop, per run (one seed after another)", rate(single, single_runs), 1.0),
+            (f"loop, batched ({runs} seeds stepped together)", rate(batched, runs), ratio(batched, single)),
+            ("campaign task (loop + scoring the run), per run", rate(single_tasks, single_runs), 1.0),
+            ("campaign task, batched", rate(batched_tasks, runs), ratio(batched_tasks, single_tasks))]
+
+
+#: A batched run-sample's stages: (label, the batch's method the loop calls).
+BATCH_STAGES = (("state filter and its gate (with change detection)", "_filter"),
+                ("identifier update (with the divergence watch)", "_identify"),
+                ("controller adaptation", "_adapt"))
+BATCH_REST = "control law, plant step, recording"
+
+
+def batched_stage_table(*, runs: int = 100, duration_s: float = 60.0, repeats: int = 5) -> list[tuple]:
+    """Where a batched linear run-sample's time goes, then a campaign's scoring of the run: rows
+    (stage, microseconds per run-sample, share of the task), medians over ``repeats``."""
+    from flightid.evidence.campaign import task_row
+    from flightid.evidence.evaluation import evaluate
+    from flightid.evidence.predictions import predict
+    from flightid.testbed.batched_loop import _Batch
+
+    base, tasks = _linear_campaign(runs, duration_s)
+    scenarios = [task.scenario(base) for task in tasks]
+    truth = truth_for(base)
+    labels = [label for label, _ in BATCH_STAGES] + [
+        BATCH_REST, "scoring: evaluation (reachable model, bounds)", "scoring: validation fit",
+        "scoring: the rest of the row (summary, fingerprint)"]
+    measured = []
+    for repeat in range(repeats + 1):                 # the first: a warm-up (the validation set is flown once)
+        batch, clock = _Batch(scenarios, truth), {}
+        for label, name in BATCH_STAGES:
+            object.__setattr__(batch, name, _timed(getattr(batch, name), clock, label))
+        started = time.perf_counter()
+        batch.fly()
+        clock[BATCH_REST] = time.perf_counter() - started - sum(clock.values())
+        results = [batch.result(r) for r in range(runs)]
+        times = [time.perf_counter()]
+        for result in results:
+            result.figures["evaluation"] = evaluate(result)
+        times.append(time.perf_counter())
+        for result in results:
+            predict(result, ceilings=False)
+        times.append(time.perf_counter())
+        for task, scenario, result in zip(tasks, scenarios, results, strict=True):
+            task_row(task, scenario, result)              # with the evaluation kept, the prediction again
+        times.append(time.perf_counter())
+        evaluation, prediction, row = np.diff(times)
+        clock.update({labels[-3]: evaluation, labels[-2]: prediction, labels[-1]: row - prediction})
+        if repeat:
+            measured.append(clock)
+    run_samples = runs * (scenarios[0].n_samples + 1)
+    rows = [(label, 1e6 * statistics.median(c[label] / run_samples for c in measured),
+             statistics.median(c[label] / sum(c.values()) for c in measured)) for label in labels]
+    total = statistics.median(sum(c.values()) / run_samples for c in measured)
+    rows.append(("one run-sample in all", 1e6 * total, 1.0))
+    return rows
+
+
 #: (states, inputs, every row unknown) of the scaling table: 12, 24, 48 and 96 unknowns.
 SCALING_SIZES = ((4, 2, False), (4, 2, True), (6, 2, True), (8, 4, True))
 
@@ -266,7 +364,7 @@ def scaling_table(*, updates: int = 200, sizes=SCALING_SIZES) -> list[tuple]:
     return rows
 
 
-def format_tables(identifiers, closed_loop, scaling, stages=None) -> str:
+def format_tables(identifiers, closed_loop, scaling, stages=None, batched=None, batched_stages=None) -> str:
     lines = [f"machine: {machine_info()}", "", "1. Identifier updates (FC2, 12 unknowns), medians",
              f"  {'what':<60}{'run-updates/s':>15}{'x filterpy':>12}"]
     lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.2f}" for what, rate, ratio in identifiers]
@@ -280,4 +378,12 @@ def format_tables(identifiers, closed_loop, scaling, stages=None) -> str:
         lines += ["", f"4. Where a sample's time goes: the default scenario on the {title}, medians",
                   f"  {'stage':<60}{'us/sample':>15}{'share':>12}"]
         lines += [f"  {stage:<60}{cost:>15.1f}{100 * share:>11.0f}%" for stage, cost, share in rows]
+    if batched:
+        lines += ["", "5. Linear-plant campaigns: the batched loop against the per-run loop (MV), medians",
+                  f"  {'what':<60}{'run-samples/s':>15}{'x per-run':>12}"]
+        lines += [f"  {what:<60}{rate:>15,.0f}{ratio:>12.1f}" for what, rate, ratio in batched]
+    if batched_stages:
+        lines += ["", "6. Where a batched linear run-sample's time goes, and its run's scoring, medians",
+                  f"  {'stage':<60}{'us/run-sample':>15}{'share':>12}"]
+        lines += [f"  {stage:<60}{cost:>15.2f}{100 * share:>11.0f}%" for stage, cost, share in batched_stages]
     return "\n".join(lines)

@@ -142,11 +142,14 @@ def task_batches(base: Scenario, tasks: list[Task]) -> list[list[Task]]:
 
 def run_tasks(tasks: list[Task], base: Scenario, ceilings: bool = False) -> list[dict]:
     """Fly the tasks (one grid point and estimator, stepped together where they can be); their
-    rows of the results table (``ceilings``: with the training flight's best output-error model's
+    rows of the results table as text (``ceilings``: with the training flight's best output-error model's
     validation fit, a least-squares fit per run)."""
     scenarios = [task.scenario(base) for task in tasks]
     results = run_batch(scenarios, truth=truth_for(scenarios[0]))
-    return [task_row(task, scenario, result, ceilings=ceilings)
+    # As text, as results.csv holds them: formatted once, here in the worker, not again by the
+    # process that writes the file (a row has some four hundred figures).
+    return [{key: "" if value is None else str(value) for key, value in task_row(task, scenario, result,
+                                                                                  ceilings=ceilings).items()}
             for task, scenario, result in zip(tasks, scenarios, results, strict=True)]
 
 
@@ -197,7 +200,7 @@ class ResultsTable:
                 self._writer.writeheader()
         self._writer.writerow(row)
         self._file.flush()
-        self.rows.append({k: str(row.get(k, "")) for k in self._fields})
+        self.rows.append({k: "" if row.get(k) is None else str(row[k]) for k in self._fields})
 
     def close(self) -> None:
         if self._file is not None:

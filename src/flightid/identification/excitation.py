@@ -136,6 +136,7 @@ def _low_peak_phases(harmonics: np.ndarray, period_s: float, t: np.ndarray) -> n
     M = harmonics.size
     phases = -np.pi * np.arange(1, M + 1) * np.arange(M) / M                 # Schroeder
     basis = 2.0 * np.pi * np.outer(t, harmonics) / period_s                 # (points, M)
+    sin_basis, cos_basis = np.sin(basis), np.cos(basis)
     best, best_rpf = phases, math.inf
     for _ in range(PHASE_ITERATIONS):
         signal = np.sin(basis + phases).sum(axis=1)
@@ -146,7 +147,7 @@ def _low_peak_phases(harmonics: np.ndarray, period_s: float, t: np.ndarray) -> n
         clipped = np.clip(signal, -limit, limit)
         # Phases of the clipped signal's harmonics: for sin(w t + phi), the Fourier coefficient is
         # sum(x sin w t) + i sum(x cos w t) = (N/2) e^{i phi}.
-        phases = np.angle(clipped @ np.sin(basis) + 1j * (clipped @ np.cos(basis)))
+        phases = np.angle(clipped @ sin_basis + 1j * (clipped @ cos_basis))
     return best
 
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from flightid.compiled import jit, solve_in_place
+from flightid.compiled import cholesky_inverse, jit, solve_dare_doubling, solve_in_place
 from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
 
 __all__ = ["bound_std", "equation_error_information", "filter_error_information", "reachable_fit"]
@@ -132,8 +132,10 @@ def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np
     # P = D P' D), so that its conditioning does not depend on the noise level (a noise-free run's
     # 1e-9 rad made it fail).
     d = np.sqrt(np.asarray(noise_var, dtype=float))
-    scaled = scipy.linalg.solve_discrete_are((A * d[None, :] / d[:, None]).T, np.eye(n),
-                                             np.diag(np.asarray(process_var) / d**2), np.eye(n))
+    scaled_A, scaled_Q = (A * d[None, :] / d[:, None]).T, np.diag(np.asarray(process_var) / d**2)
+    scaled = solve_dare_doubling(scaled_A, np.eye(n), scaled_Q, np.eye(n))   # compiled; a twentieth of scipy's cost
+    if scaled is None:
+        scaled = scipy.linalg.solve_discrete_are(scaled_A, np.eye(n), scaled_Q, np.eye(n))
     P = d[:, None] * scaled * d[None, :]
     S_inv = np.linalg.inv(P + R)
     K = P @ S_inv
@@ -170,14 +172,21 @@ def _filter_error_recursion(C, closed, S_inv, information):
 
 def bound_std(information: np.ndarray) -> np.ndarray:
     """sqrt(diag I^-1) for one information (p, p) or a stack (..., p, p); inf while singular."""
-    information = np.asarray(information, dtype=float)
+    information = np.ascontiguousarray(information, dtype=float)
+    p = information.shape[-1]
     out = np.full(information.shape[:-1], np.inf)
-    flat_info, flat_out = information.reshape(-1, *information.shape[-2:]), out.reshape(-1, information.shape[-1])
-    for i, matrix in enumerate(flat_info):
-        try:
-            factor = np.linalg.cholesky(matrix)
-        except np.linalg.LinAlgError:
-            continue
-        inverse_factor = scipy.linalg.solve_triangular(factor, np.eye(len(matrix)), lower=True)
-        flat_out[i] = np.sqrt(np.sum(inverse_factor**2, axis=0))       # diag((L L^T)^-1)
+    if out.size:
+        _bound_std(information.reshape(-1, p, p), out.reshape(-1, p))
     return out
+
+
+@jit
+def _bound_std(information, out):
+    """out[i] = sqrt(diag information[i]^-1) where it has a Cholesky factor (each checkpoint of a run
+    asks for one: as numpy and scipy calls it was a tenth of scoring the run)."""
+    p = information.shape[1]
+    L, L_inv, inverse = np.empty((p, p)), np.empty((p, p)), np.empty((p, p))
+    for i in range(information.shape[0]):
+        if cholesky_inverse(information[i], p, L, L_inv, inverse):
+            for j in range(p):
+                out[i, j] = np.sqrt(inverse[j, j])

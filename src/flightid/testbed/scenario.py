@@ -365,6 +365,18 @@ _SECTIONS = {
 }
 
 
+def _plain(value):
+    """``value`` as :func:`dataclasses.asdict` leaves a field (dataclasses as dicts, containers
+    copied), without its deep copy of every scalar: a campaign writes a scenario's TOML per run."""
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
+    if isinstance(value, tuple | list):
+        return type(value)(_plain(item) for item in value)
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    return value
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop run. Build from TOML with :meth:`load`, write with :meth:`save`."""
@@ -444,7 +456,8 @@ class Scenario:
         for name in _SECTIONS:
             if name == "controller" and self.controller == Controller():
                 continue
-            table = dataclasses.asdict(getattr(self, name))
+            section = getattr(self, name)
+            table = {field.name: _plain(getattr(section, field.name)) for field in dataclasses.fields(section)}
             data[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items() if v is not None}
         return data
 
