@@ -259,7 +259,7 @@ def _linear_campaign(runs: int, duration_s: float) -> tuple[Scenario, list]:
     return base, campaign_tasks(runs=runs, grid={}, estimators=["mv"])
 
 
-def batched_table(*, runs: int = 100, single_runs: int = 10, duration_s: float = 60.0,
+def batched_table(*, runs: int = 100, single_runs: int = 5, duration_s: float = 60.0,
                   rounds: int = 5) -> list[tuple]:
     """Linear-plant campaigns: rows (what, run-samples per second, ratio to the per-run loop) for the
     loop alone, per-run (``single_runs`` seeds one after another) and batched (``runs`` seeds

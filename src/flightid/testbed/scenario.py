@@ -87,6 +87,7 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -365,18 +366,6 @@ _SECTIONS = {
 }
 
 
-def _plain(value):
-    """``value`` as :func:`dataclasses.asdict` leaves a field (dataclasses as dicts, containers
-    copied), without its deep copy of every scalar: a campaign writes a scenario's TOML per run."""
-    if dataclasses.is_dataclass(value):
-        return dataclasses.asdict(value)
-    if isinstance(value, tuple | list):
-        return type(value)(_plain(item) for item in value)
-    if isinstance(value, dict):
-        return {key: _plain(item) for key, item in value.items()}
-    return value
-
-
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop run. Build from TOML with :meth:`load`, write with :meth:`save`."""
@@ -457,8 +446,10 @@ class Scenario:
             if name == "controller" and self.controller == Controller():
                 continue
             section = getattr(self, name)
-            table = {field.name: _plain(getattr(section, field.name)) for field in dataclasses.fields(section)}
-            data[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items() if v is not None}
+            # Scalars, tuples of scalars and option dicts (asdict deep-copies every scalar: slow).
+            table = {field.name: getattr(section, field.name) for field in dataclasses.fields(section)}
+            data[name] = {k: list(v) if isinstance(v, tuple) else copy.deepcopy(v) if isinstance(v, dict) else v
+                          for k, v in table.items() if v is not None}
         return data
 
     def to_toml(self) -> str:
