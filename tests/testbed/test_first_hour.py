@@ -175,8 +175,8 @@ def test_bench_says_what_it_is_doing(capsys):
     pytest.importorskip("filterpy")
     assert main(["bench", "--quick"]) == 0
     captured = capsys.readouterr()
-    assert captured.err.count("flightid bench:") == 4
-    assert "x filterpy" in captured.out and "x JSBSim" in captured.out
+    assert captured.err.count("flightid bench:") == 6
+    assert "x filterpy" in captured.out and "x JSBSim" in captured.out and "x per-run" in captured.out
     # the default scenario's identifier and MV, flown in the same run
     for method in {Scenario().estimator.method, "mv"}:
         assert f"closed loop: JSBSim + hold + {method.upper()} +" in captured.out
@@ -187,6 +187,13 @@ def test_bench_says_what_it_is_doing(capsys):
         assert [row.split("  ")[1].strip() for row in rows][:2] == ["plant step", "measurement and sensor faults"]
         shares = [float(row.rsplit(None, 1)[1].rstrip("%")) for row in rows[:-1]]
         assert all(share >= 0 for share in shares) and abs(sum(shares) - 100) <= len(shares)
+    # the batched linear loop beside the per-run one, and where a batched run-sample's time goes
+    assert all(what in captured.out for what in ("loop, per run", "loop, batched", "campaign task, batched"))
+    table = captured.out.split("Where a batched linear run-sample's time goes")[1]
+    rows = [line for line in table.splitlines()[2:] if line.strip()]
+    assert rows[0].split("  ")[1].strip().startswith("state filter") and rows[-1].strip().startswith("one run-sample")
+    shares = [float(row.rsplit(None, 1)[1].rstrip("%")) for row in rows[:-1]]
+    assert all(share >= 0 for share in shares) and abs(sum(shares) - 100) <= len(shares)
 
 
 def test_out_never_overwrites_a_folder_that_holds_anything(tmp_path, capsys):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightid.compiled import affine, is_positive_definite, jit
+from flightid.compiled import affine, all_finite, cholesky_inverse, is_positive_definite, jit
 from flightid.control.model_following import DESIGNED, _control_law, _design_kernel
 from flightid.identification.kernels import _mv_step
 from flightid.identification.state_filter import _filter_step
@@ -67,6 +67,8 @@ def mv_runs(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var,
     """The MV update (``_mv_step``) of every live run: ``status[r]`` UPDATED, SKIPPED (a pair
     with a NaN or Inf, q and P kept) or FAILED (S or R_omega not positive definite, or a
     non-finite or indefinite result: the single run's estimator fault)."""
+    p = q.shape[1]
+    L, L_inv, inverse = np.empty((p, p)), np.empty((p, p)), np.empty((p, p))   # the definiteness check's scratch
     for r in range(q.shape[0]):
         if not live[r]:
             continue
@@ -80,8 +82,8 @@ def mv_runs(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var,
             continue
         ok, nis[r] = _mv_step(q[r], P[r], phi[r], y_next[r], cross[r], T0, theta_known, rows, cols, n, noise_var,
                               coupling, Q, use_Q, bias_reduction, use_cross, False, q_out[r], P_out[r], nu_out[r])
-        status[r] = UPDATED if ok and np.all(np.isfinite(q_out[r])) and np.all(np.isfinite(P_out[r])) \
-            and is_positive_definite(P_out[r]) else FAILED
+        status[r] = UPDATED if ok and all_finite(q_out[r], P_out[r]) \
+            and cholesky_inverse(P_out[r], p, L, L_inv, inverse) else FAILED
 
 
 @jit
