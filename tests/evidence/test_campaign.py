@@ -88,3 +88,16 @@ def test_campaign_command_on_dask_local_matches_the_process_pool(tmp_path, capsy
 def test_campaign_bad_input(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_the_table_reads_back_only_the_columns_asked_for(tmp_path):
+    table = ResultsTable(tmp_path / "results.csv")
+    for task, figure in (("a", 1.5), ("b", None)):
+        table.append({"task": task, "tracking_ratio": figure, "other": "x"})
+    assert table.finished == 2 and table.done == {"a", "b"}
+    assert table.rows_with(lambda column: column != "other") == [{"task": "a", "tracking_ratio": "1.5"},
+                                                                 {"task": "b", "tracking_ratio": ""}]
+    table.close()
+    again = ResultsTable(tmp_path / "results.csv")
+    assert again.done == {"a", "b"} and again.rows == [{"task": "a", "tracking_ratio": "1.5", "other": "x"},
+                                                       {"task": "b", "tracking_ratio": "", "other": "x"}]

@@ -21,7 +21,7 @@ from flightid.files import write_text_atomic
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    from flightid.evidence.campaign import campaign_tasks, parse_grid, run_campaign, summarize
+    from flightid.evidence.campaign import campaign_tasks, parse_grid, run_campaign, summarize, summary_column
     from flightid.evidence.plots import plot_campaign
     from flightid.testbed.run_folder import write_json_atomic
 
@@ -41,11 +41,11 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     text, records = summarize(table, grid_keys=list(grid) or ["noise_scale"])
     write_text_atomic(out / "summary.md", text)
-    write_json_atomic(out / "summary.json", {"tasks": len(tasks), "finished": len(table.rows), "groups": records,
+    write_json_atomic(out / "summary.json", {"tasks": len(tasks), "finished": table.finished, "groups": records,
                                              "wall_time_s": wall, "backend": args.dask or f"processes x{args.workers}"})
-    plot_campaign(records, table.rows, path=out / "campaign.png")
+    plot_campaign(records, table.rows_with(summary_column), path=out / "campaign.png")
     print(text)
-    print(f"{len(table.rows)} of {len(tasks)} runs in {out}/results.csv; this invocation took {wall:.1f} s")
+    print(f"{table.finished} of {len(tasks)} runs in {out}/results.csv; this invocation took {wall:.1f} s")
     return 0
 
 

@@ -134,7 +134,7 @@ def _closed_loop_study(args: argparse.Namespace):
     write_text_atomic(out / "closed_loop.md", report)
     write_json_atomic(out / "closed_loop.json", figures)
     print(report)
-    print(f"{len(table.rows)} of {total} runs in {out}/results.csv; report in {out}/closed_loop.md")
+    print(f"{table.finished} of {total} runs in {out}/results.csv; report in {out}/closed_loop.md")
     return 0, (base, table)
 
 

@@ -22,6 +22,7 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -171,28 +172,51 @@ def task_row(task: Task, scenario: Scenario, result, *, ceilings: bool = False) 
 
 
 class ResultsTable:
-    """``results.csv`` in the campaign folder: one row per finished task, appended and flushed."""
+    """``results.csv`` in the campaign folder: one row per finished task, appended and flushed.
+
+    The table keeps the finished tasks' names, not their rows (some four hundred figures each,
+    about 35 KiB as Python text): :attr:`rows` and :meth:`rows_with` read them back from the file,
+    the latter only the columns asked for, so that a campaign of any size ends in bounded memory.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self.rows = self._read() if self.path.exists() else []
+        self.done: set[str] = set()
+        self._fields: list[str] = []
+        if self.path.exists():
+            with open(self.path, newline="") as handle:
+                reader = csv.DictReader(handle)
+                self.done = {row["task"] for row in reader}
+                self._fields = list(reader.fieldnames or [])
         self._file = None
         self._writer = None
-        self._fields: list[str] = []
-
-    def _read(self) -> list[dict]:
-        with open(self.path, newline="") as handle:
-            return list(csv.DictReader(handle))
 
     @property
-    def done(self) -> set[str]:
-        return {row["task"] for row in self.rows}
+    def finished(self) -> int:
+        """How many tasks the table holds."""
+        return len(self.done)
+
+    @property
+    def rows(self) -> list[dict]:
+        """Every row, every column, as text (read from the file)."""
+        return self.rows_with(lambda column: True)
+
+    def rows_with(self, wanted: Callable[[str], bool]) -> list[dict]:
+        """Every row with only the columns ``wanted`` says yes to, as text (streamed from the file)."""
+        if not self.path.exists():
+            return []
+        if self._file is not None:
+            self._file.flush()
+        with open(self.path, newline="") as handle:
+            reader = csv.DictReader(handle)
+            kept = [column for column in reader.fieldnames or [] if wanted(column)]
+            return [{column: row[column] for column in kept} for row in reader]
 
     def append(self, row: dict) -> None:
         if self._writer is None:
             new = not self.path.exists() or self.path.stat().st_size == 0
             self._file = open(self.path, "a", newline="")  # noqa: SIM115 - appended row by row, closed by close()
-            self._fields = list(row) if new or not self.rows else list(self.rows[0])
+            self._fields = list(row) if new or not self._fields else self._fields
             # A folder begun by an earlier version keeps its columns (figures added since are left out).
             self._writer = csv.DictWriter(self._file, fieldnames=self._fields,
                                           extrasaction="raise" if new else "ignore")
@@ -200,11 +224,12 @@ class ResultsTable:
                 self._writer.writeheader()
         self._writer.writerow(row)
         self._file.flush()
-        self.rows.append({k: "" if row.get(k) is None else str(row[k]) for k in self._fields})
+        self.done.add(row["task"])
 
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
+        self._file = self._writer = None
 
 
 def scenario_differences(old: Scenario, new: Scenario) -> list[str]:
@@ -255,7 +280,7 @@ def run_campaign(base: Scenario, tasks: list[Task], *, out: Path, workers: int =
             for row in rows:
                 table.append(row)
             if progress:
-                progress(len(table.rows), len(tasks))
+                progress(table.finished, len(tasks))
     finally:
         table.close()
     return table
@@ -276,13 +301,24 @@ def finite_mean(values: np.ndarray) -> float:
     return float(np.nanmean(values)) if np.isfinite(values).any() else math.nan
 
 
+#: The figures :func:`summarize` and the campaign's plot read of each row.
+SUMMARY_FIGURES = ("estimator", "completed", "tracking_ratio", "worst_sensitive_error", "worst_sensitive_bound",
+                   "median_scaled_error", "sensitive_within_10pct")
+
+
+def summary_column(column: str) -> bool:
+    """Whether :func:`summarize` or :func:`~flightid.evidence.plots.plot_campaign` reads ``column``."""
+    return column in SUMMARY_FIGURES or column in GRID_KEYS or column.startswith(("worst_sensitive_error_at_",
+                                                                                     "worst_sensitive_bound_at_"))
+
+
 def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
     """Per grid point and estimator: runs, completed, the median tracking ratio and the medians of
     the identification figures at the end (evaluation.py): the worst sensitive relative error
     against the reachable model beside its bound, the fraction of runs with all eight sensitive
     parameters within 10 %, the median scale-aware error. Rows sorted, so the table does not
     depend on completion order."""
-    rows = table.rows
+    rows = table.rows_with(summary_column)
     if not rows:
         return "no finished runs\n", []
     groups: dict[tuple, list[dict]] = {}

@@ -55,9 +55,10 @@ def completed(function: Callable, items: Iterable, *, workers: int = 2, dask: st
             yield function(item, **keywords)
         return
     with process_pool(workers) as pool:
-        futures = [pool.submit(function, item, **keywords) for item in items]
+        futures = {pool.submit(function, item, **keywords) for item in items}
         try:
             for future in as_completed(futures):
+                futures.discard(future)               # its result is the caller's now: not held to the end
                 yield future.result()
                 if interruption.requested():          # the workers ignore the signal: the caller stops
                     return
