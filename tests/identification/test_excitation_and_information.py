@@ -7,6 +7,7 @@ from flightid.identification.excitation import designed_input, orthogonal_multis
 from flightid.identification.information import (
     bound_std,
     equation_error_information,
+    filter_error_information,
     reachable_fit,
 )
 from flightid.identification.structure import regressor
@@ -88,6 +89,33 @@ def test_the_equation_error_information_is_that_of_the_pairs_noise():
     # more pairs never tell less: every increment is positive semidefinite
     assert all(np.linalg.eigvalsh(b - a).min() > -1e-9 * np.abs(b).max()
                for a, b in zip(information[:-1], information[1:], strict=True))
+
+
+def test_the_filter_error_information_is_the_steady_filters_sensitivity_sum():
+    # The same information as numpy calls on SciPy's Riccati solution: P, K, then s(k+1) = A (I - K) s(k) + C(k).
+    import scipy.linalg
+
+    from flightid.identification import ParameterStructure
+    from ident_model import discrete_model
+
+    theta = discrete_model()
+    structure = ParameterStructure.fc2(theta)
+    A, B = theta[:, :4], theta[:, 4:]
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((200, 2)) * 0.05
+    x = np.zeros((201, 4))
+    for k in range(200):
+        x[k + 1] = A @ x[k] + B @ u[k]
+    noise_var, process_var = SIGMA**2, 0.3 * SIGMA**2
+    P = scipy.linalg.solve_discrete_are(A.T, np.eye(4), np.diag(process_var), np.diag(noise_var))
+    S_inv = np.linalg.inv(P + np.diag(noise_var))
+    closed = A @ (np.eye(4) - P @ S_inv)
+    s, expected = np.zeros((4, structure.n_unknowns)), np.zeros((structure.n_unknowns,) * 2)
+    for C_k in regressor(structure, np.hstack([x[:-1], u])):
+        s = closed @ s + C_k
+        expected += s.T @ S_inv @ s
+    information = filter_error_information(structure, A, B, x, u, noise_var=noise_var, process_var=process_var)
+    np.testing.assert_allclose(information, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
 
 
 def test_bound_std_is_the_root_of_the_inverse_diagonal_and_infinite_while_singular():

@@ -50,16 +50,16 @@ def simulate_segments(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray
     """x_hat (N+1, n): the model simulated on ``u``, restarted from the true state every
     ``segment_samples``: x_hat(k) for k in (sL, (s+1)L] is segment s's prediction from x(sL)
     (x_hat(0) = x(0)); every segment at once."""
-    simulate_segments_check(A, B, x, u)
+    _check_trajectory("simulate_segments", A, B, x, u)
     return _restarted_simulation(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(B, dtype=float),
                                  np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(u, dtype=float),
                                  int(segment_samples))
 
 
-def simulate_segments_check(A, B, x, u) -> None:
+def _check_trajectory(where: str, A, B, x, u) -> None:
     """Raise InputError unless x is (N+1, n) and u (N, m) for the model A (n, n), B (n, m)."""
     if not (x.shape == (u.shape[0] + 1, A.shape[0]) and u.shape[1:] == (B.shape[1],)):
-        raise InputError(f"simulate_segments: x {x.shape} and u {u.shape} are inconsistent; expected "
+        raise InputError(f"{where}: x {x.shape} and u {u.shape} are inconsistent; expected "
                          f"({u.shape[0] + 1}, {A.shape[0]}) and (N, {B.shape[1]})")
 
 
@@ -120,7 +120,7 @@ def one_step_nrmse(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray) -
 def prediction_scores(A: np.ndarray, B: np.ndarray, x: np.ndarray, u: np.ndarray, *,
                       segment_samples: int) -> tuple[np.ndarray, np.ndarray]:
     """(:func:`simulation_fit`, :func:`one_step_nrmse`) of one trajectory, in one pass over it."""
-    simulate_segments_check(A, B, x, u)
+    _check_trajectory("prediction_scores", A, B, x, u)
     fit, nrmse = Trajectories.of([(x, u)]).scores(np.hstack([A, B])[None], segment_samples=segment_samples)
     return fit[0, 0], nrmse[0, 0]
 
