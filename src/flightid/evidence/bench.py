@@ -318,7 +318,7 @@ def batched_stage_table(*, runs: int = 100, duration_s: float = 60.0, repeats: i
     for repeat in range(repeats + 1):                 # the first: a warm-up (the validation set is flown once)
         batch, clock = _Batch(scenarios, truth), {}
         for label, name in BATCH_STAGES:
-            object.__setattr__(batch, name, _timed(getattr(batch, name), clock, label))
+            setattr(batch, name, _timed(getattr(batch, name), clock, label))     # this batch's methods alone
         started = time.perf_counter()
         batch.fly()
         clock[BATCH_REST] = time.perf_counter() - started - sum(clock.values())
