@@ -190,12 +190,13 @@ def _fraction_within(rows: list[dict], name: str, t: float) -> float:
 
 def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: float) -> tuple[str, dict]:
     """The markdown report and its figures, by cell (``initial_fraction``: where the estimates started)."""
-    rows_by_cell = cells(table.rows)
-    sensitive = sensitive_names(table.rows)
+    every_row = table.rows                          # read from results.csv once
+    rows_by_cell = cells(every_row)
+    sensitive = sensitive_names(every_row)
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = reported_checkpoints(*by_cell.values())
     last = checkpoints[-1]
-    parameters = sum(1 for key in table.rows[0] if key.startswith("reachable_"))
+    parameters = sum(1 for key in every_row[0] if key.startswith("reachable_"))
     lines = [f"# {title}", "",
              "Medians over the seeds of each cell. Errors are relative to the reachable model (the noise-free "
              "least-squares fit of the flown trajectory, flightid/evidence/evaluation.py); the bound is the "
@@ -228,7 +229,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
             f"{_signed_percent(*f['signed_error'][name])} / "
             f"{_percent(_median(rows, f'relative_bound_{name}_at_{last:g}s')).removesuffix(' %')}"
             for name in sensitive) + " |")
-    costs = _cost_keys(table.rows)
+    costs = _cost_keys(every_row)
     words = [key.removesuffix("_rms_deg") for key in costs]
     lines += ["", "## What the excitation costs (median RMS over the run; extra: over the same plant and estimator "
               "without excitation)", "", "| plant | excitation | estimator | "
@@ -239,7 +240,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
         extra = [f[k] - quiet[k] if quiet else math.nan for k in costs]
         lines.append(f"| {plant} | {excitation} | {estimator} | " + " | ".join(f"{f[k]:.2f}" for k in costs) + " | "
                      + " | ".join(f"{e:+.2f}" for e in extra) + " |")
-    surfaces = _surfaces(table.rows)
+    surfaces = _surfaces(every_row)
     lines += ["", "## What the surfaces move on their own (median share of each one's variance that the true state "
               "does not explain; of it, what the pilot, the reference model and the excitation command, and what "
               "the measurement noise fed back through the state filter explains beyond them)", "",
