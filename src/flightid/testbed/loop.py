@@ -152,15 +152,15 @@ class _Run:
                 if saturated:
                     self.counts.saturated_samples += 1
                 identified = self.estimate.updates > updates
-                row = read_only(np.concatenate([[time_s], x, y, state.x, x_model, p.pilot[k], excitation, applied,
-                                                self._no_input if u_previous is None else u_previous,
-                                                command.saturated, [identified], self.estimate.q, self._std()],
-                                               out=self.history[k]))
+                np.concatenate([[time_s], x, y, state.x, x_model, p.pilot[k], excitation, applied,
+                                self._no_input if u_previous is None else u_previous, command.saturated,
+                                [identified], self.estimate.q, self._std()], out=self.history[k])
                 self.counts.samples += 1
-                record = SampleRecord(k, time_s, row, saturated, identified, self.estimate.q,
-                                      float(x[tracked] - x_model[tracked]))
-                for observer in self.observers:
-                    observer.on_sample(record)
+                if self.observers:                            # (a record costs a few us: only when watched)
+                    record = SampleRecord(k, time_s, read_only(self.history[k]), saturated, identified,
+                                          self.estimate.q, float(x[tracked] - x_model[tracked]))
+                    for observer in self.observers:
+                        observer.on_sample(record)
                 if progress is not None:
                     progress(k, n)
                 if k == n:
