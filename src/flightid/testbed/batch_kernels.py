@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightid.compiled import affine, all_finite, cholesky_inverse, is_positive_definite, jit
+from flightid.compiled import all_finite, cholesky_inverse, is_positive_definite, jit
 from flightid.control.model_following import DESIGNED, _control_law, _design_kernel
 from flightid.identification.kernels import _mv_step
 from flightid.identification.state_filter import _filter_step
@@ -99,10 +99,3 @@ def blocks_runs(theta_known, rows, cols, q, which, theta, A, B):
     for r in range(q.shape[0]):
         if which[r]:
             _fill_theta_blocks(theta_known, rows, cols, q[r], theta[r], A[r], B[r])
-
-
-@jit
-def plant_runs(A, B, x, u, out):
-    """x(k+1) = A x(k) + B u(k) of every run (eq. 1)."""
-    for r in range(x.shape[0]):
-        out[r] = affine(A, x[r], B, u[r])

@@ -175,9 +175,10 @@ class _Batch:
                 kernels.cross_runs(gains[2], filter_gain, p.state_filter.noise_std**2, saturated, self.live,
                                    cross_previous)
             y_previous = y_used if k > 0 else y
-            x_next = np.empty_like(x)
-            kernels.plant_runs(self.truth.A, self.truth.B, x, applied, x_next)
-            x, u_previous = x_next, applied.copy()
+            u_previous = applied.copy()                        # (law is overwritten next sample)
+            # x(k+1) = A x(k) + B u(k) (eq. 1) as stacked products: numpy's matmul computes each
+            # run's as its own A @ x, so the plant's rounding is the single loop's to the bit.
+            x = (np.matmul(self.truth.A, x[..., None]) + np.matmul(self.truth.B, u_previous[..., None]))[..., 0]
             self._to_single(~np.isfinite(x).all(axis=1))
             x_model = p.reference.step(x_model, u_model, check_inputs=False)
         self.wall_time_s = (time.perf_counter() - started) / R

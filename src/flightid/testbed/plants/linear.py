@@ -10,7 +10,6 @@ import numpy as np
 from flightid.aircraft.flight import AircraftState
 from flightid.aircraft.linearize import discretize
 from flightid.aircraft.truth_model import TruthModel
-from flightid.compiled import affine
 from flightid.testbed.plants.base import Plant
 
 EARTH_RADIUS_M = 6_371_000.0
@@ -51,7 +50,7 @@ class LinearPlant(Plant):
         self.deflection = u
         if on_substep is None:
             self._advance_track(self.x, self.dt)
-            self.x = affine(self._A, self.x, self._B, u)
+            self.x = self._A @ self.x + self._B @ u
             self.time_s += self.dt
         else:
             x = self.x
