@@ -216,9 +216,10 @@ def solve_dare_doubling(A, B, Q, R, *, tolerance=DOUBLING_TOLERANCE, max_iterati
         H_{k+1} = H_k + A_k^T H_k W_k^-1 A_k          with A_0 = A, G_0 = B R^-1 B^T, H_0 = Q
 
     and H_k -> X. Returns None when it has not converged to ``tolerance`` (relative) within
-    ``max_iterations`` doublings or a W_k is singular, so that the caller can fall back.
-    Compiled with numba when it is available (:mod:`flightid.compiled`), an order of magnitude
-    faster than the same iteration as numpy calls for the lateral 4 x 2 problem.
+    ``max_iterations`` doublings or a W_k is singular, so that the caller can fall back. The
+    controller's design and the filter-error bound both solve theirs with it; compiled, it is an
+    order of magnitude faster than the same iteration as numpy calls (and than SciPy's solver)
+    for the 4 x 4 problems here.
     """
     arrays = (np.ascontiguousarray(M, dtype=float) for M in (A, B, Q, R))
     with np.errstate(over="ignore", invalid="ignore"):
@@ -231,7 +232,7 @@ def riccati_doubling(A, B, Q, R, tolerance, max_iterations):
     """(converged, H_k) of the doubling iteration of :func:`solve_dare_doubling`.
 
     Written as loops on preallocated n x n buffers with an in-place elimination
-    (:func:`flightid.compiled.solve_in_place`): for the lateral 4 x 4 problem the cost of array
+    (:func:`solve_in_place`): for the lateral 4 x 4 problem the cost of array
     expressions is their allocation and dispatch, not arithmetic, and numba compiles them
     slowly (seconds on the first run).
     """

@@ -143,15 +143,15 @@ def task_batches(base: Scenario, tasks: list[Task]) -> list[list[Task]]:
 
 def run_tasks(tasks: list[Task], base: Scenario, ceilings: bool = False) -> list[dict]:
     """Fly the tasks (one grid point and estimator, stepped together where they can be); their
-    rows of the results table as text (``ceilings``: with the training flight's best output-error model's
-    validation fit, a least-squares fit per run)."""
+    rows of the results table, as text (``ceilings``: with the training flight's best output-error
+    model's validation fit, a least-squares fit per run)."""
     scenarios = [task.scenario(base) for task in tasks]
     results = run_batch(scenarios, truth=truth_for(scenarios[0]))
+    rows = (task_row(task, scenario, result, ceilings=ceilings)
+            for task, scenario, result in zip(tasks, scenarios, results, strict=True))
     # As text, as results.csv holds them: formatted once, here in the worker, not again by the
     # process that writes the file (a row has some four hundred figures).
-    return [{key: "" if value is None else str(value) for key, value in task_row(task, scenario, result,
-                                                                                  ceilings=ceilings).items()}
-            for task, scenario, result in zip(tasks, scenarios, results, strict=True)]
+    return [{key: "" if value is None else str(value) for key, value in row.items()} for row in rows]
 
 
 def task_row(task: Task, scenario: Scenario, result, *, ceilings: bool = False) -> dict:
