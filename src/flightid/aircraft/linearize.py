@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import jsbsim
 import numpy as np
-import scipy.linalg
 
 from flightid.aircraft.jsbsim_model import AircraftSpec, quiet_stdout
 from flightid.axes import LATERAL, Axis
 from flightid.errors import InputError
+from flightid.sampling import discretize  # noqa: F401 - the aircraft package names it too (flightid.aircraft)
 
 #: The lateral-directional states, in the paper's order, and their inputs (flightid.axes).
 LATERAL_STATES = LATERAL.states
@@ -59,17 +59,3 @@ def linearize_lateral(fdm: jsbsim.FGFDMExec, spec: AircraftSpec) -> tuple[np.nda
     return linearize_axis(fdm, spec, LATERAL)
 
 
-def discretize(A_continuous: np.ndarray, B_continuous: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation: ``A = exp(Ac dt)``, ``B = int_0^dt exp(Ac s) ds Bc``.
-
-    Both come from one matrix exponential of the block matrix ``[[Ac, Bc], [0, 0]] dt``, which
-    needs no inverse of ``Ac`` (singular here: the bank angle is a pure integral of the rates).
-    """
-    if not (np.isfinite(dt) and dt > 0):
-        raise InputError(f"sample time dt = {dt} s; expected a number > 0")
-    n, m = np.shape(B_continuous)
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = A_continuous
-    block[:n, n:] = B_continuous
-    transition = scipy.linalg.expm(block * dt)
-    return transition[:n, :n], transition[:n, n:]

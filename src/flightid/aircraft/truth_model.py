@@ -39,7 +39,6 @@ from flightid.aircraft.linearize import (
     LATERAL_INPUTS,
     LATERAL_STATE_UNITS,
     LATERAL_STATES,
-    discretize,
     linearize_axis,
 )
 from flightid.aircraft.trim import TrimPoint, trim
@@ -48,6 +47,7 @@ from flightid.axes import Axis, axis_named
 from flightid.errors import InputError
 from flightid.files import read_text, write_text_atomic
 from flightid.modes import Mode, axis_modes
+from flightid.sampling import discretize
 
 FORMAT_NAME = "flightid-truth-model"
 FORMAT_VERSION = 2

@@ -16,7 +16,6 @@ import numbers
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from flightid.arrays import as_array, frozen
 from flightid.axes import LATERAL, axis_named
@@ -25,6 +24,7 @@ from flightid.control.errors import ControlError
 from flightid.control.lqr import bryson_input_weight, lqr_gain
 from flightid.errors import InputError
 from flightid.modes import axis_modes, classify_lateral_eigenvalues
+from flightid.sampling import discretize
 
 STATE_NAMES = ("p", "r", "beta", "phi")
 
@@ -265,19 +265,19 @@ class ReferenceModel:
             frequency = abs(plant_dutch_roll)
         poles = handling_qualities.poles(dutch_roll_frequency_rad_s=frequency)
 
-        Ad, Bd, *_ = scipy.signal.cont2discrete(
-            (Ac, Bc, np.eye(4), np.zeros((4, Bc.shape[1]))), dt, method="zoh"
-        )
+        Ad, Bd = discretize(Ac, Bc, dt)
+        if feedback != "coordinated":
+            from scipy.signal import place_poles  # (0.7 s to import scipy.signal: only pole placement needs it)
         try:
             if feedback == "sampled":
-                F = scipy.signal.place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
+                F = place_poles(Ad, Bd, np.exp(poles * dt)).gain_matrix
                 Am = Ad - Bd @ F
             elif feedback == "coordinated":
                 F = lqr_gain(Ad, Bd, Q=np.diag(plant_axis.coordinated_state_weight),
                              R=bryson_input_weight(input_limits_rad, Bd.shape[1]))
                 Am = Ad - Bd @ F
             else:
-                F = scipy.signal.place_poles(Ac, Bc, poles).gain_matrix
+                F = place_poles(Ac, Bc, poles).gain_matrix
                 Am = scipy.linalg.expm((Ac - Bc @ F) * dt)
         except ValueError as exc:
             raise ControlError(f"cannot place the reference-model poles: {exc}") from None

@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 
 from flightid.aircraft.flight import AircraftState
-from flightid.aircraft.linearize import discretize
 from flightid.aircraft.truth_model import TruthModel
+from flightid.sampling import discretize
 from flightid.testbed.plants.base import Plant
 
 EARTH_RADIUS_M = 6_371_000.0
