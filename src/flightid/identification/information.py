@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from flightid.compiled import cholesky_inverse, jit, solve_dare_doubling, solve_in_place
+from flightid.compiled import cholesky_inverse, jit, plus, product, solve_dare_doubling, solve_in_place
 from flightid.identification.structure import ParameterStructure, pseudo_measurement, regressor
 
 __all__ = ["bound_std", "equation_error_information", "filter_error_information", "reachable_fit"]
@@ -92,31 +92,20 @@ def _equation_error_recursion(C, pair_starts, S0, S1, information):
     """The block LDL^T recursion of the module docstring, pair by pair (as numpy calls on 4 x 8
     blocks it was most of a campaign run's scoring); False when a D_j is singular."""
     N, n, p = C.shape
-    D, C_tilde, total = S0.copy(), np.empty((n, p)), np.zeros((p, p))
+    D, C_tilde, total = S0, np.empty((n, p)), np.zeros((p, p))
     for j in range(N):
         if j and pair_starts[j] == pair_starts[j - 1] + 1:
-            L_T = S1.copy()                                   # L^T = D^-T S1
+            L_T = S1.copy()                                         # L_j^T = D_{j-1}^-T S_1
             if not solve_in_place(D.T.copy(), L_T):
                 return False
-            next_C = C[j].copy()
-            for a in range(n):
-                for b in range(n):
-                    D[a, b] = S0[a, b]
-                    for c in range(n):
-                        D[a, b] -= L_T[c, a] * S1[c, b]
-                for b in range(p):
-                    for c in range(n):
-                        next_C[a, b] -= L_T[c, a] * C_tilde[c, b]
-            C_tilde = next_C
+            D = plus(S0, product(L_T.T, S1), -1.0)                  # D_j = S_0 - L_j S_1
+            C_tilde = plus(C[j], product(L_T.T, C_tilde), -1.0)     # C~_j = C_j - L_j C~_{j-1}
         else:
-            D[:], C_tilde[:] = S0, C[j]
-        weighted = C_tilde.copy()                             # D^-1 C~
+            D, C_tilde = S0, C[j].copy()
+        weighted = C_tilde.copy()                                   # D_j^-1 C~_j
         if not solve_in_place(D.copy(), weighted):
             return False
-        for a in range(p):
-            for b in range(p):
-                for c in range(n):
-                    total[a, b] += C_tilde[c, a] * weighted[c, b]
+        total = plus(total, product(C_tilde.T, weighted), 1.0)     # I += C~_j^T D_j^-1 C~_j
         information[j] = total
     return True
 
@@ -150,24 +139,11 @@ def filter_error_information(structure: ParameterStructure, A: np.ndarray, B: np
 def _filter_error_recursion(C, closed, S_inv, information):
     """information += s^T S^-1 s along s(k+1) = closed s(k) + C(k), sample by sample."""
     N, n, p = C.shape
-    s, weighted = np.zeros((n, p)), np.empty((n, p))
+    s, total = np.zeros((n, p)), information.copy()
     for k in range(N):
-        s_next = C[k].copy()
-        for a in range(n):
-            for b in range(p):
-                for c in range(n):
-                    s_next[a, b] += closed[a, c] * s[c, b]
-        s = s_next
-        for a in range(n):
-            for b in range(p):
-                total = 0.0
-                for c in range(n):
-                    total += S_inv[a, c] * s[c, b]
-                weighted[a, b] = total
-        for a in range(p):
-            for b in range(p):
-                for c in range(n):
-                    information[a, b] += s[c, a] * weighted[c, b]
+        s = plus(C[k], product(closed, s), 1.0)
+        total = plus(total, product(product(s.T, S_inv), s), 1.0)
+    information[:, :] = total
 
 
 def bound_std(information: np.ndarray) -> np.ndarray:

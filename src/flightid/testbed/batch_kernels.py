@@ -8,9 +8,7 @@ stage is paid once per sample, not once per run.
 
 from __future__ import annotations
 
-import numpy as np
-
-from flightid.compiled import all_finite, cholesky_inverse, is_positive_definite, jit
+from flightid.compiled import all_finite, is_positive_definite, jit
 from flightid.control.model_following import DESIGNED, _control_law, _design_kernel
 from flightid.identification.kernels import _mv_step
 from flightid.identification.state_filter import _filter_step
@@ -67,23 +65,15 @@ def mv_runs(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var,
     """The MV update (``_mv_step``) of every live run: ``status[r]`` UPDATED, SKIPPED (a pair
     with a NaN or Inf, q and P kept) or FAILED (S or R_omega not positive definite, or a
     non-finite or indefinite result: the single run's estimator fault)."""
-    p = q.shape[1]
-    L, L_inv, inverse = np.empty((p, p)), np.empty((p, p)), np.empty((p, p))   # the definiteness check's scratch
     for r in range(q.shape[0]):
         if not live[r]:
             continue
-        finite = True
-        for j in range(phi.shape[1]):
-            finite = finite and np.isfinite(phi[r, j])
-        for j in range(y_next.shape[1]):
-            finite = finite and np.isfinite(y_next[r, j])
-        if not finite:
+        if not all_finite(phi[r], y_next[r]):
             status[r] = SKIPPED
             continue
         ok, nis[r] = _mv_step(q[r], P[r], phi[r], y_next[r], cross[r], T0, theta_known, rows, cols, n, noise_var,
                               coupling, Q, use_Q, bias_reduction, use_cross, False, q_out[r], P_out[r], nu_out[r])
-        status[r] = UPDATED if ok and all_finite(q_out[r], P_out[r]) \
-            and cholesky_inverse(P_out[r], p, L, L_inv, inverse) else FAILED
+        status[r] = UPDATED if ok and all_finite(q_out[r], P_out[r]) and is_positive_definite(P_out[r]) else FAILED
 
 
 @jit
