@@ -171,3 +171,20 @@ def test_validate_scores_a_run_folder_and_a_truth_model_json(tmp_path, capsys):
                  "--out", str(tmp_path / "w")]) == 0
     assert "fc2.json on linear" in capsys.readouterr().out
     assert main(["validate", "--model", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
+
+
+def test_a_set_with_no_completed_flight_scores_nothing_and_says_why(truth):
+    from dataclasses import replace
+
+    from flightid.commands.fly import format_prediction
+    from flightid.evidence.predictions import _scored
+
+    flown = validation_set(LINEAR)
+    failed = replace(flown, flights=tuple(replace(f, end_reason="left the envelope: altitude 494 m at t = 34.8 s")
+                                          for f in flown.flights))
+    assert failed.groups == ()
+    scored = _scored(failed, np.stack([truth.theta, truth.theta]), failed.groups)
+    assert scored["fit"].shape == scored["nrmse"].shape == (2, 0, 4)
+    label = flown.flights[0].manoeuvre.label
+    [line] = format_prediction({"groups": [], "incomplete": {label: failed.flights[0].end_reason}})
+    assert "no validation flight completed" in line and label in line and "altitude 494 m" in line

@@ -53,10 +53,11 @@ def fly_once(scenario: Scenario, *, out: Path, label: str, truth: TruthModel | N
     summary = recorder.finish(result, summary={**scored_summary(result), **extra})
     results = {label: result}
     if result.identified_any:
-        faults = scenario.faults.aircraft_at(result.column("time_s")[-1])
-        plot_prediction(validation_set(scenario, aircraft=faults), path=out / "prediction.png",
-                        models={"trim model": result.truth.theta, label: result.final_estimate.theta},
-                        title=run_title(results))
+        validation = validation_set(scenario, aircraft=scenario.faults.aircraft_at(result.column("time_s")[-1]))
+        if validation.groups:         # (none when no validation flight completed: nothing to draw)
+            plot_prediction(validation, path=out / "prediction.png",
+                            models={"trim model": result.truth.theta, label: result.final_estimate.theta},
+                            title=run_title(results))
     if len(result.history):              # (a run stopped before its first sample has nothing to draw)
         plot_parameters(results, path=out / "parameters.png")
         plot_roll_rate(results, path=out / tracking_figure_name(scenario.axis))

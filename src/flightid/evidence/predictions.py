@@ -59,6 +59,9 @@ class Prediction:
     changed_at_s : float
         When the aircraft changed (inf: never); checkpoints from then on are scored on the changed
         aircraft's set.
+    incomplete : dict
+        Why each validation flight that did not complete ended (label: end reason); a group with no
+        completed flight is not in ``groups``.
     """
 
     groups: tuple[str, ...]
@@ -70,6 +73,7 @@ class Prediction:
     ceilings: dict
     segment_s: float
     changed_at_s: float
+    incomplete: dict
 
     def margin(self, model: str = "identified", *, over: str = "trim") -> np.ndarray:
         """fit(model) - fit(over), points (checkpoints, groups, n)."""
@@ -82,7 +86,8 @@ class Prediction:
                 "changed_at_s": None if math.isinf(self.changed_at_s) else self.changed_at_s,
                 "fit_percent": {model: values.tolist() for model, values in self.fit.items()},
                 "one_step_nrmse": {model: values.tolist() for model, values in self.nrmse.items()},
-                "ceilings_fit_percent": {model: values.tolist() for model, values in self.ceilings.items()}}
+                "ceilings_fit_percent": {model: values.tolist() for model, values in self.ceilings.items()},
+                "incomplete": self.incomplete}
 
     def row(self) -> dict[str, float]:
         """Flat figures for a results table: ``fit_<model>_<group>_<state>_at_<t>s`` at each checkpoint
@@ -145,7 +150,8 @@ def predict(result, *, ceilings: bool = True) -> Prediction:
         groups=groups, state_names=truth.state_names,
         manoeuvres={g: [f.manoeuvre.label for f in final_set.flights if f.manoeuvre.group == g] for g in groups},
         times_s=flown.times_s, fit={m: np.array(v) for m, v in fit.items()},
-        nrmse={m: np.array(v) for m, v in nrmse.items()}, ceilings=at_end, segment_s=SEGMENT_S, changed_at_s=changed_at)
+        nrmse={m: np.array(v) for m, v in nrmse.items()}, ceilings=at_end, segment_s=SEGMENT_S, changed_at_s=changed_at,
+        incomplete={f.manoeuvre.label: f.end_reason for f in final_set.flights if f.end_reason != "completed"})
 
 
 def model_fits(scenario, models: dict, *, structure: ParameterStructure, aircraft=None) -> tuple[ValidationSet, dict]:
@@ -208,7 +214,7 @@ def _scored(validation: ValidationSet, theta: np.ndarray, groups: tuple[str, ...
     rows = {g: i for i, g in enumerate(validation.groups)}
     missing = np.full((*np.shape(theta)[:-2], len(validation.state_names)), np.nan)
     return {key: np.stack([values[..., rows[g], :] if g in rows else missing for g in groups], axis=-2)
-            for key, values in scored.items()}
+            if groups else values for key, values in scored.items()}
 
 
 def _structure_key(structure: ParameterStructure, fallback: np.ndarray) -> tuple:
