@@ -58,9 +58,8 @@ class Axis:
     noise_std : tuple of float
         The sensors' default noise, one standard deviation per state, display units.
     excitation_peaks : tuple of float or None
-        The designed excitation's default peak per input on the F-16, display units: another
-        aircraft's are fitted to it (``flightid.testbed.parts.flown_excitation``), and on the
-        F-16 as well where None.
+        The designed excitation's default peak per input, display units; None: fitted to each
+        aircraft (``flightid.testbed.parts.flown_excitation``).
     pilot_amplitudes : tuple of float
         The pilot's square waves' default amplitude per input, display units.
     doublet_amplitudes : tuple of float

@@ -8,7 +8,6 @@ Each part is a strategy with one job; :mod:`flightid.testbed.loop` steps them.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from dataclasses import dataclass
 
@@ -19,8 +18,6 @@ from flightid.control.base import ControlLaw, make_law
 from flightid.control.reference import HandlingQualities, ReferenceModel
 from flightid.errors import InputError
 from flightid.identification.base import ParameterEstimate, RecursiveEstimator
-from flightid.identification.excitation import designed_input
-from flightid.identification.prediction import simulate_segments
 from flightid.identification.registry import estimator_class, estimator_options, make_estimator
 from flightid.identification.state_filter import StateFilter
 from flightid.identification.structure import ParameterStructure
@@ -123,75 +120,19 @@ GRAVITY_M_S2 = 9.80665
 
 def flown_excitation(scenario: Scenario, truth: TruthModel) -> Excitation:
     """The scenario's excitation with its peaks: the ``[excitation]`` table's, or, where it gives
-    none, fitted to the aircraft, each at most :data:`EXCITATION_TRAVEL_FRACTION` of its surface's
-    travel.
-
-    - Longitudinal: the elevator peak that, held, would pull :data:`EXCITATION_LOAD_FACTOR_G` in a
-      steady pull-up of the truth model's short period, ``n = V q / g`` (the pitch rate from the
-      alpha and q rows at rest). So one default asks 0.7 deg of the F-16 at Mach 0.9 and 6 deg of
-      the 737 at Mach 0.7, each about the same manoeuvre.
-    - Lateral (the scenario gives the F-16 the peaks chosen on it, :data:`flightid.axes.LATERAL`):
-      the aileron and rudder peaks that ask the aircraft's reference model for the RMS roll rate
-      and sideslip (:data:`EXCITATION_RMS_RESPONSE`) that the F-16's peaks ask of the F-16's at
-      FC2, each surface's excitation flown alone. The F-16's peaks would sideslip a 737's reference
-      model 1.2 times as far as the F-16's, and roll a 747's a tenth as fast.
-    """
+    none (a longitudinal flight's default), the elevator peak fitted to the aircraft: the one that,
+    held, would pull :data:`EXCITATION_LOAD_FACTOR_G` in a steady pull-up of the truth model's short
+    period, ``n = V q / g`` (the pitch rate from the alpha and q rows at rest), at most a third of
+    the elevator's travel. So one default asks 0.7 deg of the F-16 at Mach 0.9 and 6 deg of the 737
+    at Mach 0.7, each about the same manoeuvre."""
     excitation = scenario.excitation
     if excitation.amplitude_deg is not None:
         return excitation
-    limits = np.asarray(truth.input_limits_rad) * EXCITATION_TRAVEL_FRACTION[truth.axis]
-    if truth.axis == "longitudinal":
-        short_period = slice(1, 3)                         # alpha, q
-        pitch_rate = -np.linalg.solve(truth.A_continuous[short_period, short_period],
-                                      truth.B_continuous[short_period, 0])[1]
-        peaks = [EXCITATION_LOAD_FACTOR_G * GRAVITY_M_S2 / (truth.trim.true_airspeed_m_s * abs(pitch_rate))]
-    else:
-        response, peaks = unit_excitation_response(scenario, truth), []
-        for j, name in enumerate(truth.input_names):
-            state = SIGN_DEFINITE_EFFECTS[name]
-            rms = response[j, truth.state_names.index(state)]
-            peaks.append(math.radians(EXCITATION_RMS_RESPONSE[state]) / rms if rms > 0 else 0.0)
-    return dataclasses.replace(excitation, amplitude_deg=tuple(float(np.degrees(min(peak, limit)))
-                                                               for peak, limit in zip(peaks, limits, strict=True)))
-
-
-#: The largest fitted peak, as a fraction of the surface's travel, per axis: on the lateral axis
-#: half, as the F-16's rudder peak is of its travel; on the longitudinal, a third.
-EXCITATION_TRAVEL_FRACTION = {"lateral": 1 / 2, "longitudinal": 1 / 3}
-#: The RMS response (deg/s, deg) a lateral excitation's peaks are fitted to, where the scenario gives
-#: none (:func:`flown_excitation`): what the F-16's peaks, 3 deg of aileron and 15 deg of rudder,
-#: ask of its reference model at FC2 (tests recompute them).
-EXCITATION_RMS_RESPONSE = {"p": 9.86, "beta": 2.32}
-
-
-def unit_excitation_response(scenario: Scenario, truth: TruthModel) -> np.ndarray:
-    """(m, n): the RMS of each state of the scenario's reference model (rad/s, rad) over three
-    periods of its excitation, one input at a time at a peak of 1 rad (kept per process for each
-    case: a run of a linear campaign costs a few times the 3 ms it takes)."""
-    key = (scenario.excitation, scenario.timing.dt_s, scenario.reference_model, truth.axis, truth.input_limits_rad,
-           truth.A_continuous.tobytes(), truth.B_continuous.tobytes())
-    if key not in _RESPONSES:
-        if len(_RESPONSES) >= 64:
-            _RESPONSES.clear()
-        _RESPONSES[key] = _unit_excitation_response(scenario, truth)
-    return _RESPONSES[key].copy()
-
-
-_RESPONSES: dict[tuple, np.ndarray] = {}
-
-
-def _unit_excitation_response(scenario: Scenario, truth: TruthModel) -> np.ndarray:
-    excitation, dt = scenario.excitation, scenario.timing.dt_s
-    reference = reference_model_for(scenario, truth)
-    times = np.arange(round(3 * excitation.period_s / dt)) * dt
-    m, at_rest = len(truth.input_names), np.zeros((len(times) + 1, len(truth.state_names)))
-    response = np.zeros((m, len(truth.state_names)))
-    for j in range(m):
-        inputs = designed_input(excitation.kind, times_s=times, peak_amplitudes=np.eye(m)[j],
-                                period_s=excitation.period_s, band_hz=excitation.band_hz, sample_time_s=dt)
-        states = simulate_segments(reference.A, reference.B, at_rest, inputs, segment_samples=len(times))[1:]
-        response[j] = np.sqrt(np.mean(states**2, axis=0))
-    return response
+    short_period = slice(1, 3)                         # alpha, q
+    pitch_rate = -np.linalg.solve(truth.A_continuous[short_period, short_period],
+                                  truth.B_continuous[short_period, 0])[1]
+    peak = EXCITATION_LOAD_FACTOR_G * GRAVITY_M_S2 / (truth.trim.true_airspeed_m_s * abs(pitch_rate))
+    return dataclasses.replace(excitation, amplitude_deg=(float(np.degrees(min(peak, truth.input_limits_rad[0] / 3))),))
 
 
 def identifier_for(scenario: Scenario, truth: TruthModel, structure: ParameterStructure, *,

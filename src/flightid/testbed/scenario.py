@@ -54,10 +54,8 @@ docs/configuration.md is made from both and the classes: ``python -m flightid.te
     [excitation]              # designed input for identification (flightid.identification.excitation)
     kind = "multisine"        # none (the paper's inputs only), multisine, doublet, 3211
     enters = "reference"      # reference: through the reference model's input; surface: added to the command
-    amplitude_deg = [3.0, 15.0]  # peaks, aileron and rudder, on the f16; unset (other aircraft): fitted to
-                              # ask its reference model for the RMS roll rate and sideslip these ask of
-                              # the f16's (by axis: longitudinal, unset: the elevator's peak that pulls
-                              # about 1 g in a steady pull-up, from the aircraft's model)
+    amplitude_deg = [3.0, 15.0]  # peaks, aileron and rudder (by axis: longitudinal, unset: the elevator's
+                              # peak that pulls about 1 g in a steady pull-up, from the aircraft's model)
     band_hz = [0.1, 1.2]      # multisine harmonics within this band
     period_s = 20.0           # the multisine's window (its base frequency is 1 / period_s)
     start_s = 0.0             # the excitation starts then
@@ -353,9 +351,19 @@ class Monitor:
         _positive(self.divergence_nis_factor, f"{where}: monitor.divergence_nis_factor")
 
 
-_SECTIONS = {"flight": Flight, "timing": Timing, "estimator": Estimator, "controller": Controller, "noise": Noise,
-             "pilot": Pilot, "excitation": Excitation, "reference_model": ReferenceModelTargets,
-             "telemetry": Telemetry, "faults": Faults, "monitor": Monitor}
+_SECTIONS = {
+    "flight": Flight,
+    "timing": Timing,
+    "estimator": Estimator,
+    "controller": Controller,
+    "noise": Noise,
+    "pilot": Pilot,
+    "excitation": Excitation,
+    "reference_model": ReferenceModelTargets,
+    "telemetry": Telemetry,
+    "faults": Faults,
+    "monitor": Monitor,
+}
 
 
 @dataclass(frozen=True)
@@ -377,7 +385,7 @@ class Scenario:
     def __post_init__(self) -> None:
         self.check("scenario")
         axis = self.axis
-        for name, key, default in _axis_defaults(axis, self.flight.aircraft):
+        for name, key, default in _axis_defaults(axis):
             section = getattr(self, name)
             if getattr(section, key) is None:
                 object.__setattr__(self, name, dataclasses.replace(section, **{key: default}))
@@ -418,15 +426,14 @@ class Scenario:
     def replace(self, **sections: dict) -> Scenario:
         """A copy with some keys changed: ``scenario.replace(flight={"duration_s": 10})``.
 
-        A change of ``flight.axis`` or ``flight.aircraft`` takes the new defaults for the keys that
-        held the old ones (rows, noise, excitation peaks) and are not given."""
+        A change of ``flight.axis`` takes the new axis's defaults for the keys that held the old
+        one's (rows, noise, excitation peaks) and are not given."""
         sections = {name: dict(values) for name, values in sections.items() if values}
-        flight = {"axis": self.flight.axis, "aircraft": self.flight.aircraft, **sections.get("flight", {})}
-        new_axis = AXES.get(flight["axis"], self.axis)     # (an unknown axis is refused by the new scenario's check)
-        for (name, key, old), (_, _, new) in zip(_axis_defaults(self.axis, self.flight.aircraft),
-                                                 _axis_defaults(new_axis, flight["aircraft"]), strict=True):
-            if old != new and key not in sections.get(name, {}) and getattr(getattr(self, name), key) == old:
-                sections.setdefault(name, {})[key] = None
+        new_axis = sections.get("flight", {}).get("axis", self.flight.axis)
+        if new_axis != self.flight.axis:
+            for name, key, default in _axis_defaults(self.axis):
+                if key not in sections.get(name, {}) and getattr(getattr(self, name), key) == default:
+                    sections.setdefault(name, {})[key] = None
         changed = {name: dataclasses.replace(getattr(self, name), **values) for name, values in sections.items()}
         return dataclasses.replace(self, **changed)
 
@@ -479,13 +486,12 @@ class Scenario:
         return cls.from_dict(data, source=str(path))
 
 
-def _axis_defaults(axis: Axis, aircraft: str) -> tuple[tuple[str, str, tuple], ...]:
+def _axis_defaults(axis: Axis) -> tuple[tuple[str, str, tuple], ...]:
     """(section, key, default) of the keys a flight's axis decides where they are left unset: its
-    identified rows, its sensors' noise, its excitation's peaks (the ones designed on the F-16, for
-    it; another aircraft's are fitted to it when it flies, :func:`~flightid.testbed.parts.flown_excitation`)
-    and when its adaptation starts (:mod:`flightid.axes`)."""
+    identified rows, its sensors' noise, its excitation's peaks and when its adaptation starts
+    (:mod:`flightid.axes`)."""
     return (("estimator", "rows", axis.identified_rows), ("noise", "std", axis.noise_std),
-            ("excitation", "amplitude_deg", axis.excitation_peaks if aircraft == "f16" else None),
+            ("excitation", "amplitude_deg", axis.excitation_peaks),
             ("timing", "adaptation_start_s", axis.adaptation_start_s))
 
 
