@@ -52,3 +52,42 @@ def test_hold_runs_inside_jsbsim_only_when_engaged():
     # Without the hold the pilot's longitudinal commands stay at trim; with it they move.
     assert (free.fdm["fcs/elevator-cmd-norm"], free.fdm["fcs/throttle-cmd-norm"]) == (elevator, throttle)
     assert held.fdm["fcs/elevator-cmd-norm"] != elevator
+
+
+def test_the_hold_is_fitted_to_the_aircraft_and_the_f16_keeps_its_own():
+    from flightid.aircraft.catalogue import default_condition
+    from flightid.aircraft.flight import HOLD_GAIN_FACTORS, LongitudinalHold, altitude_loop_damping
+
+    assert LongitudinalHold.fitted(condition=default_condition("f16"), aircraft="f16", airframe="bare") \
+        == LongitudinalHold()
+    condition = default_condition("A320")
+    fitted = LongitudinalHold.fitted(condition=condition, aircraft="A320", airframe="bare")
+    model = build_truth_model(condition=condition, aircraft="A320", axis="longitudinal")
+    factor = fitted.k_altitude / LongitudinalHold().k_altitude
+    assert min(abs(factor - f) for f in HOLD_GAIN_FACTORS) < 1e-12 and factor > 1
+    # The F-16's gains close a diverging loop on the A320; the fitted ones the best damped of the factors.
+    assert altitude_loop_damping(model, LongitudinalHold()) < 0 < altitude_loop_damping(model, fitted)
+    assert all(altitude_loop_damping(model, LongitudinalHold().scaled(f)) <= altitude_loop_damping(model, fitted)
+               for f in HOLD_GAIN_FACTORS)
+    assert fitted.k_mach == LongitudinalHold().k_mach                   # the throttle's loop as tuned
+
+
+def test_the_fitted_hold_keeps_the_a320_at_its_trim_in_the_closed_loop():
+    # With the F-16's gains this flight's altitude swings 39 m off by 125 s, and growing.
+    from flightid.testbed.loop import ClosedLoop
+    from flightid.testbed.scenario import Scenario
+
+    loop = ClosedLoop(Scenario().replace(flight={"aircraft": "A320", "duration_s": 150.0}))
+    flight, condition = loop.plant.flight, loop.plant.truth.condition
+    off = []
+
+    class Altitude:
+        def on_sample(self, record):
+            state = flight.state()
+            off.append((abs(state.altitude_m - condition.altitude_m), abs(state.mach - condition.mach)))
+
+        def on_event(self, event):
+            pass
+
+    assert loop.run(observers=(Altitude(),)).completed
+    assert max(h for h, _ in off) < 15.0 and max(m for _, m in off) < 0.01

@@ -11,6 +11,7 @@ lateral model (:class:`LateralHold`).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -53,6 +54,56 @@ class LongitudinalHold:
     k_mach: float = 8.0
     k_mach_integral: float = 1.5
     every_steps: int = 4
+
+    @classmethod
+    def fitted(cls, *, condition: FlightCondition, aircraft: str, airframe: str) -> LongitudinalHold:
+        """The hold for ``aircraft``: on the F-16 the gains tuned on it; on another model, the
+        elevator's gains (altitude, its integral, climb, bank) times the factor of
+        :data:`HOLD_GAIN_FACTORS` whose loop damps the aircraft's own longitudinal truth model best
+        (:func:`altitude_loop_damping`). With the F-16's gains the A320 and pa28 fly a slowly growing
+        altitude and speed oscillation, the A320's 380 m and 0.08 Mach by 275 s."""
+        hold = cls()
+        if aircraft == "f16":
+            return hold
+        model = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, axis="longitudinal")
+        return hold.scaled(max(HOLD_GAIN_FACTORS, key=lambda factor: altitude_loop_damping(model, hold.scaled(factor))))
+
+    def scaled(self, factor: float) -> LongitudinalHold:
+        """The hold with the elevator's gains times ``factor``."""
+        return dataclasses.replace(self, **{name: factor * getattr(self, name) for name in (
+            "k_altitude", "k_integral", "k_climb", "k_bank", "k_pitch_rate")})
+
+
+#: The factors :meth:`LongitudinalHold.fitted` chooses among: 0.5 to 50, 21 steps evenly in log.
+HOLD_GAIN_FACTORS = tuple(float(f) for f in np.geomspace(0.5, 50.0, 21))
+#: The Mach hold in the design model of :func:`altitude_loop_damping`: a first-order speed loop (1/s).
+DESIGN_SPEED_LOOP_RATE = 0.1
+
+
+def altitude_loop_damping(model, hold: LongitudinalHold) -> float:
+    """The smallest damping ratio of the longitudinal truth model ``model`` (V, alpha, q, theta)
+    closed by the hold's elevator loop, linearised about level trim::
+
+        hdot = V0 (theta - alpha),   d/dt int e_h = e_h = -h,
+        de = travel * (k_h h - k_i int e_h + k_climb hdot + k_q q)       (normalised, nose-down positive)
+
+    with the Mach hold as a first-order speed loop (:data:`DESIGN_SPEED_LOOP_RATE`): the model has
+    no throttle column (a propeller's or a spool's speed is not among its states). Negative: the
+    loop diverges."""
+    n = len(model.state_names)
+    speed = model.trim.true_airspeed_m_s
+    A = np.zeros((n + 2, n + 2))
+    A[:n, :n] = model.A_continuous
+    A[0, 0] -= DESIGN_SPEED_LOOP_RATE
+    A[n, 3], A[n, 1] = speed, -speed
+    A[n + 1, n] = -1.0
+    gain = np.zeros(n + 2)
+    gain[[n, n + 1, 3, 1, 2]] = (hold.k_altitude, -hold.k_integral, hold.k_climb * speed, -hold.k_climb * speed,
+                                 hold.k_pitch_rate)
+    B = np.zeros(n + 2)
+    B[:n] = model.B_continuous[:, 0]
+    poles = np.linalg.eigvals(A + model.input_limits_rad[0] * np.outer(B, gain))
+    return float(min(-pole.real / abs(pole) for pole in poles if abs(pole) > 1e-9))
 
 
 @dataclass(frozen=True)
@@ -147,7 +198,8 @@ class JSBSimFlight:
     ) -> None:
         self.axis = axis_named(axis)
         if isinstance(hold, str):
-            hold = LateralHold() if self.axis.name == "longitudinal" else LongitudinalHold()
+            hold = LateralHold() if self.axis.name == "longitudinal" else LongitudinalHold.fitted(
+                condition=condition, aircraft=aircraft, airframe=airframe)
         self.condition = condition
         self.spec = aircraft_spec(aircraft, airframe, axis)
         self._airframe = airframe
