@@ -58,8 +58,9 @@ def test_the_hold_is_fitted_to_the_aircraft_and_the_f16_keeps_its_own():
     from flightid.aircraft.catalogue import default_condition
     from flightid.aircraft.flight import HOLD_GAIN_FACTORS, LongitudinalHold, altitude_loop_damping
 
-    assert LongitudinalHold.fitted(condition=default_condition("f16"), aircraft="f16", airframe="bare") \
-        == LongitudinalHold()
+    for kept in ("f16", "OV10"):            # tuned on the F-16; the OV10 has no longitudinal model (its elevator)
+        assert LongitudinalHold.fitted(condition=default_condition(kept), aircraft=kept, airframe="bare") \
+            == LongitudinalHold()
     condition = default_condition("A320")
     fitted = LongitudinalHold.fitted(condition=condition, aircraft="A320", airframe="bare")
     model = build_truth_model(condition=condition, aircraft="A320", axis="longitudinal")

@@ -4,7 +4,8 @@ The paper's experiment is lateral only and assumes the longitudinal motion stays
 the nonlinear aircraft it does not by itself (docs/method.md section 10): in bank the lift's vertical part
 drops and the bare F-16 loses about 1200 m in a minute of the pilot's square wave. A simple
 altitude hold on the elevator and a Mach hold on the throttle, run at JSBSim's own rate, keep
-the trim the lateral model was linearised about. A longitudinal flight holds the other axis the
+the trim the lateral model was linearised about (:class:`LongitudinalHold`, its elevator gains
+fitted to each aircraft). A longitudinal flight holds the other axis the
 same way: wings level with the sideslip at trim, by a state feedback on the aircraft's own
 lateral model (:class:`LateralHold`).
 """
@@ -24,6 +25,7 @@ from flightid.aircraft.systems import SURFACE_SUM
 from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
 from flightid.aircraft.truth_model import build_truth_model
 from flightid.axes import LATERAL, axis_named
+from flightid.errors import FlightIdError
 
 GRAVITY_M_S2 = 9.80665
 
@@ -40,7 +42,8 @@ class LongitudinalHold:
 
         dt = k_mach e_M + k_mach_integral int e_M
 
-    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave. The hold is a
+    Tuned on the bare F-16 at FC2 under the paper's 5 deg aileron square wave (another aircraft's
+    elevator gains are fitted to it: :meth:`fitted`). The hold is a
     JSBSim system (:data:`flightid.aircraft.systems.HOLD_SYSTEM`) run inside JSBSim every
     ``every_steps`` frames (default 4: 30 Hz, ten times the bandwidth it needs), so that the
     120 Hz steps need no Python in between.
@@ -61,11 +64,15 @@ class LongitudinalHold:
         elevator's gains (altitude, its integral, climb, bank) times the factor of
         :data:`HOLD_GAIN_FACTORS` whose loop damps the aircraft's own longitudinal truth model best
         (:func:`altitude_loop_damping`). With the F-16's gains the A320 and pa28 fly a slowly growing
-        altitude and speed oscillation, the A320's 380 m and 0.08 Mach by 275 s."""
+        altitude and speed oscillation, the A320's 380 m and 0.08 Mach by 275 s. A model without a
+        longitudinal truth model (an elevator flightid cannot drive: the OV10's) keeps the F-16's."""
         hold = cls()
         if aircraft == "f16":
             return hold
-        model = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, axis="longitudinal")
+        try:
+            model = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, axis="longitudinal")
+        except FlightIdError:
+            return hold
         return hold.scaled(max(HOLD_GAIN_FACTORS, key=lambda factor: altitude_loop_damping(model, hold.scaled(factor))))
 
     def scaled(self, factor: float) -> LongitudinalHold:
