@@ -125,10 +125,9 @@ def fit_table(rows: list[tuple[str, list]], *, groups, states, flights: dict) ->
 def format_prediction(prediction: dict) -> list[str]:
     """The validation-fit table of a run (``summary.json``'s ``prediction``): each model's simulation
     fit per group and state, at the checkpoints and the end, then the ceilings."""
-    incomplete = prediction.get("incomplete", {})
+    incomplete = "; ".join(f"{label}: {reason}" for label, reason in prediction.get("incomplete", {}).items())
     if not prediction["groups"]:
-        return ["  validation fit: none, no validation flight completed ("
-                + "; ".join(f"{label}: {reason}" for label, reason in incomplete.items()) + ")"]
+        return [f"  validation fit: none, no validation flight completed ({incomplete})"]
     fit, checkpoints, changed = prediction["fit_percent"], prediction["checkpoints_s"], prediction.get("changed_at_s")
     before = [i for i, t in enumerate(checkpoints) if changed is None or t < changed]
     rows = [("trim model" + (", before the change" if changed is not None else ""), fit["trim"][before[0]])
@@ -146,8 +145,7 @@ def format_prediction(prediction: dict) -> list[str]:
         lines.append(f"  (the aircraft changed at {changed:g} s: later checkpoints are scored on the changed "
                      "aircraft's flights; \"trim, changed\" is the trim model with the change in it)")
     if incomplete:
-        lines.append("  (validation flights that did not complete, left out: "
-                     + "; ".join(f"{label}: {reason}" for label, reason in incomplete.items()) + ")")
+        lines.append(f"  (validation flights that did not complete, left out: {incomplete})")
     return lines
 
 
