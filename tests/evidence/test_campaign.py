@@ -6,7 +6,14 @@ import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
-from flightid.evidence.campaign import ResultsTable, campaign_tasks, parse_grid, run_campaign, summarize
+from flightid.evidence.campaign import (
+    ResultsTable,
+    campaign_tasks,
+    parse_grid,
+    run_campaign,
+    summarize,
+    summary_column,
+)
 from flightid.testbed.scenario import Scenario
 
 BASE = Scenario().replace(flight={"plant": "linear", "duration_s": 6.0})
@@ -40,7 +47,7 @@ def test_interrupted_campaign_resumes_with_only_the_missing_tasks(tmp_path):
     table = run_campaign(BASE, tasks, out=tmp_path, workers=2, resume=True)
     assert sorted(r["task"] for r in table.rows) == sorted(t.task for t in tasks)
     assert len(ResultsTable(tmp_path / "results.csv").rows) == len(tasks)  # no task twice
-    text, records = summarize(table, grid_keys=["noise_scale"])
+    text, records = summarize(table.rows_with(summary_column), grid_keys=["noise_scale"])
     assert [r["runs"] for r in records] == [3, 3] and "tracking ratio" in text
 
 

@@ -98,15 +98,17 @@ def altitude_loop_damping(model, hold: LongitudinalHold) -> float:
     no throttle column (a propeller's or a spool's speed is not among its states). Negative: the
     loop diverges."""
     n = len(model.state_names)
+    V, alpha, q, theta = (model.state_names.index(name) for name in ("V", "alpha", "q", "theta"))
+    h, h_integral = n, n + 1                      # the altitude and its error's integral, appended
     speed = model.trim.true_airspeed_m_s
     A = np.zeros((n + 2, n + 2))
     A[:n, :n] = model.A_continuous
-    A[0, 0] -= DESIGN_SPEED_LOOP_RATE
-    A[n, 3], A[n, 1] = speed, -speed
-    A[n + 1, n] = -1.0
+    A[V, V] -= DESIGN_SPEED_LOOP_RATE
+    A[h, theta], A[h, alpha] = speed, -speed
+    A[h_integral, h] = -1.0
     gain = np.zeros(n + 2)
-    gain[[n, n + 1, 3, 1, 2]] = (hold.k_altitude, -hold.k_integral, hold.k_climb * speed, -hold.k_climb * speed,
-                                 hold.k_pitch_rate)
+    gain[[h, h_integral, theta, alpha, q]] = (hold.k_altitude, -hold.k_integral, hold.k_climb * speed,
+                                              -hold.k_climb * speed, hold.k_pitch_rate)
     B = np.zeros(n + 2)
     B[:n] = model.B_continuous[:, 0]
     poles = np.linalg.eigvals(A + model.input_limits_rad[0] * np.outer(B, gain))

@@ -8,7 +8,6 @@ import numpy as np
 from flightid.aircraft.jsbsim_model import AircraftSpec, quiet_stdout
 from flightid.axes import LATERAL, Axis
 from flightid.errors import InputError
-from flightid.sampling import discretize  # noqa: F401 - the aircraft package names it too (flightid.aircraft)
 
 #: The lateral-directional states, in the paper's order, and their inputs (flightid.axes).
 LATERAL_STATES = LATERAL.states

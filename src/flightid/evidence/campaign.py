@@ -249,7 +249,7 @@ def check_resume(out: Path, base: Scenario, tasks: list[Task]) -> None:
     if differences:
         raise InputError(f"--resume: {out} holds a different campaign: {'; '.join(differences)}")
     expected = {task.task: fingerprint(task.scenario(base)) for task in tasks}
-    for row in ResultsTable(out / "results.csv").rows:
+    for row in ResultsTable(out / "results.csv").rows_with(lambda column: column in ("task", "fingerprint")):
         if row["task"] in expected and row.get("fingerprint") != expected[row["task"]]:
             raise InputError(f"--resume: {out}/results.csv row {row['task']} ran another scenario "
                              f"(fingerprint {row.get('fingerprint')!r}, expected {expected[row['task']]!r})")
@@ -312,13 +312,12 @@ def summary_column(column: str) -> bool:
                                                                                      "worst_sensitive_bound_at_"))
 
 
-def summarize(table: ResultsTable, *, grid_keys: list[str]) -> tuple[str, list[dict]]:
-    """Per grid point and estimator: runs, completed, the median tracking ratio and the medians of
-    the identification figures at the end (evaluation.py): the worst sensitive relative error
-    against the reachable model beside its bound, the fraction of runs with all eight sensitive
-    parameters within 10 %, the median scale-aware error. Rows sorted, so the table does not
-    depend on completion order."""
-    rows = table.rows_with(summary_column)
+def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict]]:
+    """Per grid point and estimator of the results ``rows`` (``ResultsTable.rows_with(summary_column)``
+    is enough): runs, completed, the median tracking ratio and the medians of the identification
+    figures at the end (evaluation.py): the worst sensitive relative error against the reachable
+    model beside its bound, the fraction of runs with all eight sensitive parameters within 10 %,
+    the median scale-aware error. Rows sorted, so the table does not depend on completion order."""
     if not rows:
         return "no finished runs\n", []
     groups: dict[tuple, list[dict]] = {}
