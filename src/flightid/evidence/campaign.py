@@ -303,7 +303,7 @@ def finite_mean(values: np.ndarray) -> float:
 
 #: The figures :func:`summarize` and the campaign's plot read of each row.
 SUMMARY_FIGURES = ("estimator", "completed", "tracking_ratio", "worst_sensitive_error", "worst_sensitive_bound",
-                   "median_scaled_error", "sensitive_within_10pct")
+                   "median_scaled_error", "sensitive_within_10pct", "sensitive_parameters")
 
 
 def summary_column(column: str) -> bool:
@@ -316,8 +316,10 @@ def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict
     """Per grid point and estimator of the results ``rows`` (``ResultsTable.rows_with(summary_column)``
     is enough): runs, completed, the median tracking ratio and the medians of the identification
     figures at the end (evaluation.py): the worst sensitive relative error against the reachable
-    model beside its bound, the fraction of runs with all eight sensitive parameters within 10 %,
-    the median scale-aware error. Rows sorted, so the table does not depend on completion order."""
+    model beside its bound, how many parameters are sensitive (those the case's flights determine:
+    it depends on the aircraft, its condition and the identified rows), the fraction of runs with
+    all of them within 10 %, the median scale-aware error. Rows sorted, so the table does not
+    depend on completion order."""
     if not rows:
         return "no finished runs\n", []
     groups: dict[tuple, list[dict]] = {}
@@ -325,7 +327,7 @@ def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict
         key = tuple(GRID_KEYS[k][2](row[k]) for k in grid_keys) + (row["estimator"],)
         groups.setdefault(key, []).append(row)
     header = [*grid_keys, "estimator", "runs", "completed", "tracking ratio", "worst sensitive error vs reachable",
-              "its bound", "8 sensitive within 10 %", "scale-aware error"]
+              "its bound", "sensitive", "all sensitive within 10 %", "scale-aware error"]
     lines = ["Medians over the runs of each cell, at the end of the runs; errors against the reachable model "
              "(evaluation.py).", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     records = []
@@ -339,11 +341,14 @@ def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict
                              ("median_scaled_error_median", "median_scaled_error")):
             record[name] = finite_median(column_values(group, column))
         record["sensitive_within_10pct_fraction"] = finite_mean(column_values(group, "sensitive_within_10pct"))
+        record["sensitive_parameters"] = next(
+            (r["sensitive_parameters"] for r in group if r.get("sensitive_parameters")), "")
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
             key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
             f"{100 * record['worst_sensitive_error_median']:.1f} %",
             f"{100 * record['worst_sensitive_bound_median']:.1f} %",
+            str(len(record["sensitive_parameters"].split())),
             f"{100 * record['sensitive_within_10pct_fraction']:.0f} %",
             f"{record['median_scaled_error_median']:.3f}"]) + " |")
     return "\n".join(lines) + "\n", records

@@ -390,7 +390,7 @@ def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
         tracking = np.array([float(r["tracking_ratio"]) for r in mine if r["tracking_ratio"] not in ("", "None")])
         tracking_axis.plot(np.full(len(tracking), index), tracking, "o", color=color, alpha=0.5)
     error_axis.set_xlabel("time (s)")
-    error_axis.set_ylabel("worst of the 8 sensitive parameters (%)")
+    error_axis.set_ylabel("worst sensitive parameter (%)")
     error_axis.set_yscale("log")
     error_axis.set_title("median relative error against the reachable model (dotted: its bound)", fontsize=9)
     legend_beside(error_axis)
