@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from flightid.aircraft.catalogue import default_condition
-from flightid.aircraft.finite_difference import finite_difference_check
+from flightid.aircraft.finite_difference import (
+    finite_difference_axis,
+    finite_difference_check,
+    largest_relative_difference,
+)
 from flightid.aircraft.flight import JSBSimFlight
+from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+from flightid.aircraft.linearize import linearize_axis
+from flightid.aircraft.trim import trim
 from flightid.aircraft.truth_model import build_truth_model
 from flightid.axes import LONGITUDINAL, axis_named
 from flightid.cli import main
@@ -36,6 +43,18 @@ def test_the_737_longitudinal_model_has_its_states_modes_and_throttle_travel(boe
 def test_the_central_differences_agree_with_jsbsims_linearisation_on_the_737(boeing):
     A_difference, B_difference = finite_difference_check(boeing)
     assert A_difference < 1e-3 and B_difference < 1e-3
+
+
+@pytest.mark.parametrize("aircraft", ["f16", "c172p", "A4"])
+def test_the_short_period_rows_settle_the_alpha_dot_loop_and_agree_with_jsbsims_linearisation(aircraft):
+    # JSBSim's angle-of-attack rate lags one evaluation: read after a single run_ic, the F-16's
+    # alpha-alpha entry was 7 % off (-1.682 against -1.567 1/s) and the c172p's elevator column 2 %.
+    fdm = load_aircraft(aircraft, axis="longitudinal")
+    trim(fdm, default_condition(aircraft))
+    spec = aircraft_spec(aircraft, "bare", "longitudinal")
+    differences = np.hstack(finite_difference_axis(fdm, spec))[1:3]           # the alpha and q rows
+    jsbsim_linearisation = np.hstack(linearize_axis(fdm, spec, LONGITUDINAL))[1:3]
+    assert largest_relative_difference(jsbsim_linearisation, differences) < 1e-3
 
 
 def test_the_longitudinal_model_file_round_trips_its_axis(boeing, tmp_path):

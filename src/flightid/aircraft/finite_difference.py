@@ -15,6 +15,13 @@ kinematics, ``thetadot = q cos(phi) - r sin(phi)``.
 The two linearisations share only the aircraft model: their steps, their state parametrisation
 (the initial condition's angles against the state vector's velocities) and their differences
 are their own.
+
+JSBSim computes the angle-of-attack rate from the accelerations of the evaluation before, and
+models with an alpha-dot term in their aerodynamics (the c172p's lift and pitching moment) read
+that rate: one ``run_ic`` after a change of state is a step of an algebraic loop, not its
+solution. Each evaluation therefore repeats ``run_ic`` until the rates stop changing (two or
+three passes). With one pass the F-16's alpha-alpha entry came out 7 % off (-1.682 against
+-1.567 1/s, which JSBSim's linearisation and the flown response both give).
 """
 
 from __future__ import annotations
@@ -44,6 +51,8 @@ _AXIS_IC = {
                      ("ic/theta-rad", 1.0)),
 }
 
+#: ``run_ic`` passes at most, per evaluation, while the rates settle (module docstring).
+MAX_IC_PASSES = 10
 #: An entry counts as negligible below this fraction of its matrix's largest entry.
 NEGLIGIBLE_FRACTION = 1e-3
 
@@ -69,7 +78,13 @@ def finite_difference_axis(fdm: jsbsim.FGFDMExec, spec: AircraftSpec, *, state_s
         for name, value in commands.items():
             fdm[name] = value + (command or {}).get(name, 0.0)
         run_ic(fdm)
-        return rates(fdm)
+        settled = rates(fdm)
+        for _ in range(MAX_IC_PASSES - 1):
+            run_ic(fdm)
+            previous, settled = settled, rates(fdm)
+            if np.array_equal(settled, previous):
+                break
+        return settled
 
     columns = []
     for name, factor in states:
