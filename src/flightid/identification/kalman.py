@@ -21,9 +21,11 @@ trim model on roll rate. At the measurement noise's level (a filter-error estima
 within 3 % of the reachable model on JSBSim and predicts the regime flown better than the trim
 model from 20 s on, but without excitation, or on the linear plant, it reads the feedback's
 noise as model error (docs/prediction.md). How much model error there is depends on the aircraft,
-its condition and the manoeuvre, so by default the filter measures it: each state's Q_x,ii
-starts at ``state_process_fraction`` (1.0) times the measurement noise's variance and follows
-the innovations (covariance matching: ``ExtendedKalman._adapted``) over
+its condition and the manoeuvre, so by default the filter measures it: each state's sigma_w
+starts at ``state_process_fraction`` (1.0) times its measurement noise's sigma, and at
+``start_model_rows_factor`` (1.5) times that on the states whose rows are not identified (the
+start model's rows: only process noise can absorb the start model's error in them), and Q_x,ii
+follows the innovations (covariance matching: ``ExtendedKalman._adapted``) over
 ``process_noise_window`` updates (250: 50 s at T = 0.2 s), within ``process_noise_bounds``
 (0.01 to 100 times the measurement noise's variance); ``process_noise_window = 0`` keeps it
 fixed. ``parameter_process_noise`` Q_q (p, p) or (p,), default 0 (constant parameters). The
@@ -55,8 +57,8 @@ from flightid.errors import InputError
 from flightid.identification.base import RecursiveEstimator, innovation_diagnostics, regression_step
 from flightid.identification.structure import check_shape, regressor, state_matrix, theta_from
 
-__all__ = ["DEFAULT_PROCESS_NOISE_BOUNDS", "DEFAULT_PROCESS_NOISE_WINDOW", "DEFAULT_STATE_PROCESS_FRACTION",
-           "ExtendedKalman"]
+__all__ = ["DEFAULT_PROCESS_NOISE_BOUNDS", "DEFAULT_PROCESS_NOISE_WINDOW", "DEFAULT_START_MODEL_ROWS_FACTOR",
+           "DEFAULT_STATE_PROCESS_FRACTION", "ExtendedKalman"]
 
 #: The state process noise sigma_w as a fraction of the measurement noise sigma, at the start.
 DEFAULT_STATE_PROCESS_FRACTION = 1.0
@@ -64,6 +66,9 @@ DEFAULT_STATE_PROCESS_FRACTION = 1.0
 DEFAULT_PROCESS_NOISE_WINDOW = 250
 #: Its range, as multiples of each state's measurement noise variance.
 DEFAULT_PROCESS_NOISE_BOUNDS = (0.01, 100.0)
+#: When the process noise adapts, the start of sigma_w on the states whose rows are not identified,
+#: as a multiple of the others'.
+DEFAULT_START_MODEL_ROWS_FACTOR = 1.5
 
 
 class ExtendedKalman(RecursiveEstimator):
@@ -78,6 +83,10 @@ class ExtendedKalman(RecursiveEstimator):
         ``state_process_fraction * noise_std``.
     state_process_fraction : float, default 1.0
         sigma_w as a fraction of the measurement noise's sigma (when ``state_process_std`` is not given).
+    start_model_rows_factor : float, default 1.5
+        When the process noise adapts and ``state_process_std`` is not given: sigma_w at the start
+        on the states whose rows are not identified, as a multiple of the others'. Those rows are
+        the start model's, and only process noise can absorb its error in them.
     parameter_process_noise : array_like (p, p) or (p,), optional
         Q_q of the parameter random walk; default 0.
     process_noise_window : int, default 250
@@ -97,13 +106,21 @@ class ExtendedKalman(RecursiveEstimator):
     def __init__(self, *, structure, noise_std, state_process_std=None,
                  state_process_fraction: float = DEFAULT_STATE_PROCESS_FRACTION, parameter_process_noise=None,
                  process_noise_window: int = DEFAULT_PROCESS_NOISE_WINDOW,
-                 process_noise_bounds: tuple[float, float] = DEFAULT_PROCESS_NOISE_BOUNDS, ell: int | None = None):
+                 process_noise_bounds: tuple[float, float] = DEFAULT_PROCESS_NOISE_BOUNDS,
+                 start_model_rows_factor: float = DEFAULT_START_MODEL_ROWS_FACTOR, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)
         n, p = structure.n_states, structure.n_unknowns
-        if not (np.isfinite(state_process_fraction) and state_process_fraction >= 0):
-            raise InputError(f"`state_process_fraction` is {state_process_fraction!r}. Expected a number >= 0.")
-        w = (float(state_process_fraction) * self.noise_std if state_process_std is None
-             else np.asarray(state_process_std, float))
+        for name, value in (("state_process_fraction", state_process_fraction),
+                            ("start_model_rows_factor", start_model_rows_factor)):
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(f"`{name}` is {value!r}. Expected a number >= 0.")
+        if state_process_std is None:
+            w = float(state_process_fraction) * self.noise_std
+            if process_noise_window:
+                identified = np.isin(np.arange(n), structure.rows)
+                w = np.where(identified, w, float(start_model_rows_factor) * w)
+        else:
+            w = np.asarray(state_process_std, float)
         if w.ndim == 0:
             w = np.full(n, float(w))
         check_shape(w, "state_process_std", (n,))
