@@ -34,6 +34,10 @@ CONFIGURATIONS = {
     **{f"ekf_q{round(100 * fraction)}": (f"EKF, process noise fixed at {100 * fraction:g} %", {
         "method": "ekf", "options": {"state_process_fraction": fraction, "process_noise_window": 0}})
        for fraction in (0.01, 0.1, 0.3, 2.0)},
+    "ekf_u15": ("EKF, the start model's rows (r, phi) starting at 1.5 times the measurement noise", {
+        "method": "ekf", "options": {"start_model_rows_factor": 1.5}}),
+    "ekf_u2": ("EKF, the start model's rows (r, phi) starting at twice the measurement noise", {
+        "method": "ekf", "options": {"start_model_rows_factor": 2.0}}),
     "ekf_s15": ("EKF, process noise from its innovations, starting at 1.5 times the measurement noise", {
         "method": "ekf", "options": {"state_process_fraction": 1.5}}),
     "ekf_s2": ("EKF, process noise from its innovations, starting at twice the measurement noise", {

@@ -55,15 +55,17 @@ def test_the_bounds_hold_and_a_window_of_zero_keeps_it_fixed():
     assert "Q_x" not in estimate.state and fixed.options["process_noise_window"] == 0
 
 
-def test_the_start_models_rows_start_with_more_process_noise_when_it_adapts():
+def test_the_start_models_rows_can_start_with_more_process_noise_when_it_adapts():
     structure = ParameterStructure.fc2(discrete_model())          # rows p and beta identified
-    adapting = ExtendedKalman(structure=structure, noise_std=SIGMA)
+    np.testing.assert_allclose(ExtendedKalman(structure=structure, noise_std=SIGMA).state_process_std, SIGMA)
+    more = {"start_model_rows_factor": 1.5}
+    adapting = ExtendedKalman(structure=structure, noise_std=SIGMA, **more)
     np.testing.assert_allclose(adapting.state_process_std, SIGMA * np.array([1.0, 1.5, 1.0, 1.5]))
-    for fixed in (ExtendedKalman(structure=structure, noise_std=SIGMA, process_noise_window=0),
-                  ExtendedKalman(structure=structure, noise_std=SIGMA, state_process_std=SIGMA)):
-        np.testing.assert_allclose(fixed.state_process_std, SIGMA * np.ones(4))
+    for fixed in (ExtendedKalman(structure=structure, noise_std=SIGMA, process_noise_window=0, **more),
+                  ExtendedKalman(structure=structure, noise_std=SIGMA, state_process_std=SIGMA, **more)):
+        np.testing.assert_allclose(fixed.state_process_std, SIGMA)
     every_row = ParameterStructure.rows_unknown(discrete_model(), (0, 1, 2, 3))
-    np.testing.assert_allclose(ExtendedKalman(structure=every_row, noise_std=SIGMA).state_process_std, SIGMA)
+    np.testing.assert_allclose(ExtendedKalman(structure=every_row, noise_std=SIGMA, **more).state_process_std, SIGMA)
 
 
 @pytest.mark.parametrize("options, message", [

@@ -10,7 +10,6 @@ from flightid.evidence.fault_report import FAULT_CASES, fault_cases
 from flightid.testbed.faults import Faults
 from flightid.testbed.loop import ClosedLoop, run_scenario
 from flightid.testbed.scenario import Scenario
-from flightid.testbed.sensitivity import sensitive_parameters
 
 
 @pytest.fixture(scope="module")
@@ -45,13 +44,8 @@ def test_outliers_are_rejected_by_the_gate(truth):
     # Most spikes are caught; few clean samples are refused.
     assert 0.7 * spiked_after_gate <= gated.counts.rejected_measurements <= spiked_after_gate + 5
     assert open_loop_gate.counts.rejected_measurements == 0
-    # Scored on the parameters the flight determines: the mean over all twelve is ruled by the
-    # poorly determined ones (on 8 seeds the gate helps on both in 6, by a third at the median).
-    sensitive = np.isin(gated.structure.names, sensitive_parameters(gated.scenario))
-
     def relative(result):
-        error = np.abs(result.final_parameters - result.true_parameters) / np.abs(result.true_parameters)
-        return np.mean(error[sensitive])
+        return np.mean(np.abs(result.final_parameters - result.true_parameters) / np.abs(result.true_parameters))
 
     assert relative(gated) < relative(open_loop_gate)
 

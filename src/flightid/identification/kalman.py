@@ -22,9 +22,8 @@ within 3 % of the reachable model on JSBSim and predicts the regime flown better
 model from 20 s on, but without excitation, or on the linear plant, it reads the feedback's
 noise as model error (docs/prediction.md). How much model error there is depends on the aircraft,
 its condition and the manoeuvre, so by default the filter measures it: each state's sigma_w
-starts at ``state_process_fraction`` (1.0) times its measurement noise's sigma, and at
-``start_model_rows_factor`` (1.5) times that on the states whose rows are not identified (the
-start model's rows: only process noise can absorb the start model's error in them), and Q_x,ii
+starts at ``state_process_fraction`` (1.0) times its measurement noise's sigma (times
+``start_model_rows_factor``, 1.0, on the states whose rows are not identified), and Q_x,ii
 follows the innovations (covariance matching: ``ExtendedKalman._adapted``) over
 ``process_noise_window`` updates (250: 50 s at T = 0.2 s), within ``process_noise_bounds``
 (0.01 to 100 times the measurement noise's variance); ``process_noise_window = 0`` keeps it
@@ -68,7 +67,7 @@ DEFAULT_PROCESS_NOISE_WINDOW = 250
 DEFAULT_PROCESS_NOISE_BOUNDS = (0.01, 100.0)
 #: When the process noise adapts, the start of sigma_w on the states whose rows are not identified,
 #: as a multiple of the others'.
-DEFAULT_START_MODEL_ROWS_FACTOR = 1.5
+DEFAULT_START_MODEL_ROWS_FACTOR = 1.0
 
 
 class ExtendedKalman(RecursiveEstimator):
@@ -83,10 +82,12 @@ class ExtendedKalman(RecursiveEstimator):
         ``state_process_fraction * noise_std``.
     state_process_fraction : float, default 1.0
         sigma_w as a fraction of the measurement noise's sigma (when ``state_process_std`` is not given).
-    start_model_rows_factor : float, default 1.5
+    start_model_rows_factor : float, default 1.0
         When the process noise adapts and ``state_process_std`` is not given: sigma_w at the start
         on the states whose rows are not identified, as a multiple of the others'. Those rows are
-        the start model's, and only process noise can absorb its error in them.
+        the start model's, and only process noise can absorb its error in them (1.5 gains up to
+        0.3 points of validation fit with the designed excitation and costs up to 6 without it:
+        docs/prediction.md).
     parameter_process_noise : array_like (p, p) or (p,), optional
         Q_q of the parameter random walk; default 0.
     process_noise_window : int, default 250
