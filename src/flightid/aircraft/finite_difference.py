@@ -127,17 +127,42 @@ def largest_relative_difference(estimate: np.ndarray, reference: np.ndarray) -> 
     return float(np.max(np.abs(np.asarray(estimate)[kept] - reference[kept]) / np.abs(reference[kept])))
 
 
-def finite_difference_check(truth) -> tuple[float, float]:
-    """How far a truth model's continuous A and B lie from the other linearisation of its aircraft,
-    trimmed afresh at its condition: the largest relative difference on each one's non-negligible
-    entries (:func:`largest_relative_difference`). The lateral truth model is JSBSim's
-    linearisation, checked against the central differences; the longitudinal one is the central
-    differences, checked against JSBSim's linearisation."""
+def other_linearisation(truth) -> tuple[np.ndarray, np.ndarray]:
+    """The continuous (A, B) of a truth model's aircraft, trimmed afresh at its condition, by the
+    other linearisation: the central differences for a lateral truth model (JSBSim's
+    linearisation), JSBSim's linearisation for a longitudinal one (the central differences)."""
     fdm = load_aircraft(truth.aircraft, truth.airframe, axis=truth.axis)
     trim(fdm, truth.condition)
     spec = aircraft_spec(truth.aircraft, truth.airframe, truth.axis)
     if truth.axis == "longitudinal":
-        A, B = linearize_axis(fdm, spec, axis_named(truth.axis))
-    else:
-        A, B = finite_difference_axis(fdm, spec)
+        return linearize_axis(fdm, spec, axis_named(truth.axis))
+    return finite_difference_axis(fdm, spec)
+
+
+def finite_difference_check(truth) -> tuple[float, float]:
+    """How far a truth model's continuous A and B lie from :func:`other_linearisation`: the largest
+    relative difference on each one's non-negligible entries (:func:`largest_relative_difference`)."""
+    A, B = other_linearisation(truth)
     return (largest_relative_difference(A, truth.A_continuous), largest_relative_difference(B, truth.B_continuous))
+
+
+def check_report(truth) -> str:
+    """:func:`finite_difference_check` in words, with the entry of [A B] where the two differ most
+    and the difference on the rows identified by default (lateral p and beta, longitudinal alpha
+    and q: the rows whose figures the loop reports)."""
+    A, B = other_linearisation(truth)
+    other = ("the central differences of the aircraft's own derivatives" if truth.axis == "lateral" else
+             "JSBSim's linearisation (the model is the central differences)")
+    model, check = np.hstack([truth.A_continuous, truth.B_continuous]), np.hstack([A, B])
+    kept = np.abs(model) >= NEGLIGIBLE_FRACTION * np.abs(model).max()
+    relative = np.where(kept, np.abs(check - model) / np.where(kept, np.abs(model), 1.0), 0.0)
+    i, j = np.unravel_index(np.argmax(relative), relative.shape)
+    columns = [*truth.state_names, *truth.input_names]
+    rows = [truth.state_names.index(name) for name in axis_named(truth.axis).identified_rows]
+    return (f"checked against {other}: largest relative difference "
+            f"{largest_relative_difference(A, truth.A_continuous):.1e} on A, "
+            f"{largest_relative_difference(B, truth.B_continuous):.1e} on B (entries above "
+            f"{NEGLIGIBLE_FRACTION:g} of the largest); most in row {truth.state_names[i]}, column {columns[j]} "
+            f"({model[i, j]:.4g} against {check[i, j]:.4g}); on the identified rows "
+            f"({', '.join(truth.state_names[r] for r in rows)}) "
+            f"{largest_relative_difference(check[rows], model[rows]):.1e}")

@@ -53,16 +53,11 @@ def describe_truth_model(truth) -> str:
 
 
 def run_linearize(args: argparse.Namespace) -> int:
-    from flightid.aircraft.finite_difference import NEGLIGIBLE_FRACTION, finite_difference_check
+    from flightid.aircraft.finite_difference import check_report
 
     truth = truth_model_from_args(args)
     print(describe_truth_model(truth))
-    difference_A, difference_B = finite_difference_check(truth)
-    other = ("central differences of the aircraft's own derivatives" if truth.axis == "lateral" else
-             "JSBSim's linearisation (the model is the central differences)")
-    print(f"\nchecked against {other}: largest relative "
-          f"difference {difference_A:.1e} on A, {difference_B:.1e} on B (entries above {NEGLIGIBLE_FRACTION:g} "
-          "of the largest)")
+    print(f"\n{check_report(truth)}")
     if args.json:
         print(f"\nwrote {truth.save(args.json)}")
     return 0
