@@ -109,6 +109,8 @@ def test_the_aircraft_table_says_how_far_each_model_got(tmp_path, capsys):
     rows = {line.split(" | ")[0].strip("| "): line for line in table.read_text().splitlines()[2:]}
     assert set(rows) == {"737", "T38"}
     assert "| Mach 0.7, 7000 m | yes |" in rows["737"]
+    check = rows["737"].split(" | ")[5]                    # A, B; the identified rows, each < 1e-3
+    assert all(float(figure) < 1e-3 for figure in check.replace(";", ",").split(", ")), check
     assert "no (surfaces: aircraft 'T38'" in rows["T38"]
     assert main(["aircraft", "--aircraft", "c172"]) == 2
     assert "--aircraft: unknown aircraft 'c172'" in capsys.readouterr().err

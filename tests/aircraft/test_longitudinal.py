@@ -8,9 +8,8 @@ import pytest
 
 from flightid.aircraft.catalogue import default_condition
 from flightid.aircraft.finite_difference import (
-    check_report,
+    check_linearisation,
     finite_difference_axis,
-    finite_difference_check,
     largest_relative_difference,
 )
 from flightid.aircraft.flight import JSBSimFlight
@@ -42,11 +41,10 @@ def test_the_737_longitudinal_model_has_its_states_modes_and_throttle_travel(boe
 
 
 def test_the_central_differences_agree_with_jsbsims_linearisation_on_the_737(boeing):
-    A_difference, B_difference = finite_difference_check(boeing)
-    assert A_difference < 1e-3 and B_difference < 1e-3
-    report = check_report(boeing)                  # what flightid linearize prints
-    assert report.startswith("checked against JSBSim's linearisation")
-    assert float(report.rsplit("on the identified rows (alpha, q) ", 1)[1]) < 1e-3
+    check = check_linearisation(boeing)
+    assert check.A_difference < 1e-3 and check.B_difference < 1e-3
+    assert check.identified_rows == ("alpha", "q") and check.identified_rows_difference < 1e-3
+    assert str(check).startswith("checked against JSBSim's linearisation")     # what flightid linearize prints
 
 
 @pytest.mark.parametrize("aircraft", ["f16", "c172p", "A4"])

@@ -49,9 +49,10 @@ def test_interrupted_campaign_resumes_with_only_the_missing_tasks(tmp_path):
     assert len(ResultsTable(tmp_path / "results.csv").rows) == len(tasks)  # no task twice
     text, records = summarize(table.rows_with(summary_column), grid_keys=["noise_scale"])
     assert [r["runs"] for r in records] == [3, 3] and "tracking ratio" in text
-    sensitive = table.rows[0]["sensitive_parameters"]      # the case's, named by every run's row
+    sensitive = table.rows[0]["sensitive_parameters"].split()     # the case's, named by every run's row
     assert sensitive and all(r["sensitive_parameters"] == sensitive for r in records)
-    assert f"| {len(sensitive.split())} | " in text
+    header, _, first = [line.split(" | ") for line in text.splitlines() if line.startswith("|")][:3]
+    assert first[header.index("sensitive")] == str(len(sensitive))
 
 
 def test_a_folder_begun_by_an_earlier_version_resumes_with_its_own_columns(tmp_path):

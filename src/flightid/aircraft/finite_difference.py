@@ -3,7 +3,7 @@
 ``jsbsim.FGLinearization`` perturbs JSBSim's state vector and runs its models. This check goes
 the other way in: it writes the trimmed state into JSBSim's initial condition, moves one state
 of the axis (or one input command) by a small step either way, lets ``run_ic`` evaluate the
-models once without advancing time, and reads the derivatives JSBSim reports. Lateral: the roll
+models without advancing time, and reads the derivatives JSBSim reports. Lateral: the roll
 and yaw accelerations, the sideslip rate and the bank rate from the kinematics,
 
     phidot = p + tan(theta) (q sin(phi) + r cos(phi));
@@ -16,17 +16,19 @@ The two linearisations share only the aircraft model: their steps, their state p
 (the initial condition's angles against the state vector's velocities) and their differences
 are their own.
 
-JSBSim computes the angle-of-attack rate from the accelerations of the evaluation before, and
-models with an alpha-dot term in their aerodynamics (the c172p's lift and pitching moment) read
-that rate: one ``run_ic`` after a change of state is a step of an algebraic loop, not its
-solution. Each evaluation therefore repeats ``run_ic`` until the rates stop changing (two or
-three passes). With one pass the F-16's alpha-alpha entry came out 7 % off (-1.682 against
--1.567 1/s, which JSBSim's linearisation and the flown response both give).
+JSBSim reports the angle-of-attack rate (``aero/alphadot-rad_sec``) from the accelerations of
+the evaluation before, so after one ``run_ic`` at a new state it is stale; and a model with an
+alpha-dot term in its aerodynamics (the c172p's lift and pitching moment) computes its forces
+with that stale rate, one step of an algebraic loop. Each evaluation therefore repeats
+``run_ic`` until the rates stop changing (two or three passes). With one pass the F-16's
+alpha-alpha entry came out 7 % off (-1.682 against -1.567 1/s, which JSBSim's linearisation and
+the flown response both give) and the c172p's elevator column 2 %.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import jsbsim
 import numpy as np
@@ -119,18 +121,34 @@ def _longitudinal_rates(fdm: jsbsim.FGFDMExec) -> np.ndarray:
     return np.array([airspeed_rate, fdm["aero/alphadot-rad_sec"], fdm["accelerations/qdot-rad_sec2"], pitch_rate])
 
 
-def largest_relative_difference(estimate: np.ndarray, reference: np.ndarray) -> float:
-    """The largest |estimate - reference| / |reference| over the reference's non-negligible entries
-    (at least :data:`NEGLIGIBLE_FRACTION` of its largest)."""
+def relative_differences(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """|estimate - reference| / |reference| entry by entry, 0 on the reference's negligible entries
+    (below :data:`NEGLIGIBLE_FRACTION` of its largest)."""
     reference = np.asarray(reference, float)
     kept = np.abs(reference) >= NEGLIGIBLE_FRACTION * np.abs(reference).max()
-    return float(np.max(np.abs(np.asarray(estimate)[kept] - reference[kept]) / np.abs(reference[kept])))
+    return np.where(kept, np.abs(np.asarray(estimate, float) - reference) / np.where(kept, np.abs(reference), 1.0),
+                    0.0)
+
+
+def largest_relative_difference(estimate: np.ndarray, reference: np.ndarray) -> float:
+    """The largest of :func:`relative_differences`."""
+    return float(np.max(relative_differences(estimate, reference)))
 
 
 def other_linearisation(truth) -> tuple[np.ndarray, np.ndarray]:
-    """The continuous (A, B) of a truth model's aircraft, trimmed afresh at its condition, by the
-    other linearisation: the central differences for a lateral truth model (JSBSim's
-    linearisation), JSBSim's linearisation for a longitudinal one (the central differences)."""
+    """The continuous (A, B) of a truth model's aircraft by the other linearisation.
+
+    Parameters
+    ----------
+    truth : TruthModel
+
+    Returns
+    -------
+    A, B : ndarray
+        Of the aircraft trimmed afresh at the model's condition: the central differences for a
+        lateral truth model (JSBSim's linearisation), JSBSim's linearisation for a longitudinal
+        one (the central differences).
+    """
     fdm = load_aircraft(truth.aircraft, truth.airframe, axis=truth.axis)
     trim(fdm, truth.condition)
     spec = aircraft_spec(truth.aircraft, truth.airframe, truth.axis)
@@ -139,30 +157,58 @@ def other_linearisation(truth) -> tuple[np.ndarray, np.ndarray]:
     return finite_difference_axis(fdm, spec)
 
 
-def finite_difference_check(truth) -> tuple[float, float]:
-    """How far a truth model's continuous A and B lie from :func:`other_linearisation`: the largest
-    relative difference on each one's non-negligible entries (:func:`largest_relative_difference`)."""
-    A, B = other_linearisation(truth)
-    return (largest_relative_difference(A, truth.A_continuous), largest_relative_difference(B, truth.B_continuous))
+@dataclass(frozen=True)
+class LinearisationCheck:
+    """How far a truth model lies from :func:`other_linearisation` (see :func:`check_linearisation`)."""
+
+    other: str
+    A_difference: float
+    B_difference: float
+    identified_rows: tuple[str, ...]
+    identified_rows_difference: float
+    worst_entry: tuple[str, str]
+    worst_values: tuple[float, float]
+
+    def __str__(self) -> str:
+        (row, column), (model, other) = self.worst_entry, self.worst_values
+        return (f"checked against {self.other}: largest relative difference {self.A_difference:.1e} on A, "
+                f"{self.B_difference:.1e} on B (entries above {NEGLIGIBLE_FRACTION:g} of each one's largest); "
+                f"most in row {row}, column {column} ({model:.4g} against {other:.4g}); on the identified rows "
+                f"({', '.join(self.identified_rows)}) {self.identified_rows_difference:.1e}")
 
 
-def check_report(truth) -> str:
-    """:func:`finite_difference_check` in words, with the entry of [A B] where the two differ most
-    and the difference on the rows identified by default (lateral p and beta, longitudinal alpha
-    and q: the rows whose figures the loop reports)."""
+def check_linearisation(truth) -> LinearisationCheck:
+    """Check a truth model against :func:`other_linearisation`.
+
+    Parameters
+    ----------
+    truth : TruthModel
+
+    Returns
+    -------
+    LinearisationCheck
+        The largest relative difference on A and on B (:func:`largest_relative_difference`), the
+        entry of [A B] where it is largest with both values, and the largest on the rows
+        identified by default (lateral p and beta, longitudinal alpha and q: the rows whose
+        figures the loop reports).
+    """
     A, B = other_linearisation(truth)
-    other = ("the central differences of the aircraft's own derivatives" if truth.axis == "lateral" else
-             "JSBSim's linearisation (the model is the central differences)")
-    model, check = np.hstack([truth.A_continuous, truth.B_continuous]), np.hstack([A, B])
-    kept = np.abs(model) >= NEGLIGIBLE_FRACTION * np.abs(model).max()
-    relative = np.where(kept, np.abs(check - model) / np.where(kept, np.abs(model), 1.0), 0.0)
+    relative = np.hstack([relative_differences(A, truth.A_continuous), relative_differences(B, truth.B_continuous)])
+    model, other = np.hstack([truth.A_continuous, truth.B_continuous]), np.hstack([A, B])
     i, j = np.unravel_index(np.argmax(relative), relative.shape)
-    columns = [*truth.state_names, *truth.input_names]
-    rows = [truth.state_names.index(name) for name in axis_named(truth.axis).identified_rows]
-    return (f"checked against {other}: largest relative difference "
-            f"{largest_relative_difference(A, truth.A_continuous):.1e} on A, "
-            f"{largest_relative_difference(B, truth.B_continuous):.1e} on B (entries above "
-            f"{NEGLIGIBLE_FRACTION:g} of the largest); most in row {truth.state_names[i]}, column {columns[j]} "
-            f"({model[i, j]:.4g} against {check[i, j]:.4g}); on the identified rows "
-            f"({', '.join(truth.state_names[r] for r in rows)}) "
-            f"{largest_relative_difference(check[rows], model[rows]):.1e}")
+    identified = axis_named(truth.axis).identified_rows
+    rows = [truth.state_names.index(name) for name in identified]
+    n = len(truth.state_names)
+    return LinearisationCheck(
+        other=("the central differences of the aircraft's own derivatives" if truth.axis == "lateral" else
+               "JSBSim's linearisation (the model is the central differences)"),
+        A_difference=float(relative[:, :n].max()), B_difference=float(relative[:, n:].max()),
+        identified_rows=tuple(identified), identified_rows_difference=float(relative[rows].max()),
+        worst_entry=(truth.state_names[i], [*truth.state_names, *truth.input_names][j]),
+        worst_values=(float(model[i, j]), float(other[i, j])))
+
+
+def finite_difference_check(truth) -> tuple[float, float]:
+    """The largest relative differences on A and on B of :func:`check_linearisation`."""
+    check = check_linearisation(truth)
+    return check.A_difference, check.B_difference

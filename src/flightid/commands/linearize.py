@@ -53,11 +53,11 @@ def describe_truth_model(truth) -> str:
 
 
 def run_linearize(args: argparse.Namespace) -> int:
-    from flightid.aircraft.finite_difference import check_report
+    from flightid.aircraft.finite_difference import check_linearisation
 
     truth = truth_model_from_args(args)
     print(describe_truth_model(truth))
-    print(f"\n{check_report(truth)}")
+    print(f"\n{check_linearisation(truth)}")
     if args.json:
         print(f"\nwrote {truth.save(args.json)}")
     return 0

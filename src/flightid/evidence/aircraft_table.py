@@ -25,7 +25,7 @@ def probe(aircraft: str, *, fly: bool = True, axis: str = "lateral") -> dict:
     """One model's row on ``axis``, in this process: each stage's figures, or the first stage that
     failed and why."""
     from flightid.aircraft.catalogue import default_condition, engine_kind
-    from flightid.aircraft.finite_difference import finite_difference_check
+    from flightid.aircraft.finite_difference import check_linearisation
     from flightid.aircraft.jsbsim_model import aircraft_spec
     from flightid.aircraft.truth_model import build_truth_model
     from flightid.errors import FlightIdError
@@ -42,7 +42,8 @@ def probe(aircraft: str, *, fly: bool = True, axis: str = "lateral") -> dict:
         row["modes"] = {name: mode.describe() for name, mode in truth.modes().items()}
         row["true_airspeed_m_s"] = round(truth.trim.true_airspeed_m_s, 1)
         stage = "central-difference check"
-        row["finite_difference"] = finite_difference_check(truth)
+        check = check_linearisation(truth)
+        row["finite_difference"] = (check.A_difference, check.B_difference, check.identified_rows_difference)
         if fly:
             stage = "flight"
             row["flight"] = _fly(aircraft, axis)
@@ -112,11 +113,11 @@ def _points(values) -> str:
 
 def markdown_table(rows: list[dict], *, axis: str = "lateral") -> str:
     """The rows as the table of docs/aircraft.md."""
-    modes, check, states = (("roll, spiral, Dutch roll", "truth model vs central differences", "p/r/beta")
-                            if axis == "lateral" else
-                            ("short period, phugoid", "truth model vs JSBSim's linearisation", "V/alpha/q"))
+    modes, check, states, identified = (
+        ("roll, spiral, Dutch roll", "truth model vs central differences", "p/r/beta", "p, beta") if axis == "lateral"
+        else ("short period, phugoid", "truth model vs JSBSim's linearisation", "V/alpha/q", "alpha, q"))
     lines = [f"| model | engines | default condition | trims and linearises | {modes} | "
-             f"{check} (A, B) | flies 60 s: tracking, worst sensitive error | "
+             f"{check} (A, B; the {identified} rows) | flies 60 s: tracking, worst sensitive error | "
              f"fit minus trim, regime / other ({states}) |",
              "|---|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -125,7 +126,7 @@ def markdown_table(rows: list[dict], *, axis: str = "lateral") -> str:
         cells.append("yes" if modes else f"no ({row['stage']}: {row.get('error', '')})".replace("|", "/"))
         cells.append("; ".join(_short_mode(text) for text in modes.values()) if modes else "")
         fd = row.get("finite_difference")
-        cells.append(f"{fd[0]:.0e}, {fd[1]:.0e}" if fd else "")
+        cells.append(f"{fd[0]:.0e}, {fd[1]:.0e}; {fd[2]:.0e}" if fd else "")
         flight = row.get("flight")
         if flight is None:
             cells += ["", ""]

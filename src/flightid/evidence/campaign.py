@@ -312,6 +312,12 @@ def summary_column(column: str) -> bool:
                                                                                      "worst_sensitive_bound_at_"))
 
 
+def sensitive_names(rows: list[dict]) -> list[str]:
+    """The sensitive parameters the rows' evaluations name (one case's: every row names the same;
+    none in the rows of a folder begun before the column was kept)."""
+    return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
+
+
 def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict]]:
     """Per grid point and estimator of the results ``rows`` (``ResultsTable.rows_with(summary_column)``
     is enough): runs, completed, the median tracking ratio and the medians of the identification
@@ -341,14 +347,13 @@ def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict
                              ("median_scaled_error_median", "median_scaled_error")):
             record[name] = finite_median(column_values(group, column))
         record["sensitive_within_10pct_fraction"] = finite_mean(column_values(group, "sensitive_within_10pct"))
-        record["sensitive_parameters"] = next(
-            (r["sensitive_parameters"] for r in group if r.get("sensitive_parameters")), "")
+        record["sensitive_parameters"] = sensitive_names(group)
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
             key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
             f"{100 * record['worst_sensitive_error_median']:.1f} %",
             f"{100 * record['worst_sensitive_bound_median']:.1f} %",
-            str(len(record["sensitive_parameters"].split())),
+            str(len(record["sensitive_parameters"]) or ""),
             f"{100 * record['sensitive_within_10pct_fraction']:.0f} %",
             f"{record['median_scaled_error_median']:.3f}"]) + " |")
     return "\n".join(lines) + "\n", records

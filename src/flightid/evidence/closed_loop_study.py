@@ -27,6 +27,7 @@ from flightid.evidence.campaign import (
     finite_mean,
     finite_median,
     run_campaign,
+    sensitive_names,
 )
 from flightid.evidence.evaluation import CHECKPOINTS_S, OWN_MOTION_PARTS, WITHIN, own_motion_keys
 from flightid.evidence.variants import CLOSED_LOOP_ESTIMATORS
@@ -126,11 +127,6 @@ def cells(rows: list[dict]) -> dict[tuple[str, str, str], list[dict]]:
     for row in rows:
         grouped.setdefault((row["plant"], row["excitation"], row["estimator"]), []).append(row)
     return dict(sorted(grouped.items()))
-
-
-def sensitive_names(rows: list[dict]) -> list[str]:
-    """The sensitive parameters the rows' evaluations name (one case's: every row names the same)."""
-    return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
 
 
 def reported_checkpoints(*cell_figures: dict) -> list[float]:

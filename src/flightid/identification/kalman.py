@@ -115,11 +115,13 @@ class ExtendedKalman(RecursiveEstimator):
                             ("start_model_rows_factor", start_model_rows_factor)):
             if not (np.isfinite(value) and value >= 0):
                 raise InputError(f"`{name}` is {value!r}. Expected a number >= 0.")
+        if not (float(process_noise_window).is_integer() and process_noise_window >= 0):
+            raise InputError(f"`process_noise_window` is {process_noise_window!r}. Expected an integer >= 0 "
+                             "(0: the process noise stays fixed).")
         if state_process_std is None:
             w = float(state_process_fraction) * self.noise_std
             if process_noise_window:
-                identified = np.isin(np.arange(n), structure.rows)
-                w = np.where(identified, w, float(start_model_rows_factor) * w)
+                w = np.where(structure.mask.any(axis=1), w, float(start_model_rows_factor) * w)
         else:
             w = np.asarray(state_process_std, float)
         if w.ndim == 0:
@@ -131,9 +133,6 @@ class ExtendedKalman(RecursiveEstimator):
             Qq = np.diag(Qq)
         check_shape(Qq, "parameter_process_noise", (p, p))
         self.state_process_std = w
-        if not (float(process_noise_window).is_integer() and process_noise_window >= 0):
-            raise InputError(f"`process_noise_window` is {process_noise_window!r}. Expected an integer >= 0 "
-                             "(0: the process noise stays fixed).")
         low, high = (float(b) for b in process_noise_bounds)
         if not (0.0 <= low <= high < np.inf):
             raise InputError(f"`process_noise_bounds` is {tuple(process_noise_bounds)!r}. Expected (low, high) with "
