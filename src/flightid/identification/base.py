@@ -313,6 +313,9 @@ class RecursiveEstimator:
     #: Whether the method carries a state estimate from one pair to the next, and so needs every
     #: consecutive pair (the EKF, the decoupled filter): a closed loop then does not thin its pairs.
     filters_every_sample: ClassVar[bool] = False
+    #: Whether ``_step`` reads ``pair.input_noise_cross_covariance``: a closed loop computes it
+    #: (a small product every identified pair) only for a method that does.
+    reads_input_noise_cross_covariance: ClassVar[bool] = True
     #: Whether ``_step`` runs numpy arithmetic that may warn on overflow (a compiled one does not).
     _numpy_step: bool = True
 

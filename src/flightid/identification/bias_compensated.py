@@ -51,6 +51,7 @@ class BiasCompensatedLeastSquares(RecursiveEstimator):
 
     method = "bcls"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
 
     def __init__(self, *, structure, noise_std, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)

@@ -49,6 +49,7 @@ class Decoupled(RecursiveEstimator):
 
     method = "decoupled"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
     filters_every_sample = True
 
     def __init__(self, *, structure, noise_std, state_process_std=None, ell: int | None = None):

@@ -44,6 +44,7 @@ class InstrumentalVariable(RecursiveEstimator):
 
     method = "iv"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
 
     def __init__(self, *, structure, noise_std, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)

@@ -100,6 +100,7 @@ class ExtendedKalman(RecursiveEstimator):
 
     method = "ekf"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
     filters_every_sample = True
     #: Whether updates run the compiled step (class-wide; True when numba is installed) or the numpy path.
     compiled: ClassVar[bool] = AVAILABLE

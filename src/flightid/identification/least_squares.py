@@ -39,6 +39,7 @@ class WeightedLeastSquares(RecursiveEstimator):
 
     method = "wls"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
 
     def __init__(self, *, structure, noise_std, forgetting: float = 1.0, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)

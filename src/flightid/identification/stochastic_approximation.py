@@ -49,6 +49,7 @@ class StochasticApproximation(RecursiveEstimator):
 
     method = "sa"
     default_ell = 1
+    reads_input_noise_cross_covariance = False
 
     def __init__(self, *, structure, noise_std, gain: float = 1.0, ell: int | None = None):
         super().__init__(structure=structure, noise_std=noise_std, ell=ell)

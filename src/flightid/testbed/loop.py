@@ -123,6 +123,7 @@ class _Run:
         adapt_from = p.scenario.timing.adaptation_start_s
         tracked = p.truth.state_names.index(p.scenario.axis.tracked_state)
         experiment = p.experiment
+        reads_cross = p.identifier.reads_input_noise_cross_covariance
         k = 0
         try:
             for k in range(n + 1):
@@ -165,7 +166,7 @@ class _Run:
                     progress(k, n)
                 if k == n:
                     break
-                if (k + 1) % identify_every == 0:            # u(k) starts the next identified pair
+                if reads_cross and (k + 1) % identify_every == 0:    # u(k) starts the next identified pair
                     cross_previous = self._input_noise_cross_covariance(gains, state, command, k)
                 y_previous, x_previous = (y_used if k > 0 else y), state.x
                 x = p.plant.step(surfaces_rad=applied, on_substep=self.on_substep)
