@@ -129,3 +129,13 @@ def test_a_widened_covariance_reaches_every_method(run, method):
     plain = estimator.update(est, y=y[k], u=u[k], y_next=y[k + 1])
     widened = estimator.update(est.widened(relative_std=0.2, absolute_std=1e-3), y=y[k], u=u[k], y_next=y[k + 1])
     assert np.all(np.diag(widened.P) > np.diag(plain.P))
+
+
+def test_a_method_that_says_it_ignores_the_input_noise_cross_covariance_does(run):
+    # The loop computes the cross-covariance only for the methods that read it.
+    estimator, _, est, y, u = run
+    k = len(u) - 2
+    cross = np.full((len(u[k]), len(y[k])), 1e-4)
+    with_cross = estimator.update(est, y=y[k], u=u[k], y_next=y[k + 1], input_noise_cross_covariance=cross)
+    without = estimator.update(est, y=y[k], u=u[k], y_next=y[k + 1])
+    assert np.array_equal(with_cross.q, without.q) is not estimator.reads_input_noise_cross_covariance
