@@ -70,6 +70,7 @@ def test_the_start_models_rows_can_start_with_more_process_noise_when_it_adapts(
 
 @pytest.mark.parametrize("options, message", [
     ({"start_model_rows_factor": -1.0}, "`start_model_rows_factor` is -1.0"),
+    ({"state_process_fraction": "x"}, "`state_process_fraction` is 'x'"),
     ({"process_noise_window": -1}, "`process_noise_window` is -1"),
     ({"process_noise_window": 2.5}, "`process_noise_window` is 2.5"),
     ({"process_noise_bounds": (2.0, 1.0)}, "`process_noise_bounds` is (2.0, 1.0)"),

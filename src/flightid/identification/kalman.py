@@ -46,6 +46,7 @@ non-zero per column) and of H = [I 0] (S = P-[:n, :n] + R, K = P-[:, :n] S^-1,
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, ClassVar
 
 import numpy as np
@@ -114,7 +115,7 @@ class ExtendedKalman(RecursiveEstimator):
         n, p = structure.n_states, structure.n_unknowns
         for name, value in (("state_process_fraction", state_process_fraction),
                             ("start_model_rows_factor", start_model_rows_factor)):
-            if not (np.isfinite(value) and value >= 0):
+            if not (isinstance(value, numbers.Real) and np.isfinite(value) and value >= 0):
                 raise InputError(f"`{name}` is {value!r}. Expected a number >= 0.")
         if not (float(process_noise_window).is_integer() and process_noise_window >= 0):
             raise InputError(f"`process_noise_window` is {process_noise_window!r}. Expected an integer >= 0 "
