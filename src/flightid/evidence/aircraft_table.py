@@ -113,9 +113,12 @@ def _points(values) -> str:
 
 def markdown_table(rows: list[dict], *, axis: str = "lateral") -> str:
     """The rows as the table of docs/aircraft.md."""
-    modes, check, states, identified = (
-        ("roll, spiral, Dutch roll", "truth model vs central differences", "p/r/beta", "p, beta") if axis == "lateral"
-        else ("short period, phugoid", "truth model vs JSBSim's linearisation", "V/alpha/q", "alpha, q"))
+    from flightid.axes import axis_named
+
+    modes, check, states = (("roll, spiral, Dutch roll", "truth model vs central differences", "p/r/beta")
+                            if axis == "lateral" else
+                            ("short period, phugoid", "truth model vs JSBSim's linearisation", "V/alpha/q"))
+    identified = ", ".join(axis_named(axis).identified_rows)
     lines = [f"| model | engines | default condition | trims and linearises | {modes} | "
              f"{check} (A, B; the {identified} rows) | flies 60 s: tracking, worst sensitive error | "
              f"fit minus trim, regime / other ({states}) |",
