@@ -2,11 +2,13 @@
 
 import csv
 
+import numpy as np
 import pytest
 
 from flightid.cli import main
 from flightid.errors import InputError
 from flightid.evidence.campaign import (
+    CHUNK_ROWS,
     ResultsTable,
     campaign_tasks,
     parse_grid,
@@ -47,7 +49,7 @@ def test_interrupted_campaign_resumes_with_only_the_missing_tasks(tmp_path):
     table = run_campaign(BASE, tasks, out=tmp_path, workers=2, resume=True)
     assert sorted(r["task"] for r in table.rows) == sorted(t.task for t in tasks)
     assert len(ResultsTable(tmp_path / "results.csv").rows) == len(tasks)  # no task twice
-    text, records = summarize(table.rows_with(summary_column), grid_keys=["noise_scale"])
+    text, records = summarize(table.columns_with(summary_column), grid_keys=["noise_scale"])
     assert [r["runs"] for r in records] == [3, 3] and "tracking ratio" in text
     sensitive = table.rows[0]["sensitive_parameters"].split()     # the case's, named by every run's row
     assert sensitive and all(r["sensitive_parameters"] == sensitive for r in records)
@@ -112,3 +114,16 @@ def test_the_table_reads_back_only_the_columns_asked_for(tmp_path):
     again = ResultsTable(tmp_path / "results.csv")
     assert again.done == {"a", "b"} and again.rows == [{"task": "a", "tracking_ratio": "1.5", "other": "x"},
                                                        {"task": "b", "tracking_ratio": "", "other": "x"}]
+
+
+def test_the_summary_columns_are_read_as_arrays_across_chunks(tmp_path):
+    table = ResultsTable(tmp_path / "results.csv")
+    runs = 2 * CHUNK_ROWS + 7
+    for k in range(runs):                       # (the estimator a text column, an empty figure as NaN)
+        table.append({"task": f"t{k}", "estimator": "mv" if k % 2 else "wls", "tracking_ratio": "" if k == 5 else k,
+                      "unread": "x"})
+    table.close()
+    columns = table.columns_with(lambda column: column in ("estimator", "tracking_ratio"))
+    assert set(columns) == {"estimator", "tracking_ratio"} and len(columns["estimator"]) == runs
+    assert list(columns["estimator"][:2]) == ["wls", "mv"] and columns["tracking_ratio"].dtype == float
+    assert np.isnan(columns["tracking_ratio"][5]) and columns["tracking_ratio"][-1] == runs - 1

@@ -39,12 +39,12 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         table = run_campaign(base, tasks, out=out, workers=workers(args), dask=args.dask, resume=args.resume,
                              progress=lambda done, _: bar.to(done))
     wall = time.perf_counter() - started
-    rows = table.rows_with(summary_column)              # read from results.csv once, for both
-    text, records = summarize(rows, grid_keys=list(grid) or ["noise_scale"])
+    columns = table.columns_with(summary_column)         # read from results.csv once, for both
+    text, records = summarize(columns, grid_keys=list(grid) or ["noise_scale"])
     write_text_atomic(out / "summary.md", text)
     write_json_atomic(out / "summary.json", {"tasks": len(tasks), "finished": table.finished, "groups": records,
                                              "wall_time_s": wall, "backend": args.dask or f"processes x{args.workers}"})
-    plot_campaign(records, rows, path=out / "campaign.png")
+    plot_campaign(records, columns, path=out / "campaign.png")
     print(text)
     print(f"{table.finished} of {len(tasks)} runs in {out}/results.csv; this invocation took {wall:.1f} s")
     return 0

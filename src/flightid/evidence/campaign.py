@@ -22,6 +22,7 @@ import hashlib
 import itertools
 import json
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -171,12 +172,27 @@ def task_row(task: Task, scenario: Scenario, result, *, ceilings: bool = False) 
     return row
 
 
+#: The summary's columns that hold text; every other one holds a number.
+TEXT_COLUMNS = frozenset({"estimator", "sensitive_parameters", *(key for key, (_, _, kind) in GRID_KEYS.items()
+                                                                 if kind is str)})
+#: Rows read at a time by :meth:`ResultsTable.columns_with`.
+CHUNK_ROWS = 1000
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:                                   # "" or "None": nothing measured
+        return math.nan
+
+
 class ResultsTable:
     """``results.csv`` in the campaign folder: one row per finished task, appended and flushed.
 
     The table keeps the finished tasks' names, not their rows (some four hundred figures each,
     about 35 KiB as Python text): :attr:`rows` and :meth:`rows_with` read them back from the file,
-    the latter only the columns asked for, so that a campaign of any size ends in bounded memory.
+    the latter only the columns asked for, and :meth:`columns_with` those columns as arrays (what
+    the summary reads: 8 bytes a figure, whatever the campaign's size).
     """
 
     def __init__(self, path: Path) -> None:
@@ -211,6 +227,26 @@ class ResultsTable:
             reader = csv.DictReader(handle)
             kept = [column for column in reader.fieldnames or [] if wanted(column)]
             return [{column: row[column] for column in kept} for row in reader]
+
+    def columns_with(self, wanted: Callable[[str], bool]) -> dict[str, np.ndarray]:
+        """The columns ``wanted`` says yes to, every row, as arrays: text (:data:`TEXT_COLUMNS`) as
+        shared str objects, the rest as floats (NaN where empty). Read :data:`CHUNK_ROWS` rows at a
+        time, so that a figure costs its 8 bytes however many runs the campaign holds."""
+        if not self.path.exists():
+            return {}
+        if self._file is not None:
+            self._file.flush()
+        with open(self.path, newline="") as handle:
+            reader = csv.reader(handle)
+            kept = [(index, column) for index, column in enumerate(next(reader, [])) if wanted(column)]
+            parts: dict[str, list[np.ndarray]] = {column: [] for _, column in kept}
+            while chunk := list(itertools.islice(reader, CHUNK_ROWS)):     # (each row holds every column)
+                for index, column in kept:
+                    values = [row[index] if index < len(row) else "" for row in chunk]
+                    parts[column].append(np.array([sys.intern(v) for v in values], dtype=object)
+                                         if column in TEXT_COLUMNS else np.array([_number(v) for v in values]))
+        return {column: np.concatenate(chunks) if chunks else np.empty(0, object if column in TEXT_COLUMNS else float)
+                for column, chunks in parts.items()}
 
     def append(self, row: dict) -> None:
         if self._writer is None:
@@ -318,39 +354,49 @@ def sensitive_names(rows: list[dict]) -> list[str]:
     return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
 
 
-def summarize(rows: list[dict], *, grid_keys: list[str]) -> tuple[str, list[dict]]:
-    """Per grid point and estimator of the results ``rows`` (``ResultsTable.rows_with(summary_column)``
-    is enough): runs, completed, the median tracking ratio and the medians of the identification
-    figures at the end (evaluation.py): the worst sensitive relative error against the reachable
-    model beside its bound, how many parameters are sensitive (those the case's flights determine:
-    it depends on the aircraft, its condition and the identified rows), the fraction of runs with
-    all of them within 10 %, the median scale-aware error. Rows sorted, so the table does not
-    depend on completion order."""
-    if not rows:
+def summarize(columns: dict[str, np.ndarray], *, grid_keys: list[str]) -> tuple[str, list[dict]]:
+    """Per grid point and estimator of the results' ``columns``
+    (``ResultsTable.columns_with(summary_column)``): runs, completed, the median tracking ratio and
+    the medians of the identification figures at the end (evaluation.py): the worst sensitive
+    relative error against the reachable model beside its bound, how many parameters are sensitive
+    (those the case's flights determine: it depends on the aircraft, its condition and the
+    identified rows), the fraction of runs with all of them within 10 %, the median scale-aware
+    error. Cells sorted, so the table does not depend on completion order."""
+    estimators = columns.get("estimator")
+    if estimators is None or not len(estimators):
         return "no finished runs\n", []
-    groups: dict[tuple, list[dict]] = {}
-    for row in rows:
-        key = tuple(GRID_KEYS[k][2](row[k]) for k in grid_keys) + (row["estimator"],)
-        groups.setdefault(key, []).append(row)
+    keys = [np.unique(columns[key], return_inverse=True) for key in [*grid_keys, "estimator"]]
+    uniques, codes = [values for values, _ in keys], [code for _, code in keys]
+    shape = [len(values) for values in uniques]
+    cell = np.ravel_multi_index(codes, shape)           # in the order of the sorted keys
+
+    def figure(column: str, members: np.ndarray) -> np.ndarray:
+        values = columns.get(column)
+        return np.full(int(members.sum()), math.nan) if values is None else values[members]
+
     header = [*grid_keys, "estimator", "runs", "completed", "tracking ratio", "worst sensitive error vs reachable",
               "its bound", "sensitive", "all sensitive within 10 %", "scale-aware error"]
     lines = ["Medians over the runs of each cell, at the end of the runs; errors against the reachable model "
              "(evaluation.py).", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     records = []
-    for key in sorted(groups):
-        group = groups[key]
-        record = {**dict(zip(grid_keys, key[:-1], strict=True)), "estimator": key[-1], "runs": len(group),
-                  "completed": sum(int(r["completed"]) for r in group)}
+    for index in np.unique(cell):
+        members = cell == index
+        key = [values[code] for values, code in zip(uniques, np.unravel_index(index, shape), strict=True)]
+        runs = int(members.sum())
+        record = {**dict(zip(grid_keys, key[:-1], strict=True)), "estimator": key[-1], "runs": runs,
+                  "completed": int(np.nansum(figure("completed", members)))}
         for name, column in (("tracking_ratio_median", "tracking_ratio"),
                              ("worst_sensitive_error_median", "worst_sensitive_error"),
                              ("worst_sensitive_bound_median", "worst_sensitive_bound"),
                              ("median_scaled_error_median", "median_scaled_error")):
-            record[name] = finite_median(column_values(group, column))
-        record["sensitive_within_10pct_fraction"] = finite_mean(column_values(group, "sensitive_within_10pct"))
-        record["sensitive_parameters"] = sensitive_names(group)
+            record[name] = finite_median(figure(column, members))
+        record["sensitive_within_10pct_fraction"] = finite_mean(figure("sensitive_within_10pct", members))
+        named = columns.get("sensitive_parameters")
+        record["sensitive_parameters"] = [] if named is None else next(
+            (text.split() for text in named[members] if text), [])
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
-            key[-1], str(len(group)), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
+            key[-1], str(runs), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",
             f"{100 * record['worst_sensitive_error_median']:.1f} %",
             f"{100 * record['worst_sensitive_bound_median']:.1f} %",
             str(len(record["sensitive_parameters"]) or ""),

@@ -370,24 +370,26 @@ def plot_surfaces(result, *, path: Path) -> Path:
     return save_figure(surfaces_figure(result), path)
 
 
-def plot_campaign(records: list[dict], rows: list[dict], *, path: Path) -> Path:
+def plot_campaign(records: list[dict], columns: dict[str, np.ndarray], *, path: Path) -> Path:
     """Per estimator: the median worst sensitive error against the reachable model over time, beside
-    the median bound (dashed), and the tracking ratio of each run."""
+    the median bound (dashed), and the tracking ratio of each run (``columns`` as
+    :meth:`~flightid.evidence.campaign.ResultsTable.columns_with` reads them)."""
     figure = new_figure((12, 4))
     error_axis, tracking_axis = figure.subplots(1, 2)
-    estimators = sorted({r["estimator"] for r in rows})
-    columns = [c for c in rows[0] if c.startswith("worst_sensitive_error_at_")]
-    times = np.array([float(c[len("worst_sensitive_error_at_"):-1]) for c in columns])
+    estimators = sorted(set(columns["estimator"]))
+    at = [c for c in columns if c.startswith("worst_sensitive_error_at_")]
+    times = np.array([float(c[len("worst_sensitive_error_at_"):-1]) for c in at])
     for index, estimator in enumerate(estimators):
-        mine = [r for r in rows if r["estimator"] == estimator]
-        errors = np.array([[float(r[c]) for c in columns] for r in mine])
-        bounds = np.array([[float(r[c.replace("error", "bound")]) for c in columns] for r in mine])
+        mine = columns["estimator"] == estimator
+        errors = np.column_stack([columns[c][mine] for c in at]) if at else np.empty((int(mine.sum()), 0))
+        bounds = np.column_stack([columns[c.replace("error", "bound")][mine] for c in at]) if at else errors
         reached = np.isfinite(errors).any(axis=0)
         color = f"C{index}"
         error_axis.plot(times[reached], 100 * np.nanmedian(errors[:, reached], axis=0), "o-", color=color,
                         label=estimator)
         error_axis.plot(times[reached], 100 * np.nanmedian(bounds[:, reached], axis=0), ":", color=color)
-        tracking = np.array([float(r["tracking_ratio"]) for r in mine if r["tracking_ratio"] not in ("", "None")])
+        tracking = columns["tracking_ratio"][mine]
+        tracking = tracking[np.isfinite(tracking)]
         tracking_axis.plot(np.full(len(tracking), index), tracking, "o", color=color, alpha=0.5)
     error_axis.set_xlabel("time (s)")
     error_axis.set_ylabel("worst sensitive parameter (%)")
