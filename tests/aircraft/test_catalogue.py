@@ -14,7 +14,7 @@ from flightid.aircraft.catalogue import (
     engine_kind,
     wheel_aircraft,
 )
-from flightid.aircraft.finite_difference import finite_difference_check, largest_relative_difference
+from flightid.aircraft.finite_difference import check_linearisation, largest_relative_difference
 from flightid.aircraft.flight import JSBSimFlight
 from flightid.aircraft.jsbsim_model import aircraft_spec
 from flightid.cli import main
@@ -81,8 +81,8 @@ def test_the_bare_airframe_flies_each_surface_as_commanded_where_the_shipped_one
 @pytest.mark.parametrize("aircraft", ["f16", "737", "c172p", "A320"])
 def test_the_truth_model_agrees_with_central_differences_of_the_aircraft(aircraft):
     truth = build_truth_model(condition=default_condition(aircraft), aircraft=aircraft)
-    difference_A, difference_B = finite_difference_check(truth)
-    assert difference_A < 1e-3 and difference_B < 1e-3
+    check = check_linearisation(truth)
+    assert check.A_difference < 1e-3 and check.B_difference < 1e-3
 
 
 def test_the_relative_difference_ignores_negligible_entries_only():

@@ -9,13 +9,8 @@ import pytest
 from flightid.aircraft.catalogue import default_condition
 from flightid.aircraft.finite_difference import (
     check_linearisation,
-    finite_difference_axis,
-    largest_relative_difference,
 )
 from flightid.aircraft.flight import JSBSimFlight
-from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
-from flightid.aircraft.linearize import linearize_axis
-from flightid.aircraft.trim import trim
 from flightid.aircraft.truth_model import build_truth_model
 from flightid.axes import LONGITUDINAL, axis_named
 from flightid.cli import main
@@ -51,12 +46,9 @@ def test_the_central_differences_agree_with_jsbsims_linearisation_on_the_737(boe
 def test_the_short_period_rows_settle_the_alpha_dot_loop_and_agree_with_jsbsims_linearisation(aircraft):
     # JSBSim's angle-of-attack rate lags one evaluation: read after a single run_ic, the F-16's
     # alpha-alpha entry was 7 % off (-1.682 against -1.567 1/s) and the c172p's elevator column 2 %.
-    fdm = load_aircraft(aircraft, axis="longitudinal")
-    trim(fdm, default_condition(aircraft))
-    spec = aircraft_spec(aircraft, "bare", "longitudinal")
-    differences = np.hstack(finite_difference_axis(fdm, spec))[1:3]           # the alpha and q rows
-    jsbsim_linearisation = np.hstack(linearize_axis(fdm, spec, LONGITUDINAL))[1:3]
-    assert largest_relative_difference(jsbsim_linearisation, differences) < 1e-3
+    truth = build_truth_model(condition=default_condition(aircraft), aircraft=aircraft, axis="longitudinal")
+    check = check_linearisation(truth)
+    assert check.identified_rows == ("alpha", "q") and check.identified_rows_difference < 1e-3
 
 
 def test_the_longitudinal_model_file_round_trips_its_axis(boeing, tmp_path):

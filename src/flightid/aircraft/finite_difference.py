@@ -206,9 +206,3 @@ def check_linearisation(truth) -> LinearisationCheck:
         identified_rows=tuple(identified), identified_rows_difference=float(relative[rows].max()),
         worst_entry=(truth.state_names[i], [*truth.state_names, *truth.input_names][j]),
         worst_values=(float(model[i, j]), float(other[i, j])))
-
-
-def finite_difference_check(truth) -> tuple[float, float]:
-    """The largest relative differences on A and on B of :func:`check_linearisation`."""
-    check = check_linearisation(truth)
-    return check.A_difference, check.B_difference

@@ -23,7 +23,7 @@ import itertools
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -348,10 +348,10 @@ def summary_column(column: str) -> bool:
                                                                                      "worst_sensitive_bound_at_"))
 
 
-def sensitive_names(rows: list[dict]) -> list[str]:
-    """The sensitive parameters the rows' evaluations name (one case's: every row names the same;
-    none in the rows of a folder begun before the column was kept)."""
-    return next((row["sensitive_parameters"].split() for row in rows if row.get("sensitive_parameters")), [])
+def sensitive_names(texts: Iterable[str | None]) -> list[str]:
+    """The sensitive parameters that the rows' ``sensitive_parameters`` texts name (one case's:
+    every row names the same; none in the rows of a folder begun before the column was kept)."""
+    return next((text.split() for text in texts if text), [])
 
 
 def summarize(columns: dict[str, np.ndarray], *, grid_keys: list[str]) -> tuple[str, list[dict]]:
@@ -392,8 +392,7 @@ def summarize(columns: dict[str, np.ndarray], *, grid_keys: list[str]) -> tuple[
             record[name] = finite_median(figure(column, members))
         record["sensitive_within_10pct_fraction"] = finite_mean(figure("sensitive_within_10pct", members))
         named = columns.get("sensitive_parameters")
-        record["sensitive_parameters"] = [] if named is None else next(
-            (text.split() for text in named[members] if text), [])
+        record["sensitive_parameters"] = sensitive_names(() if named is None else named[members])
         records.append(record)
         lines.append("| " + " | ".join([_label(v) for v in key[:-1]] + [
             key[-1], str(runs), str(record["completed"]), f"{record['tracking_ratio_median']:.3f}",

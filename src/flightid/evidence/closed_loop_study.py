@@ -149,7 +149,7 @@ def _cost_keys(rows: list[dict]) -> list[str]:
 
 def cell_figures(rows: list[dict]) -> dict:
     """The medians and fractions of one cell (module docstring)."""
-    sensitive = sensitive_names(rows)
+    sensitive = sensitive_names(row.get("sensitive_parameters") for row in rows)
     figures = {"runs": len(rows), "completed": int(np.nansum(column_values(rows, "completed"))),
                "tracking_ratio": _median(rows, "tracking_ratio"),
                "median_scaled_error": _scored_median(rows, "median_scaled_error"),
@@ -188,7 +188,7 @@ def closed_loop_report(table: ResultsTable, *, title: str, initial_fraction: flo
     """The markdown report and its figures, by cell (``initial_fraction``: where the estimates started)."""
     every_row = table.rows                          # read from results.csv once
     rows_by_cell = cells(every_row)
-    sensitive = sensitive_names(every_row)
+    sensitive = sensitive_names(row.get("sensitive_parameters") for row in every_row)
     by_cell = {cell: cell_figures(rows) for cell, rows in rows_by_cell.items()}
     checkpoints = reported_checkpoints(*by_cell.values())
     last = checkpoints[-1]
@@ -377,7 +377,7 @@ def floor_checks(by_cell: dict, checkpoints: list[float], rows_by_cell: dict) ->
     """One line per floor: what was measured, and whether it holds (with the bootstrap interval of
     the MV-WLS difference, so that a reader sees whether 100 seeds decide it)."""
     lines = []
-    sensitive = sensitive_names([row for rows in rows_by_cell.values() for row in rows])
+    sensitive = sensitive_names(row.get("sensitive_parameters") for rows in rows_by_cell.values() for row in rows)
 
     def verdict(ok: bool) -> str:
         return "holds" if ok else "**does not hold**"
@@ -441,8 +441,9 @@ def across_aircraft_report(studies: dict) -> str:
             fits = prediction_figures(rows)
             fit = [_points(fits[(group, "end")]["margin"][:3]) if (group, "end") in fits else "-"
                    for group in ("regime", "other")]
+            sensitive = " ".join(sensitive_names(row.get("sensitive_parameters") for row in rows))
             lines.append(f"| {name} | {base.flight.condition.label} | {estimator} | {f['runs']} ({f['completed']}) | "
-                         f"{' '.join(sensitive_names(rows))} | {_percent(f[f'all_within_{last}']) if last else '-'} | "
+                         f"{sensitive} | {_percent(f[f'all_within_{last}']) if last else '-'} | "
                          f"{_percent(f.get('worst_bound_at_60s', math.nan))} | {f['tracking_ratio']:.3f} | "
                          f"{fit[0]} | {fit[1]} |")
     return "\n".join(lines) + "\n"
