@@ -30,12 +30,21 @@ def jit(function):
 @jit
 def product(a, b):
     """a @ b as loops (small matrices; numba's BLAS path compiles slowly and calls slowly here)."""
-    out = np.zeros((a.shape[0], b.shape[1]))
-    for i in range(a.shape[0]):
-        for l in range(a.shape[1]):
-            for j in range(b.shape[1]):
-                out[i, j] += a[i, l] * b[l, j]
+    out = np.empty((a.shape[0], b.shape[1]))
+    product_into(a, b, out)
     return out
+
+
+@jit
+def product_into(a, b, out):
+    """out = a @ b, each entry summed over l in order from 0.0 (the figures of :func:`product`,
+    without a new array; ``b`` may be a transposed view)."""
+    for i in range(a.shape[0]):
+        for j in range(b.shape[1]):
+            total = 0.0
+            for l in range(a.shape[1]):
+                total += a[i, l] * b[l, j]
+            out[i, j] = total
 
 
 @jit
@@ -92,8 +101,9 @@ def solve_in_place(W, rhs):
 
 
 @jit
-def cholesky_inverse(S, n, L, Linv, out):
-    """out = S^-1 for a symmetric positive definite n x n S (Cholesky, S = L L^T); False if not SPD."""
+def cholesky_lower(S, n, L):
+    """L with S = L L^T for a symmetric positive definite n x n S (its lower triangle read), into
+    L's lower triangle; False if S is not SPD."""
     for i in range(n):
         for j in range(i + 1):
             total = S[i, j]
@@ -105,6 +115,14 @@ def cholesky_inverse(S, n, L, Linv, out):
                 L[i, i] = np.sqrt(total)
             else:
                 L[i, j] = total / L[j, j]
+    return True
+
+
+@jit
+def cholesky_inverse(S, n, L, Linv, out):
+    """out = S^-1 for a symmetric positive definite n x n S (Cholesky, S = L L^T); False if not SPD."""
+    if not cholesky_lower(S, n, L):
+        return False
     # L^-1 (lower triangular), then S^-1 = L^-T L^-1.
     for i in range(n):
         Linv[i, i] = 1.0 / L[i, i]
@@ -168,7 +186,7 @@ def thin_svd(a):
 def is_positive_definite(S):
     """True when the symmetric ``S`` (its lower triangle read) has a Cholesky factor."""
     n = S.shape[0]
-    return cholesky_inverse(S, n, np.empty((n, n)), np.empty((n, n)), np.empty((n, n)))
+    return cholesky_lower(S, n, np.empty((n, n)))     # (the factor alone: the check needs no inverse)
 
 
 @jit

@@ -46,11 +46,18 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
     arrays the caller made: a compiled call hands back each array it returns at a cost of about
     1.5 us, more than the caller's np.empty and far more than making scratch inside.)"""
     p = q.shape[0]
-    M, c, U, K, KR, TC = np.empty((p, p)), np.empty(p), np.empty((p, n)), np.empty((p, n)), np.empty((p, n)), \
-        np.empty((p, n))
-    A, Rw, S, L, Linv, S_inv = (np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
-                                np.empty((n, n)), np.empty((n, n)))
-    CM, T = np.empty((n, p)), np.empty((p, p))
+    # One scratch block carved into the matrices below: a fresh array each costs more than its arithmetic.
+    work = np.empty(2 * p * p + p + 5 * p * n + 8 * n * n)
+    M, T, c = work[:p * p].reshape((p, p)), work[p * p:2 * p * p].reshape((p, p)), work[2 * p * p:2 * p * p + p]
+    at, pn, nn = 2 * p * p + p, p * n, n * n
+    U, K = work[at:at + pn].reshape((p, n)), work[at + pn:at + 2 * pn].reshape((p, n))
+    KR, TC = work[at + 2 * pn:at + 3 * pn].reshape((p, n)), work[at + 3 * pn:at + 4 * pn].reshape((p, n))
+    CM = work[at + 4 * pn:at + 5 * pn].reshape((n, p))
+    at += 5 * pn
+    A, Rw = work[at:at + nn].reshape((n, n)), work[at + nn:at + 2 * nn].reshape((n, n))
+    S, L = work[at + 2 * nn:at + 3 * nn].reshape((n, n)), work[at + 3 * nn:at + 4 * nn].reshape((n, n))
+    Linv, S_inv = work[at + 4 * nn:at + 5 * nn].reshape((n, n)), work[at + 5 * nn:at + 6 * nn].reshape((n, n))
+    W, WA = work[at + 6 * nn:at + 7 * nn].reshape((n, n)), work[at + 7 * nn:at + 8 * nn].reshape((n, n))
     # M = P + Q  (26)
     for a in range(p):
         for b in range(p):
@@ -152,7 +159,7 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
             P_out[b, a] = value
     if bias_reduction:
         # (21), exact form: q+ += P+ g with g from W A, W = R_omega^-1
-        W, WA, g = np.empty((n, n)), np.empty((n, n)), np.empty(p)
+        g = np.empty(p)
         if not _cholesky_inverse(Rw, n, L, Linv, W):
             return False, nis
         for i in range(n):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import affine, cholesky_inverse, jit, plus, product, symmetric_part
+from flightid.compiled import cholesky_inverse, jit, plus, product, product_into, symmetric_part
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
 from flightid.identification.structure import as_array, check_shape
@@ -131,29 +131,82 @@ UPDATED, SKIPPED, REJECTED, NOT_POSITIVE_DEFINITE, PARTIAL = 0, 1, 2, 3, 4
 @jit
 def _filter_step(x, P, A, B, u, y, Q, R, gate, x_out, P_out, K_out):
     """The outcome of one step of eq. (24), its x, P and Ks written into the caller's x_out,
-    P_out and K_out (a compiled call hands back each array it returns at a cost of about 1.5 us:
-    more than this whole step's arithmetic)."""
-    outcome, x_new, P_new, K = _filter_arrays(x, P, A, B, u, y, Q, R, gate)
-    x_out[:] = x_new
-    P_out[:, :] = P_new
-    K_out[:, :] = K
-    return outcome
+    P_out and K_out (Ks zero when the step only predicted or the gate rejected y).
+
+    Compiled when numba is available, as loops on one scratch block: the closed loop calls it
+    every sample, right after JSBSim's steps have left the caches cold, where numba's small BLAS
+    and LAPACK calls, and a fresh array per product, cost several times the arithmetic (and a
+    compiled call hands back each array it returns at about 1.5 us). Every entry is summed in the
+    order of :func:`flightid.compiled.product`, so the figures are those of the products written
+    out as matrices.
+    """
+    n = x.shape[0]
+    work, vectors = np.empty((6, n, n)), np.empty((2, n))
+    AP, P_pred, S, L, L_inv, S_inv = work[0], work[1], work[2], work[3], work[4], work[5]
+    innovation, weighted = vectors[0], vectors[1]
+    for i in range(n):                                                    # xh- = Ah xh + Bh u(k-1)
+        total = 0.0
+        for j in range(n):
+            total += A[i, j] * x[j]
+        for j in range(B.shape[1]):
+            total += B[i, j] * u[j]
+        x_out[i] = total
+    product_into(A, P, AP)                                                # P- = Ah P Ah^T + Q
+    product_into(AP, A.T, S)
+    for i in range(n):
+        for j in range(n):
+            P_pred[i, j] = 0.5 * ((S[i, j] + Q[i, j]) + (S[j, i] + Q[j, i]))
+    if not math.isfinite(y.sum()):                                        # a channel missing
+        outcome, x_new, P_new, K = _partial_update(x_out.copy(), P_pred, y, R, gate)
+        x_out[:] = x_new
+        P_out[:, :] = P_new
+        K_out[:, :] = K
+        return outcome
+    P_out[:, :] = P_pred
+    K_out[:, :] = 0.0
+    for i in range(n):
+        for j in range(n):
+            S[i, j] = P_pred[i, j] + R[i, j]
+    if not cholesky_inverse(S, n, L, L_inv, S_inv):                       # (P- + R)^-1
+        return NOT_POSITIVE_DEFINITE
+    for i in range(n):
+        innovation[i] = y[i] - x_out[i]
+    for j in range(n):
+        total = 0.0
+        for l in range(n):
+            total += innovation[l] * S_inv[l, j]
+        weighted[j] = total
+    nis = 0.0
+    for j in range(n):
+        nis += weighted[j] * innovation[j]
+    if nis > gate:                                                        # normalised innovation squared
+        return REJECTED
+    K = K_out
+    product_into(P_pred, S_inv, K)                                        # Ks = P- (P- + R)^-1
+    I_K = S                                                               # (S is spent)
+    for i in range(n):
+        for j in range(n):
+            I_K[i, j] = (1.0 if i == j else 0.0) + -1.0 * K[i, j]
+    product_into(I_K, P_pred, AP)                                         # Joseph form
+    product_into(AP, I_K.T, L)
+    product_into(K, R, AP)
+    product_into(AP, K.T, L_inv)
+    for i in range(n):
+        for j in range(n):
+            P_out[i, j] = 0.5 * ((L[i, j] + L_inv[i, j]) + (L[j, i] + L_inv[j, i]))
+    for i in range(n):
+        total = 0.0
+        for l in range(n):
+            total += K[i, l] * innovation[l]
+        x_out[i] += total                                                 # (24)
+    return UPDATED
 
 
 @jit
-def _filter_arrays(x, P, A, B, u, y, Q, R, gate):
-    """(outcome, x, P, Ks) of one step of eq. (24), compiled when numba is available (Ks zero
-    when the step only predicted).
-
-    Its products are :func:`flightid.compiled.product` loops: the closed loop calls it every
-    sample, right after JSBSim's steps have left the caches cold, where numba's small BLAS and
-    LAPACK calls cost several times their arithmetic.
-    """
-    n = x.shape[0]
-    x_pred = affine(A, x, B, u)                                           # xh- = Ah xh + Bh u(k-1)
-    P_pred = symmetric_part(plus(product(product(A, P), A.T), Q, 1.0))    # P- = Ah P Ah^T + Q
-    if math.isfinite(y.sum()):                                            # every channel measured
-        return _measurement_update(x_pred, P_pred, y, R, gate)
+def _partial_update(x_pred, P_pred, y, R, gate):
+    """(outcome, x, P, Ks) of the update of eq. (24) with some channels missing (H = the measured
+    rows of I; Ks zero when none is measured: the step only predicts)."""
+    n = x_pred.shape[0]
     gain = np.zeros((n, n))
     measured = np.empty(n, dtype=np.int64)                                # channels with a reading
     d = 0
@@ -185,25 +238,3 @@ def _filter_arrays(x, P, A, B, u, y, Q, R, gate):
         for i in range(n):
             gain[i, measured[j]] = K[i, j]
     return PARTIAL, x_pred, symmetric_part(P_new), gain
-
-
-@jit
-def _measurement_update(x_pred, P_pred, y, R, gate):
-    """(outcome, x, P, Ks) of the update with every channel measured (H = I: the common case,
-    without the selection's products)."""
-    n = x_pred.shape[0]
-    S_inv, L, L_inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    if not cholesky_inverse(plus(P_pred, R, 1.0), n, L, L_inv, S_inv):   # (P- + R)^-1
-        return NOT_POSITIVE_DEFINITE, x_pred, P_pred, np.zeros((n, n))
-    innovation = np.empty((n, 1))
-    for i in range(n):
-        innovation[i, 0] = y[i] - x_pred[i]
-    if product(product(innovation.T, S_inv), innovation)[0, 0] > gate:   # normalised innovation squared
-        return REJECTED, x_pred, P_pred, np.zeros((n, n))
-    K = product(P_pred, S_inv)                                            # Ks = P- (P- + R)^-1
-    I_K = plus(np.eye(n), K, -1.0)
-    P_new = plus(product(product(I_K, P_pred), I_K.T), product(product(K, R), K.T), 1.0)   # Joseph form
-    correction = product(K, innovation)
-    for i in range(n):
-        x_pred[i] += correction[i, 0]                                     # (24)
-    return UPDATED, x_pred, symmetric_part(P_new), K
