@@ -92,3 +92,18 @@ def test_the_fitted_hold_keeps_the_a320_at_its_trim_in_the_closed_loop():
 
     assert loop.run(observers=(Altitude(),)).completed
     assert max(h for h, _ in off) < 15.0 and max(m for _, m in off) < 0.01
+
+
+def test_the_mach_hold_drives_every_engine_of_a_twin_alike():
+    # Driving the first engine alone, 60 s of this loop left the 737's throttles at 0.86 and 0.72:
+    # a thrust difference that yaws the aircraft whose lateral dynamics are being identified.
+    from flightid.testbed.loop import ClosedLoop
+    from flightid.testbed.scenario import Scenario
+
+    loop = ClosedLoop(Scenario().replace(flight={"aircraft": "737", "duration_s": 30.0}))
+    fdm = loop.plant.flight.fdm
+    trim = fdm["fcs/throttle-cmd-norm[1]"]
+    assert loop.run().completed
+    first, second = fdm["fcs/throttle-cmd-norm[0]"], fdm["fcs/throttle-cmd-norm[1]"]
+    assert abs(first - trim) > 0.01                                     # the hold moved the throttle
+    assert first == second

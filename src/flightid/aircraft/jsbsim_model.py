@@ -27,8 +27,13 @@ from pathlib import Path
 import jsbsim
 
 from flightid.aircraft.catalogue import check_aircraft_name
-from flightid.aircraft.systems import HOLD_SYSTEM, lateral_hold_system, speed_hold_system, surface_sums_channel
-from flightid.axes import METRES_PER_FOOT, axis_named
+from flightid.aircraft.systems import (
+    lateral_hold_system,
+    longitudinal_hold_system,
+    speed_hold_system,
+    surface_sums_channel,
+)
+from flightid.axes import axis_named
 from flightid.errors import InputError
 
 AIRFRAMES = ("bare", "augmented")
@@ -321,11 +326,11 @@ def _flightid_root(aircraft: str, airframe: str, hold_every_steps: int, axis: st
     # Last in the flight control, so that each frame adds the deflection it flies with.
     fcs.append(ET.fromstring(surface_sums_channel(aircraft_spec(aircraft, airframe, axis).surface_positions)))
     # (JSBSim runs systems before the flight control, wherever they stand in the file.)
-    tree.getroot().append(ET.fromstring(HOLD_SYSTEM.format(execrate=hold_every_steps, metres_per_foot=METRES_PER_FOOT)))
+    engines = engine_count(aircraft)
+    tree.getroot().append(ET.fromstring(longitudinal_hold_system(execrate=hold_every_steps, engines=engines)))
     if axis == "longitudinal":
         tree.getroot().append(ET.fromstring(lateral_hold_system(execrate=hold_every_steps, commands=lateral.commands)))
-        tree.getroot().append(ET.fromstring(speed_hold_system(execrate=hold_every_steps,
-                                                              engines=engine_count(aircraft))))
+        tree.getroot().append(ET.fromstring(speed_hold_system(execrate=hold_every_steps, engines=engines)))
     tree.write(root / "aircraft" / aircraft / f"{aircraft}.xml")
     return str(root)
 
@@ -366,7 +371,7 @@ def run_ic(fdm: jsbsim.FGFDMExec) -> None:
 def load_aircraft(aircraft: str = "f16", airframe: str = "bare", *, hold_every_steps: int = 4,
                   axis: str = "lateral") -> jsbsim.FGFDMExec:
     """A fresh ``FGFDMExec`` with ``aircraft`` loaded in the given airframe variant for flights on
-    ``axis``, its holds (:data:`~flightid.aircraft.systems.HOLD_SYSTEM`; on the longitudinal axis
+    ``axis``, its holds (:func:`~flightid.aircraft.systems.longitudinal_hold_system`; on the longitudinal axis
     :func:`~flightid.aircraft.systems.lateral_hold_system`
     too; disengaged) run every ``hold_every_steps`` frames once engaged.
 

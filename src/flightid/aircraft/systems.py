@@ -19,7 +19,8 @@ from flightid.axes import LATERAL, METRES_PER_FOOT
 #: Against the Python hold it replaces: JSBSim's integrator is trapezoidal (the first step adds
 #: half of e dt), the channel runs on the fourth frame of each four, and it reads the Mach number
 #: of the previous frame (JSBSim computes Mach after the systems). 20 s of the paper's aileron
-#: square wave differ by at most 0.013 m of altitude and 5e-6 of Mach.
+#: square wave differ by at most 0.013 m of altitude and 5e-6 of Mach. The throttle goes to every
+#: engine (:func:`longitudinal_hold_system`).
 HOLD_SYSTEM = """
 <system name="flightid-longitudinal-hold">
   <property value="0">flightid/hold/engaged</property>
@@ -73,11 +74,24 @@ HOLD_SYSTEM = """
         <product><property>flightid/hold/k-mach-integral</property><property>flightid/hold/mach-error-integral</property></product>
       </sum></function>
       <clipto><min>0</min><max>1</max></clipto>
-      <output>fcs/throttle-cmd-norm</output>
+      {throttle_outputs}
     </fcs_function>
   </channel>
 </system>
 """
+
+
+def throttle_outputs(engines: int) -> str:
+    """The ``<output>`` elements of a throttle command that drives each of ``engines`` engines alike
+    (``fcs/throttle-cmd-norm`` alone is the first engine's: on a twin, the other would stay at trim
+    and the difference yaw the aircraft)."""
+    return "".join(f"<output>fcs/throttle-cmd-norm[{i}]</output>" for i in range(engines))
+
+
+def longitudinal_hold_system(*, execrate: int, engines: int) -> str:
+    """:data:`HOLD_SYSTEM` run every ``execrate`` frames, its throttle on each of ``engines`` engines."""
+    return HOLD_SYSTEM.format(execrate=execrate, metres_per_foot=METRES_PER_FOOT,
+                              throttle_outputs=throttle_outputs(engines))
 
 
 def lateral_hold_system(*, execrate: int, commands: tuple[str, ...]) -> str:
@@ -122,7 +136,6 @@ def speed_hold_system(*, execrate: int, engines: int) -> str:
     names = ["engaged", "altitude-m", "airspeed-m-s", "height-per-speed-s", "throttle-trim-norm", "k-energy",
              "k-integral"]
     properties = "".join(f'<property value="0">{base}/{name}</property>' for name in names)
-    outputs = "".join(f"<output>fcs/throttle-cmd-norm[{i}]</output>" for i in range(engines))
     return (f'<system name="flightid-speed-hold">{properties}'
             f'<channel name="flightid-speed-hold" execute="{base}/engaged" execrate="{execrate}">'
             f'<fcs_function name="{base}/error-m"><function><sum>'
@@ -136,7 +149,7 @@ def speed_hold_system(*, execrate: int, engines: int) -> str:
             f"<property>{base}/throttle-trim-norm</property>"
             f"<product><property>{base}/k-energy</property><property>{base}/error-m</property></product>"
             f"<product><property>{base}/k-integral</property><property>{base}/error-integral</property></product>"
-            f"</sum></function><clipto><min>0</min><max>1</max></clipto>{outputs}</fcs_function>"
+            f"</sum></function><clipto><min>0</min><max>1</max></clipto>{throttle_outputs(engines)}</fcs_function>"
             "</channel></system>")
 
 

@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 import jsbsim
 
 from flightid.aircraft.condition import FlightCondition
-from flightid.aircraft.jsbsim_model import METRES_PER_FOOT, quiet_stdout, run_ic
+from flightid.aircraft.jsbsim_model import quiet_stdout, run_ic
+from flightid.axes import METRES_PER_FOOT
 from flightid.errors import TrimError
 
 #: JSBSim's own integration rate for the F-16 (its default, 120 Hz).
