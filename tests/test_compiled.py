@@ -8,7 +8,7 @@ from flightid.aircraft import build_truth_model
 from flightid.control.lqr import DOUBLING_MAX_ITERATIONS, DOUBLING_TOLERANCE, bryson_input_weight, doubling_gain
 from flightid.control.model_following import DEFAULT_STATE_WEIGHT, _control_law, _design_kernel
 from flightid.control.reference import ReferenceModel
-from flightid.identification.state_filter import _filter_arrays
+from flightid.identification.state_filter import _filter_step
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="without numba the kernels are Python already")
 
@@ -47,9 +47,14 @@ def test_design_and_control_law_kernels_as_python():
 def test_filter_and_dense_helpers_as_python():
     rng = np.random.default_rng(1)
     A, B, P = 0.3 * rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), np.eye(4)
-    for gate in (np.inf, 0.0):                       # accepted, then rejected
-        assert_same(*both(_filter_arrays, rng.normal(size=4), P, A, B, rng.normal(size=2), rng.normal(size=4),
-                          0.01 * np.eye(4), 0.1 * np.eye(4), gate))
+    def filter_step(kernel, *args):                  # (outcome, x, P, Ks) into fresh arrays
+        x, P_new, K = np.empty(4), np.empty((4, 4)), np.empty((4, 4))
+        return kernel(*args, x, P_new, K), x, P_new, K
+
+    for gate, y in ((np.inf, rng.normal(size=4)), (0.0, rng.normal(size=4)),      # accepted, rejected
+                    (np.inf, np.array([np.nan, 0.1, -0.2, 0.3]))):                 # one channel missing
+        args = (rng.normal(size=4), P, A, B, rng.normal(size=2), y, 0.01 * np.eye(4), 0.1 * np.eye(4), gate)
+        assert_same(filter_step(_filter_step, *args), filter_step(_filter_step.py_func, *args))
     a = rng.normal(size=(5, 3))
     assert_same(*both(compiled.thin_svd, a))
     assert both(compiled.is_positive_definite, P) == (True, True)
