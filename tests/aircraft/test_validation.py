@@ -56,7 +56,13 @@ def test_hold_runs_inside_jsbsim_only_when_engaged():
 
 def test_the_hold_is_fitted_to_the_aircraft_and_the_f16_keeps_its_own():
     from flightid.aircraft.catalogue import default_condition
-    from flightid.aircraft.flight import HOLD_GAIN_FACTORS, LongitudinalHold, altitude_loop_damping
+    from flightid.aircraft.flight import (
+        HOLD_GAIN_FACTORS,
+        THROTTLE_GAIN_FACTORS,
+        LongitudinalHold,
+        altitude_loop_damping,
+        throttle_effect,
+    )
 
     for kept in ("f16", "OV10"):            # tuned on the F-16; the OV10 has no longitudinal model (its elevator)
         assert LongitudinalHold.fitted(condition=default_condition(kept), aircraft=kept, airframe="bare") \
@@ -64,13 +70,51 @@ def test_the_hold_is_fitted_to_the_aircraft_and_the_f16_keeps_its_own():
     condition = default_condition("A320")
     fitted = LongitudinalHold.fitted(condition=condition, aircraft="A320", airframe="bare")
     model = build_truth_model(condition=condition, aircraft="A320", axis="longitudinal")
-    factor = fitted.k_altitude / LongitudinalHold().k_altitude
+    effect = throttle_effect(condition=condition, aircraft="A320", airframe="bare")
+    assert effect > 0                                                     # more throttle, faster
+    factor, throttle = fitted.k_altitude / LongitudinalHold().k_altitude, fitted.k_mach / LongitudinalHold().k_mach
     assert min(abs(factor - f) for f in HOLD_GAIN_FACTORS) < 1e-12 and factor > 1
-    # The F-16's gains close a diverging loop on the A320; the fitted ones the best damped of the factors.
-    assert altitude_loop_damping(model, LongitudinalHold()) < 0 < altitude_loop_damping(model, fitted)
-    assert all(altitude_loop_damping(model, LongitudinalHold().scaled(f)) <= altitude_loop_damping(model, fitted)
-               for f in HOLD_GAIN_FACTORS)
-    assert fitted.k_mach == LongitudinalHold().k_mach                   # the throttle's loop as tuned
+    assert min(abs(throttle - f) for f in THROTTLE_GAIN_FACTORS) < 1e-12
+    # The F-16's gains close a diverging loop on the A320; the fitted ones the best damped of the pairs.
+    damping = altitude_loop_damping(model, fitted, throttle_effect=effect)
+    assert altitude_loop_damping(model, LongitudinalHold(), throttle_effect=effect) < 0 < damping
+    assert all(altitude_loop_damping(model, LongitudinalHold().scaled(f, throttle=t), throttle_effect=effect) <= damping
+               for f in HOLD_GAIN_FACTORS for t in THROTTLE_GAIN_FACTORS)
+
+
+def test_the_fitted_throttle_holds_the_pa28s_speed():
+    # With the F-16's throttle gains the pa28's speed and altitude swung in a growing 70 s
+    # oscillation, 12 % of its speed and 20 m by 300 s: its throttle accelerates it a fifteenth
+    # as fast as the F-16's. The fit raises the throttle's gains, which damp the design model
+    # better than any elevator gains alone.
+    from flightid.aircraft.catalogue import default_condition
+    from flightid.aircraft.flight import HOLD_GAIN_FACTORS, LongitudinalHold, altitude_loop_damping, throttle_effect
+    from flightid.testbed.loop import ClosedLoop
+    from flightid.testbed.scenario import Scenario
+
+    condition = default_condition("pa28")
+    effect = throttle_effect(condition=condition, aircraft="pa28", airframe="bare")
+    assert 0 < effect < throttle_effect(condition=default_condition("f16"), aircraft="f16", airframe="bare") / 5
+    model = build_truth_model(condition=condition, aircraft="pa28", axis="longitudinal")
+    fitted = LongitudinalHold.fitted(condition=condition, aircraft="pa28", airframe="bare")
+    assert fitted.k_mach > LongitudinalHold().k_mach
+    assert max(altitude_loop_damping(model, LongitudinalHold().scaled(f), throttle_effect=effect)
+               for f in HOLD_GAIN_FACTORS) < altitude_loop_damping(model, fitted, throttle_effect=effect)
+
+    loop = ClosedLoop(Scenario().replace(flight={"aircraft": "pa28", "duration_s": 300.0}))
+    flight = loop.plant.flight
+    off = []
+
+    class Speed:
+        def on_sample(self, record):
+            state = flight.state()
+            off.append((abs(state.mach / condition.mach - 1.0), abs(state.altitude_m - condition.altitude_m)))
+
+        def on_event(self, event):
+            pass
+
+    assert loop.run(observers=(Speed(),)).completed
+    assert max(m for m, _ in off) < 0.02 and max(h for _, h in off) < 5.0
 
 
 def test_the_fitted_hold_keeps_the_a320_at_its_trim_in_the_closed_loop():

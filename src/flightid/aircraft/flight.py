@@ -4,8 +4,8 @@ The paper's experiment is lateral only and assumes the longitudinal motion stays
 the nonlinear aircraft it does not by itself (docs/method.md section 10): in bank the lift's vertical part
 drops and the bare F-16 loses about 1200 m in a minute of the pilot's square wave. A simple
 altitude hold on the elevator and a Mach hold on the throttle, run at JSBSim's own rate, keep
-the trim the lateral model was linearised about (:class:`LongitudinalHold`, its elevator gains
-fitted to each aircraft). A longitudinal flight holds the other axis the
+the trim the lateral model was linearised about (:class:`LongitudinalHold`, its gains fitted to
+each aircraft). A longitudinal flight holds the other axis the
 same way: wings level with the sideslip at trim, by a state feedback on the aircraft's own
 lateral model (:class:`LateralHold`).
 """
@@ -13,6 +13,7 @@ lateral model (:class:`LateralHold`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ import numpy as np
 import scipy.linalg
 
 from flightid.aircraft.condition import FC2, FlightCondition
-from flightid.aircraft.jsbsim_model import aircraft_spec, load_aircraft
+from flightid.aircraft.jsbsim_model import aircraft_spec, engine_count, load_aircraft
 from flightid.aircraft.systems import SURFACE_SUM
 from flightid.aircraft.trim import JSBSIM_DT_S, METRES_PER_FOOT, TrimPoint, trim
 from flightid.aircraft.truth_model import build_truth_model
@@ -61,55 +62,97 @@ class LongitudinalHold:
     @classmethod
     def fitted(cls, *, condition: FlightCondition, aircraft: str, airframe: str) -> LongitudinalHold:
         """The hold for ``aircraft``: on the F-16 the gains tuned on it; on another model, the
-        elevator's gains (altitude, its integral, climb, bank) times the factor of
-        :data:`HOLD_GAIN_FACTORS` whose loop damps the aircraft's own longitudinal truth model best
-        (:func:`altitude_loop_damping`). With the F-16's gains the A320 and pa28 fly a slowly growing
-        altitude and speed oscillation, the A320's 380 m and 0.08 Mach by 275 s. A model without a
-        longitudinal truth model (an elevator flightid cannot drive: the OV10's) keeps the F-16's."""
-        hold = cls()
-        if aircraft == "f16":
-            return hold
-        try:
-            model = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, axis="longitudinal")
-        except FlightIdError:
-            return hold
-        return hold.scaled(max(HOLD_GAIN_FACTORS, key=lambda factor: altitude_loop_damping(model, hold.scaled(factor))))
+        elevator's gains (altitude, its integral, climb, bank) times a factor of
+        :data:`HOLD_GAIN_FACTORS` and the throttle's times one of :data:`THROTTLE_GAIN_FACTORS`,
+        the pair whose loops damp the aircraft's own longitudinal truth model best
+        (:func:`altitude_loop_damping`, with the throttle's effect :func:`throttle_effect` flown).
+        With the F-16's gains the A320 and pa28 fly a slowly growing altitude and speed
+        oscillation (the A320's 380 m and 0.08 Mach by 275 s); with the F-16's throttle gains the
+        pa28's, whose throttle moves its airspeed a fifteenth as fast, grows to 12 % of its speed
+        in 300 s. A model without a longitudinal truth model (an elevator flightid cannot drive:
+        the OV10's) keeps the F-16's. Fitted once per process for each aircraft and condition."""
+        return _fitted_hold(condition, aircraft, airframe)
 
-    def scaled(self, factor: float) -> LongitudinalHold:
-        """The hold with the elevator's gains times ``factor``."""
+    def scaled(self, factor: float, *, throttle: float = 1.0) -> LongitudinalHold:
+        """The hold with the elevator's gains times ``factor`` and the throttle's times ``throttle``."""
         return dataclasses.replace(self, **{name: factor * getattr(self, name) for name in (
-            "k_altitude", "k_integral", "k_climb", "k_bank", "k_pitch_rate")})
+            "k_altitude", "k_integral", "k_climb", "k_bank", "k_pitch_rate")},
+            **{name: throttle * getattr(self, name) for name in ("k_mach", "k_mach_integral")})
 
 
-#: The factors :meth:`LongitudinalHold.fitted` chooses among: 0.5 to 50, 21 steps evenly in log.
+@functools.lru_cache(maxsize=64)
+def _fitted_hold(condition: FlightCondition, aircraft: str, airframe: str) -> LongitudinalHold:
+    hold = LongitudinalHold()
+    if aircraft == "f16":
+        return hold
+    try:
+        model = build_truth_model(condition=condition, aircraft=aircraft, airframe=airframe, axis="longitudinal")
+    except FlightIdError:
+        return hold
+    effect = throttle_effect(condition=condition, aircraft=aircraft, airframe=airframe)
+    candidates = [hold.scaled(elevator, throttle=throttle)
+                  for elevator in HOLD_GAIN_FACTORS for throttle in THROTTLE_GAIN_FACTORS]
+    return max(candidates, key=lambda candidate: altitude_loop_damping(model, candidate, throttle_effect=effect))
+
+
+#: The factors :meth:`LongitudinalHold.fitted` chooses among for the elevator: 0.5 to 50, 21 steps
+#: evenly in log.
 HOLD_GAIN_FACTORS = tuple(float(f) for f in np.geomspace(0.5, 50.0, 21))
-#: The Mach hold in the design model of :func:`altitude_loop_damping`: a first-order speed loop (1/s).
-DESIGN_SPEED_LOOP_RATE = 0.1
+#: The factors for the throttle: 1 to 10, 11 steps evenly in log (never below the F-16's gains,
+#: which held the speed of every other aircraft studied within 2.4 % but the pa28's).
+THROTTLE_GAIN_FACTORS = tuple(float(f) for f in np.geomspace(1.0, 10.0, 11))
+#: The throttle step of :func:`throttle_effect`, either way from trim, and the flight it is read from (s).
+THROTTLE_STEP, THROTTLE_FLIGHT_S = 0.05, 6.0
 
 
-def altitude_loop_damping(model, hold: LongitudinalHold) -> float:
+def throttle_effect(*, condition: FlightCondition, aircraft: str, airframe: str) -> float:
+    """How fast the throttle accelerates the trimmed aircraft: d(dV/dt)/d(throttle), m/s^2 per unit
+    of every engine's normalised throttle, flown. Two flights from trim with the holds off, every
+    throttle :data:`THROTTLE_STEP` above and below its trim; the difference of the airspeed's
+    slopes over the last half of :data:`THROTTLE_FLIGHT_S` (once a spool or a propeller has
+    followed). The longitudinal truth model has no throttle column: an engine's own states are
+    not among its four."""
+    slopes = []
+    for step in (THROTTLE_STEP, -THROTTLE_STEP):
+        flight = JSBSimFlight(condition=condition, aircraft=aircraft, airframe=airframe, hold=None)
+        fdm = flight.fdm
+        for engine in range(engine_count(aircraft)):
+            fdm[f"fcs/throttle-cmd-norm[{engine}]"] = min(max(flight.trim.throttle + step, 0.0), 1.0)
+        frames = int(round(THROTTLE_FLIGHT_S / flight.dt))
+        speed = np.empty(frames)
+        for frame in range(frames):
+            fdm.run()
+            speed[frame] = fdm["velocities/vt-fps"] * METRES_PER_FOOT
+        late = slice(frames // 2, frames)
+        slopes.append(np.polyfit(np.arange(frames)[late] * flight.dt, speed[late], 1)[0])
+    return float((slopes[0] - slopes[1]) / (2 * THROTTLE_STEP))
+
+
+def altitude_loop_damping(model, hold: LongitudinalHold, *, throttle_effect: float) -> float:
     """The smallest damping ratio of the longitudinal truth model ``model`` (V, alpha, q, theta)
-    closed by the hold's elevator loop, linearised about level trim::
+    closed by the hold's elevator and throttle loops, linearised about level trim::
 
-        hdot = V0 (theta - alpha),   d/dt int e_h = e_h = -h,
+        hdot = V0 (theta - alpha),   d/dt int e_h = e_h = -h,   d/dt int e_M = e_M = -V / a
         de = travel * (k_h h - k_i int e_h + k_climb hdot + k_q q)       (normalised, nose-down positive)
+        dV/dt += throttle_effect * (k_M e_M + k_Mi int e_M)
 
-    with the Mach hold as a first-order speed loop (:data:`DESIGN_SPEED_LOOP_RATE`): the model has
-    no throttle column (a propeller's or a spool's speed is not among its states). Negative: the
-    loop diverges."""
+    with a = V0 / M0 the speed of sound at trim. Negative: the loops diverge."""
     n = len(model.state_names)
     V, alpha, q, theta = (model.state_names.index(name) for name in ("V", "alpha", "q", "theta"))
-    h, h_integral = n, n + 1                      # the altitude and its error's integral, appended
+    h, h_integral, mach_integral = n, n + 1, n + 2     # the altitude and the errors' integrals, appended
     speed = model.trim.true_airspeed_m_s
-    A = np.zeros((n + 2, n + 2))
+    sound = speed / model.condition.mach
+    A = np.zeros((n + 3, n + 3))
     A[:n, :n] = model.A_continuous
-    A[V, V] -= DESIGN_SPEED_LOOP_RATE
     A[h, theta], A[h, alpha] = speed, -speed
     A[h_integral, h] = -1.0
-    gain = np.zeros(n + 2)
+    A[mach_integral, V] = -1.0 / sound
+    A[V, V] -= throttle_effect * hold.k_mach / sound
+    A[V, mach_integral] += throttle_effect * hold.k_mach_integral
+    gain = np.zeros(n + 3)
     gain[[h, h_integral, theta, alpha, q]] = (hold.k_altitude, -hold.k_integral, hold.k_climb * speed,
                                               -hold.k_climb * speed, hold.k_pitch_rate)
-    B = np.zeros(n + 2)
+    B = np.zeros(n + 3)
     B[:n] = model.B_continuous[:, 0]
     poles = np.linalg.eigvals(A + model.input_limits_rad[0] * np.outer(B, gain))
     return float(min(-pole.real / abs(pole) for pole in poles if abs(pole) > 1e-9))
