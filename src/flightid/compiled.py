@@ -59,6 +59,23 @@ def plus(a, b, scale):
 
 
 @jit
+def symmetric_sum_into(a, b, out):
+    """out = the symmetric part of a + b, as ``symmetric_part(plus(a, b, 1.0))`` computes it,
+    without new arrays."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = 0.5 * ((a[i, j] + b[i, j]) + (a[j, i] + b[j, i]))
+
+
+@jit
+def carve(work, start, rows, cols):
+    """(the rows x cols matrix of ``work`` from ``start`` on, the index after it): scratch matrices
+    cut from one array, which costs less than an array each."""
+    end = start + rows * cols
+    return work[start:end].reshape((rows, cols)), end
+
+
+@jit
 def symmetric_part(M):
     """(M + M^T) / 2, as loops."""
     out = np.empty(M.shape)
@@ -193,6 +210,13 @@ def is_positive_definite(S):
 def affine(A, x, B, u):
     """``A x + B u`` for vectors x, u, as loops (every sample of the closed loop)."""
     out = np.empty(A.shape[0])
+    affine_into(A, x, B, u, out)
+    return out
+
+
+@jit
+def affine_into(A, x, B, u, out):
+    """out = ``A x + B u``, as :func:`affine` computes it, without a new array."""
     for i in range(A.shape[0]):
         total = 0.0
         for j in range(A.shape[1]):
@@ -200,7 +224,6 @@ def affine(A, x, B, u):
         for j in range(B.shape[1]):
             total += B[i, j] * u[j]
         out[i] = total
-    return out
 
 
 @jit

@@ -89,8 +89,6 @@ def test_the_fitted_throttle_holds_the_pa28s_speed():
     # better than any elevator gains alone.
     from flightid.aircraft.catalogue import default_condition
     from flightid.aircraft.flight import HOLD_GAIN_FACTORS, LongitudinalHold, altitude_loop_damping, throttle_effect
-    from flightid.testbed.loop import ClosedLoop
-    from flightid.testbed.scenario import Scenario
 
     condition = default_condition("pa28")
     effect = throttle_effect(condition=condition, aircraft="pa28", airframe="bare")
@@ -101,41 +99,36 @@ def test_the_fitted_throttle_holds_the_pa28s_speed():
     assert max(altitude_loop_damping(model, LongitudinalHold().scaled(f), throttle_effect=effect)
                for f in HOLD_GAIN_FACTORS) < altitude_loop_damping(model, fitted, throttle_effect=effect)
 
-    loop = ClosedLoop(Scenario().replace(flight={"aircraft": "pa28", "duration_s": 300.0}))
-    flight = loop.plant.flight
-    off = []
+    completed, altitude_off, mach_off = flown_off_trim("pa28", duration_s=300.0)
+    assert completed and max(mach_off) / condition.mach < 0.02 and max(altitude_off) < 5.0
 
-    class Speed:
+
+def flown_off_trim(aircraft: str, *, duration_s: float) -> tuple[bool, list[float], list[float]]:
+    """A closed-loop flight of the default scenario: whether it completed, and how far its altitude
+    (m) and Mach number stood from the trim condition at each sample."""
+    from flightid.testbed.loop import ClosedLoop
+    from flightid.testbed.scenario import Scenario
+
+    loop = ClosedLoop(Scenario().replace(flight={"aircraft": aircraft, "duration_s": duration_s}))
+    flight, condition = loop.plant.flight, loop.plant.truth.condition
+    altitude_off, mach_off = [], []
+
+    class OffTrim:
         def on_sample(self, record):
             state = flight.state()
-            off.append((abs(state.mach / condition.mach - 1.0), abs(state.altitude_m - condition.altitude_m)))
+            altitude_off.append(abs(state.altitude_m - condition.altitude_m))
+            mach_off.append(abs(state.mach - condition.mach))
 
         def on_event(self, event):
             pass
 
-    assert loop.run(observers=(Speed(),)).completed
-    assert max(m for m, _ in off) < 0.02 and max(h for _, h in off) < 5.0
+    return loop.run(observers=(OffTrim(),)).completed, altitude_off, mach_off
 
 
 def test_the_fitted_hold_keeps_the_a320_at_its_trim_in_the_closed_loop():
     # With the F-16's gains this flight's altitude swings 39 m off by 125 s, and growing.
-    from flightid.testbed.loop import ClosedLoop
-    from flightid.testbed.scenario import Scenario
-
-    loop = ClosedLoop(Scenario().replace(flight={"aircraft": "A320", "duration_s": 150.0}))
-    flight, condition = loop.plant.flight, loop.plant.truth.condition
-    off = []
-
-    class Altitude:
-        def on_sample(self, record):
-            state = flight.state()
-            off.append((abs(state.altitude_m - condition.altitude_m), abs(state.mach - condition.mach)))
-
-        def on_event(self, event):
-            pass
-
-    assert loop.run(observers=(Altitude(),)).completed
-    assert max(h for h, _ in off) < 15.0 and max(m for _, m in off) < 0.01
+    completed, altitude_off, mach_off = flown_off_trim("A320", duration_s=150.0)
+    assert completed and max(altitude_off) < 15.0 and max(mach_off) < 0.01
 
 
 def test_the_mach_hold_drives_every_engine_of_a_twin_alike():

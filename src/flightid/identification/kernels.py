@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from flightid.compiled import AVAILABLE, jit
+from flightid.compiled import carve as _carve
 from flightid.compiled import cholesky_inverse as _cholesky_inverse
 from flightid.identification.structure import pseudo_measurement_entry
 
@@ -48,16 +49,22 @@ def _mv_step(q, P, phi, y_next, cross, T0, theta_known, rows, cols, n, noise_var
     p = q.shape[0]
     # One scratch block carved into the matrices below: a fresh array each costs more than its arithmetic.
     work = np.empty(2 * p * p + p + 5 * p * n + 8 * n * n)
-    M, T, c = work[:p * p].reshape((p, p)), work[p * p:2 * p * p].reshape((p, p)), work[2 * p * p:2 * p * p + p]
-    at, pn, nn = 2 * p * p + p, p * n, n * n
-    U, K = work[at:at + pn].reshape((p, n)), work[at + pn:at + 2 * pn].reshape((p, n))
-    KR, TC = work[at + 2 * pn:at + 3 * pn].reshape((p, n)), work[at + 3 * pn:at + 4 * pn].reshape((p, n))
-    CM = work[at + 4 * pn:at + 5 * pn].reshape((n, p))
-    at += 5 * pn
-    A, Rw = work[at:at + nn].reshape((n, n)), work[at + nn:at + 2 * nn].reshape((n, n))
-    S, L = work[at + 2 * nn:at + 3 * nn].reshape((n, n)), work[at + 3 * nn:at + 4 * nn].reshape((n, n))
-    Linv, S_inv = work[at + 4 * nn:at + 5 * nn].reshape((n, n)), work[at + 5 * nn:at + 6 * nn].reshape((n, n))
-    W, WA = work[at + 6 * nn:at + 7 * nn].reshape((n, n)), work[at + 7 * nn:at + 8 * nn].reshape((n, n))
+    M, at = _carve(work, 0, p, p)
+    T, at = _carve(work, at, p, p)
+    c, at = work[at:at + p], at + p
+    U, at = _carve(work, at, p, n)
+    K, at = _carve(work, at, p, n)
+    KR, at = _carve(work, at, p, n)
+    TC, at = _carve(work, at, p, n)
+    CM, at = _carve(work, at, n, p)
+    A, at = _carve(work, at, n, n)
+    Rw, at = _carve(work, at, n, n)
+    S, at = _carve(work, at, n, n)
+    L, at = _carve(work, at, n, n)
+    Linv, at = _carve(work, at, n, n)
+    S_inv, at = _carve(work, at, n, n)
+    W, at = _carve(work, at, n, n)
+    WA, at = _carve(work, at, n, n)
     # M = P + Q  (26)
     for a in range(p):
         for b in range(p):

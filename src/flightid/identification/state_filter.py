@@ -21,7 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightid.compiled import cholesky_inverse, jit, plus, product, product_into, symmetric_part
+from flightid.compiled import (
+    affine_into,
+    cholesky_inverse,
+    jit,
+    plus,
+    product,
+    product_into,
+    symmetric_part,
+    symmetric_sum_into,
+)
 from flightid.errors import InputError
 from flightid.identification.base import InnovationCovarianceError
 from flightid.identification.structure import as_array, check_shape
@@ -144,18 +153,10 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate, x_out, P_out, K_out):
     work, vectors = np.empty((6, n, n)), np.empty((2, n))
     AP, P_pred, S, L, L_inv, S_inv = work[0], work[1], work[2], work[3], work[4], work[5]
     innovation, weighted = vectors[0], vectors[1]
-    for i in range(n):                                                    # xh- = Ah xh + Bh u(k-1)
-        total = 0.0
-        for j in range(n):
-            total += A[i, j] * x[j]
-        for j in range(B.shape[1]):
-            total += B[i, j] * u[j]
-        x_out[i] = total
+    affine_into(A, x, B, u, x_out)                                        # xh- = Ah xh + Bh u(k-1)
     product_into(A, P, AP)                                                # P- = Ah P Ah^T + Q
     product_into(AP, A.T, S)
-    for i in range(n):
-        for j in range(n):
-            P_pred[i, j] = 0.5 * ((S[i, j] + Q[i, j]) + (S[j, i] + Q[j, i]))
+    symmetric_sum_into(S, Q, P_pred)
     if not math.isfinite(y.sum()):                                        # a channel missing
         outcome, x_new, P_new, K = _partial_update(x_out.copy(), P_pred, y, R, gate)
         x_out[:] = x_new
@@ -191,9 +192,7 @@ def _filter_step(x, P, A, B, u, y, Q, R, gate, x_out, P_out, K_out):
     product_into(AP, I_K.T, L)
     product_into(K, R, AP)
     product_into(AP, K.T, L_inv)
-    for i in range(n):
-        for j in range(n):
-            P_out[i, j] = 0.5 * ((L[i, j] + L_inv[i, j]) + (L[j, i] + L_inv[j, i]))
+    symmetric_sum_into(L, L_inv, P_out)
     for i in range(n):
         total = 0.0
         for l in range(n):
